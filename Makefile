@@ -1,0 +1,39 @@
+# Quickstart: `make demo` (the main job, end to end, on the embedded SQLite default) and
+# `make test` (lint and every test). Both create .venv and install the project when needed.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+DEMO_OUT ?= demo-out
+
+.PHONY: all install demo test lint format bench clean
+
+all: test
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev,bench]'
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	DEMO_OUT=$(DEMO_OUT) PATH="$(CURDIR)/$(BIN):$$PATH" bash scripts/demo.sh
+
+lint: $(STAMP)
+	$(BIN)/ruff check gateway tests bench db scripts
+	$(BIN)/ruff format --check gateway tests bench db scripts
+
+format: $(STAMP)
+	$(BIN)/ruff format gateway tests bench db scripts
+	$(BIN)/ruff check --fix gateway tests bench db scripts
+
+test: lint
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python -m bench
+
+clean:
+	rm -rf $(DEMO_OUT) .pytest_cache build *.egg-info

@@ -1,0 +1,119 @@
+"""The parsed shape of an ADatP-3 message: sets and fields with their source positions.
+
+This is the contract between the grammar (``gateway.adatp3.parser`` turns text into a
+:class:`Message`; ``gateway.adatp3.generator`` turns a :class:`Message` back into text) and the
+message semantics (``gateway.adatp3.decode`` maps a :class:`Message` to the domain model and
+back). Lines and columns are 1-based and point into the text as received.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+
+class SetKind(enum.StrEnum):
+    LINEAR = "linear"
+    COLUMNAR = "columnar"
+    FREE_TEXT = "free_text"
+
+
+@dataclass(slots=True, kw_only=True)
+class Field:
+    """One field of a set. ``text`` is the field as received (continuations joined);
+    ``descriptor`` is the ``KEY`` of a ``KEY:value`` field; ``value`` the rest, stripped."""
+
+    text: str
+    value: str
+    descriptor: str | None = None
+    line: int = 0
+    column: int = 0
+
+    @property
+    def empty(self) -> bool:
+        """True for the no-data marker ``-``, an empty or an all-blank field."""
+        return self.value.strip() in ("", "-")
+
+
+@dataclass(slots=True, kw_only=True)
+class Set:
+    """One set. For a linear set ``fields`` holds fields 1..n after the set identifier; for a
+    columnar set ``heading`` holds the column names and ``rows`` the data rows; for a free-text
+    set ``free_text`` holds the text after the identifier (with ``/`` and ``:`` untouched)."""
+
+    set_id: str
+    kind: SetKind = SetKind.LINEAR
+    fields: list[Field] = field(default_factory=list)
+    heading: list[str] = field(default_factory=list)
+    rows: list[list[Field]] = field(default_factory=list)
+    free_text: str | None = None
+    line: int = 0
+    column: int = 1
+    end_line: int = 0
+    text: str = ""  # the set's source text verbatim
+
+    def get(self, position: int) -> Field | None:
+        """Field at 1-based ``position``, or None when it is absent (omitted trailing field)."""
+        if 1 <= position <= len(self.fields):
+            return self.fields[position - 1]
+        return None
+
+    def value(self, position: int) -> str | None:
+        """The field's value at ``position``; None when absent or no-data (``-``)."""
+        f = self.get(position)
+        if f is None or f.empty:
+            return None
+        return f.value
+
+    def by_descriptor(self, key: str) -> list[Field]:
+        k = key.upper()
+        return [f for f in self.fields if f.descriptor == k]
+
+    def first(self, key: str) -> Field | None:
+        found = self.by_descriptor(key)
+        return found[0] if found else None
+
+
+@dataclass(slots=True, kw_only=True)
+class Warning_:
+    """A problem that lenient parsing accepted (strict parsing raises it instead)."""
+
+    message: str
+    rule: str
+    line: int | None = None
+    column: int | None = None
+    set_id: str | None = None
+    field: int | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            k: getattr(self, k)
+            for k in ("message", "rule", "line", "column", "set_id", "field")
+            if getattr(self, k) is not None
+        }
+
+
+@dataclass(slots=True, kw_only=True)
+class Message:
+    """A parsed message: optional transmission envelope lines, then the sets in order."""
+
+    sets: list[Set] = field(default_factory=list)
+    envelope: list[str] = field(default_factory=list)
+    source: str | None = None
+    text: str = ""
+    warnings: list[Warning_] = field(default_factory=list)
+
+    def find(self, set_id: str) -> list[Set]:
+        return [s for s in self.sets if s.set_id == set_id]
+
+    def first(self, set_id: str) -> Set | None:
+        for s in self.sets:
+            if s.set_id == set_id:
+                return s
+        return None
+
+    @property
+    def identifier(self) -> str | None:
+        """MSGID field 1 (the message text format identifier), or None without MSGID."""
+        msgid = self.first("MSGID")
+        return msgid.value(1) if msgid else None

@@ -1,0 +1,110 @@
+"""The ``gateway`` command line.
+
+Each verb lives in a small module under ``gateway/commands/`` that defines
+``register(subparsers: argparse._SubParsersAction) -> None``; the parser it adds sets
+``func=run`` where ``run(args) -> int`` returns the exit status. Verbs are loaded behind a guard:
+a verb whose optional dependency is missing is listed with the reason instead of breaking the
+whole command line. Errors of the project's own tree (:class:`gateway.errors.GatewayError`) end
+as ``error: ...`` on stderr (or a JSON object with ``--json``) and exit status 1; usage errors
+exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .errors import GatewayError
+
+#: Verb modules, in the order ``gateway --help`` lists them.
+COMMAND_MODULES: tuple[str, ...] = (
+    "gateway.commands.db",
+    "gateway.commands.ingest",
+    "gateway.commands.adatp3",
+    "gateway.commands.missions",
+    "gateway.commands.airspaces",
+    "gateway.commands.crd",
+    "gateway.commands.plan",
+    "gateway.commands.dli",
+    "gateway.commands.upload",
+    "gateway.commands.vsm_sim",
+    "gateway.commands.record",
+    "gateway.commands.klv",
+    "gateway.commands.publish",
+    "gateway.commands.serve",
+    "gateway.commands.users",
+    "gateway.commands.audit",
+    "gateway.commands.jobs",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gateway",
+        description=(
+            "STANAG 4586 Ed. 3 CCISM gateway: ADatP-3 tasking intake, CRD mission plans, "
+            "DLI mission upload, EG0601 KLV in STANAG 4609 streams."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"gateway {__version__}")
+    parser.add_argument(
+        "--db",
+        metavar="URL",
+        default=None,
+        help="database URL (default: $GATEWAY_DB_URL, else an SQLite file under $GATEWAY_HOME)",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue  # verb not written yet
+            _register_broken(sub, name, exc)
+            continue
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            _register_broken(sub, name, exc)
+            continue
+        module.register(sub)
+    return parser
+
+
+def _register_broken(sub: argparse._SubParsersAction, name: str, exc: Exception) -> None:
+    verb = name.rsplit(".", 1)[-1].replace("_", "-")
+    reason = f"unavailable: {exc}"
+    p = sub.add_parser(verb, help=reason)
+
+    def run(args: argparse.Namespace) -> int:
+        print(f"error: 'gateway {verb}' is {reason}", file=sys.stderr)
+        return 1
+
+    p.set_defaults(func=run)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except GatewayError as exc:
+        if getattr(args, "json", False):
+            print(json.dumps(exc.to_dict()), file=sys.stderr)
+        else:
+            print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # pragma: no cover - e.g. `gateway ... | head`
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

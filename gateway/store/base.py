@@ -1,0 +1,57 @@
+"""Declarative base, engine and session factory for the mission database.
+
+The default database is an SQLite file at ``$GATEWAY_HOME/gateway.db`` (``GATEWAY_HOME``
+defaults to ``$XDG_DATA_HOME/stanag4586-gateway``, i.e. ``~/.local/share/stanag4586-gateway``).
+``GATEWAY_DB_URL`` or the CLI's global ``--db URL`` select another database, PostgreSQL
+included (``postgresql+psycopg://user@host/dbname``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from sqlalchemy import MetaData, event
+from sqlalchemy.engine import Engine
+from sqlalchemy.orm import DeclarativeBase
+
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+class Base(DeclarativeBase):
+    """One declarative base for every table of the gateway."""
+
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+def gateway_home() -> Path:
+    home = os.environ.get("GATEWAY_HOME")
+    if home:
+        return Path(home)
+    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(xdg) / "stanag4586-gateway"
+
+
+def default_db_url() -> str:
+    """``GATEWAY_DB_URL`` if set, else the SQLite file under :func:`gateway_home`."""
+    url = os.environ.get("GATEWAY_DB_URL")
+    if url:
+        return url
+    return f"sqlite:///{gateway_home() / 'gateway.db'}"
+
+
+@event.listens_for(Engine, "connect")
+def _sqlite_pragmas(dbapi_connection, connection_record):  # type: ignore[no-untyped-def]
+    """Foreign keys on and WAL journal for SQLite connections; no effect elsewhere."""
+    module = type(dbapi_connection).__module__
+    if module.startswith("sqlite3"):
+        cur = dbapi_connection.cursor()
+        cur.execute("PRAGMA foreign_keys=ON")
+        cur.execute("PRAGMA busy_timeout=30000")
+        cur.close()

@@ -1,0 +1,1 @@
+echo "demo: stages are added as the issues land"; gateway --version

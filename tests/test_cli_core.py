@@ -1,0 +1,63 @@
+"""The command line's own behaviour: --version, --help, exit statuses, error rendering."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from gateway import __version__
+from gateway.cli import COMMAND_MODULES, build_parser, main
+from gateway.errors import GatewayError, ParseError
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"gateway {__version__}"
+
+
+def test_help_lists_every_available_verb() -> None:
+    text = build_parser().format_help()
+    import importlib
+
+    for name in COMMAND_MODULES:
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError:
+            continue
+        verb = name.rsplit(".", 1)[-1].replace("_", "-")
+        assert verb in text, verb
+
+
+def test_no_command_prints_help_and_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([]) == 2
+    assert "usage: gateway" in capsys.readouterr().out
+
+
+def test_console_script_runs() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "gateway.cli", "--version"], capture_output=True, text=True
+    )
+    assert out.returncode == 0
+    assert __version__ in out.stdout
+
+
+def test_error_rendering_carries_location() -> None:
+    err = ParseError(
+        "bad field",
+        source="a.txt",
+        line=3,
+        column=7,
+        set_id="MSGID",
+        field=2,
+        rule="R1",
+        expected="A-Z",
+        got="?",
+    )
+    assert str(err) == "a.txt:3:7: [MSGID/field 2] bad field (rule R1; expected A-Z, got ?)"
+    d = err.to_dict()
+    assert d["line"] == 3 and d["rule"] == "R1" and d["error"] == "ParseError"
+    assert isinstance(err, GatewayError)
