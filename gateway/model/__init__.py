@@ -16,6 +16,7 @@ from .airspace import (
     Shape,
 )
 from .classification import UNCLASSIFIED, Classification, Level, highest
+from .conflict import Conflict, ConflictSeverity, LegRef
 from .geo import FT, KT, NM, AltitudeReference, GeoPoint, LengthUnit, VerticalLimit
 from .message import MessageHeader, MessageReference, Qualifier
 from .plan import (
@@ -75,12 +76,15 @@ __all__ = [
     "Classification",
     "CollectionRequirement",
     "CollectionTask",
+    "Conflict",
+    "ConflictSeverity",
     "ControlPoint",
     "Corridor",
     "GeoPoint",
     "Geometry",
     "IffCodes",
     "Intent",
+    "LegRef",
     "LengthUnit",
     "Level",
     "Line",
