@@ -153,3 +153,12 @@ class AirTask:
     header: MessageHeader
     missions: list[Mission] = field(default_factory=list)
     raw_sets: list[RawSet] = field(default_factory=list)
+
+
+@dataclass(slots=True, kw_only=True)
+class GenericMessage:
+    """Any other ADatP-3 message (MSGCORRCANX, SYS.RRM, RESPONSE, MISREP...): its header and
+    every set after the header, verbatim."""
+
+    header: MessageHeader
+    raw_sets: list[RawSet] = field(default_factory=list)
