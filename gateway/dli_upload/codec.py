@@ -1,0 +1,768 @@
+"""STANAG 4586 Ed. 3 DLI codec: payloads, the 16-byte wrapper, checksums and datagrams.
+
+Payload layout (seed L4376-4393): presence vector (``Unsigned n`` as printed per message), then
+the present fields in ascending field number; absent fields are not on the wire.
+
+Wrapper (seed L4213-4339, Table B1-3, Figure B1-8, Tables B1-4/B1-5), big-endian (seed L3536)::
+
+    offset 0  Sequence #          u16  "not used and shall contain -1" -> 0xFFFF (L4259-4261)
+    offset 2  Message Length      u16  bytes of Message Data (the payload), 1..528 (L4265-4266)
+    offset 4  Source ID           u32  (L4279-4281, IDs per section 1.7.6)
+    offset 8  Destination ID      u32  (L4285-4287)
+    offset 12 Message Type        u16  (L4291-4295)
+    offset 14 Message Properties  u16  bit 15 ack requested; bits 14-8 IDD version (Ed 3 = 30,
+                                       Table B1-4); bits 7-6 checksum length 00 none, 01 2 bytes,
+                                       10 4 bytes (Table B1-5); bits 5-0 reserved (L4297-4330)
+    offset 16 Message Data        payload
+    then      Optional Checksum   0, 2 or 4 bytes: byte-wise unsigned sum of the message bytes
+                                  before it (Sequence # .. last payload byte), truncated
+                                  (L4332-4339)
+
+Several wrapped messages may share one datagram, which must not exceed 548 bytes (L4268-4275).
+
+Speed: each message compiles, once per distinct presence vector, a Python function that packs
+or unpacks all present fields with one precompiled :class:`struct.Struct` (no per-field objects
+on the hot path); the functions are cached by PV value.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+from typing import TYPE_CHECKING, Any
+
+from gateway.errors import DecodeError, EncodeError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .table import FieldDef, MessageDatabase, MessageDef
+
+# --------------------------------------------------------------------------------------------
+# constants of the wrapper
+
+HEADER = struct.Struct(">HHIIHH")
+HEADER_SIZE = 16
+#: seed L4261: the sequence number "is not used and shall contain -1".
+SEQUENCE_UNUSED = 0xFFFF
+#: Table B1-4 (seed L4321-4323): STANAG 4586 Edition 3 = 30.
+IDD_VERSION_ED3 = 30
+#: seed L4266: "The length shall be any number between 1 and 528."
+MAX_MESSAGE_LENGTH = 528
+#: seed L4268-4273: 576 - 20 (IPv4) - 8 (UDP) = 548 bytes per datagram.
+MAX_DATAGRAM = 548
+ACK_BIT = 0x8000
+#: Table B1-5: checksum length code (bits 7-6) -> bytes.
+CHECKSUM_CODES = {0: 0, 1: 2, 2: 4}
+_CHECKSUM_CODE_OF = {0: 0, 2: 1, 4: 2}
+
+BROADCAST_ID = 0xFFFFFFFF  # seed L3870-3880: FF:FF:FF:FF
+NULL_ID = 0xFF000000  # FF:00:00:00
+
+#: The DLI epoch (seed L3555-3557): UTC seconds since 2000-01-01T00:00:00.
+DLI_EPOCH = datetime(2000, 1, 1, tzinfo=UTC)
+_TIME_WRAP_S = (1 << 40) / 1000.0  # the 5-byte counter rolls over in 2034 (seed L3557-3559)
+
+
+def datetime_to_dli_time(dt: datetime, *, wrap: bool = True) -> float:
+    """Seconds since 2000-01-01 UTC of an aware datetime (naive = UTC), as the codec expects.
+
+    With ``wrap`` (default) times from the 2034 roll-over on are taken modulo 2^40 ms
+    (seed L3557-3559).
+    """
+    if dt.tzinfo is None:
+        dt = dt.replace(tzinfo=UTC)
+    delta = dt - DLI_EPOCH
+    ms = (delta.days * 86_400 + delta.seconds) * 1000 + delta.microseconds // 1000
+    if wrap:
+        ms %= 1 << 40
+    return ms / 1000.0
+
+
+def dli_time_to_datetime(seconds: float, *, epoch: datetime = DLI_EPOCH) -> datetime:
+    """Aware UTC datetime of a decoded time value (``epoch`` lets a caller unwrap after 2034)."""
+    return epoch + timedelta(milliseconds=round(seconds * 1000.0))
+
+
+def checksum(data: bytes | bytearray | memoryview, length: int) -> int:
+    """The optional checksum (seed L4336-4339): unsigned byte sum truncated to 2 or 4 bytes."""
+    if length == 2:
+        return sum(data) & 0xFFFF
+    if length == 4:
+        return sum(data) & 0xFFFFFFFF
+    raise ValueError(f"checksum length must be 2 or 4, not {length}")
+
+
+def message_properties(ack: bool, version: int = IDD_VERSION_ED3, checksum_length: int = 0) -> int:
+    """The 16-bit Message Properties word (Figure B1-8)."""
+    return (
+        (ACK_BIT if ack else 0)
+        | ((version & 0x7F) << 8)
+        | (_CHECKSUM_CODE_OF[checksum_length] << 6)
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# per-message compiled codec
+
+_CACHE_LIMIT = 4096
+_SIGN24 = 0x800000
+
+
+def _wire_parts(f: FieldDef) -> str:
+    """struct codes of a field (3- and 5-byte integers are split: B+H, B+I)."""
+    t = f.type
+    if f.kind == "text":
+        return f"{f.size}s"
+    if t == "f32":
+        return "f"
+    n = f.size
+    if n == 1:
+        return "b" if f.signed else "B"
+    if n == 2:
+        return "h" if f.signed else "H"
+    if n == 4:
+        return "i" if f.signed else "I"
+    if n == 3:
+        return "BH"
+    if n == 5:
+        return "BI"
+    raise AssertionError(t)  # pragma: no cover
+
+
+def _pv_parts(n: int) -> str:
+    return {1: "B", 2: "H", 3: "BH", 4: "I", 5: "BI"}[n]
+
+
+def _cstr(b: bytes) -> str:
+    i = b.find(0)
+    if i >= 0:
+        b = b[:i]
+    return b.decode("ascii")
+
+
+class MessageCodec:
+    """Encoder/decoder of one message definition, compiled per presence-vector pattern."""
+
+    __slots__ = ("_dec", "_enc", "_key_bits", "_pv_struct", "all_bits", "defn", "pv_bytes")
+
+    def __init__(self, defn: MessageDef) -> None:
+        self.defn = defn
+        self.pv_bytes = defn.pv_bytes
+        self._key_bits = {f.key: f.bit for f in defn.fields}
+        self.all_bits = (1 << len(defn.fields)) - 1
+        self._enc: dict[int, Any] = {}
+        self._dec: dict[int, tuple[Any, int]] = {}
+        self._pv_struct = struct.Struct(">" + _pv_parts(defn.pv_bytes))
+
+    # -- public -----------------------------------------------------------------------------
+    def presence_vector(self, values: Mapping[str, Any]) -> int:
+        pv = 0
+        bits = self._key_bits
+        try:
+            for k, v in values.items():
+                if v is not None:
+                    pv |= bits[k]
+        except KeyError as exc:
+            raise EncodeError(
+                f"{self.defn.title} has no field {exc.args[0]!r}",
+                set_id=f"#{self.defn.type}",
+                field=str(exc.args[0]),
+                rule="message table",
+                expected=", ".join(self._key_bits),
+            ) from None
+        return pv
+
+    def encode(self, values: Mapping[str, Any]) -> bytes:
+        pv = 0
+        bits = self._key_bits
+        try:
+            for k, v in values.items():
+                if v is not None:
+                    pv |= bits[k]
+        except (KeyError, AttributeError):
+            pv = self.presence_vector(values)  # raises the clear error (or: not a mapping)
+        fn = self._enc.get(pv)
+        if fn is None:
+            fn = self._compile_encoder(pv)
+        try:
+            return fn(values)  # type: ignore[no-any-return]
+        except EncodeError:
+            raise
+        except (TypeError, ValueError, OverflowError, struct.error, AttributeError):
+            return self._encode_slow(values, pv, fn)
+
+    def decode(self, payload: bytes | bytearray | memoryview, base: int = 0) -> dict[str, Any]:
+        n = self.pv_bytes
+        if len(payload) < n:
+            raise DecodeError(
+                f"{self.defn.title}: payload of {len(payload)} bytes is shorter than its "
+                f"{n}-byte presence vector",
+                offset=base,
+                set_id=f"#{self.defn.type}",
+                field="presence_vector",
+                rule="seed L4376-4383",
+            )
+        pv = payload[0] if n == 1 else int.from_bytes(payload[:n], "big")
+        entry = self._dec.get(pv)
+        if entry is None:
+            entry = self._compile_decoder(pv, base)
+        fn, size = entry
+        if len(payload) != size:
+            self._length_error(pv, len(payload), base)
+        try:
+            return fn(payload)  # type: ignore[no-any-return]
+        except (UnicodeDecodeError, ValueError):
+            return self._decode_slow(payload, pv, base)
+
+    # -- compilation ------------------------------------------------------------------------
+    def _present(self, pv: int) -> list[FieldDef]:
+        return [f for f in self.defn.fields if pv & f.bit]
+
+    def _compile_encoder(self, pv: int) -> Any:
+        if len(self._enc) >= _CACHE_LIMIT:
+            self._enc.clear()
+        fields = self._present(pv)
+        fmt = ">" + _pv_parts(self.pv_bytes) + "".join(_wire_parts(f) for f in fields)
+        ns: dict[str, Any] = {
+            "_pack": struct.Struct(fmt).pack,
+            "_bad": self._range_error,
+            "round": round,
+        }
+        lines = ["def _enc(v):"]
+        args: list[str] = []
+        if self.pv_bytes == 3:
+            args += [str(pv >> 16), str(pv & 0xFFFF)]
+        elif self.pv_bytes == 5:
+            args += [str(pv >> 32), str(pv & 0xFFFFFFFF)]
+        else:
+            args.append(str(pv))
+        for i, f in enumerate(fields):
+            x = f"x{i}"
+            r = f"r{i}"
+            lines.append(f"    {x} = v[{f.key!r}]")
+            k = f.kind
+            if k == "text":
+                lines.append(f"    {r} = {x}.encode('ascii')")
+                lines.append(f"    if len({r}) >= {f.size} or 0 in {r}: _bad({f.number}, {x})")
+                args.append(r)
+                continue
+            if k == "float":
+                lines.append(f"    {r} = float({x})")
+                lines.append(f"    if {r} != {r}: _bad({f.number}, {x})")
+                args.append(r)
+                continue
+            if k in ("scaled", "bam", "time"):
+                assert f.lsb is not None and f.min is not None and f.max is not None
+                inv = 1000.0 if k == "time" else 1.0 / f.lsb
+                lines.append(f"    if not {f.min!r} <= {x} <= {f.max!r}: _bad({f.number}, {x})")
+                lines.append(f"    {r} = round({x} * {inv!r})")
+                assert f.raw_min is not None and f.raw_max is not None
+                if k == "bam" and f.max_exclusive:
+                    h = 1 << (8 * f.size - 1)
+                    lines.append(f"    if {r} >= {h}: {r} = {-h}")
+                else:
+                    lo_f = f.min / f.lsb if k != "time" else 0
+                    hi_f = f.max / f.lsb if k != "time" else f.raw_max + 1
+                    if round(hi_f) > f.raw_max:
+                        lines.append(f"    if {r} > {f.raw_max}: {r} = {f.raw_max}")
+                    if round(lo_f) < f.raw_min:
+                        lines.append(f"    if {r} < {f.raw_min}: {r} = {f.raw_min}")
+            else:  # int-like
+                lines.append(f"    {r} = {x}")
+                if f.allowed is not None and len(f.allowed) > 1:
+                    cond = " or ".join(f"{a} <= {r} <= {b}" for a, b in f.allowed)
+                    lines.append(f"    if not ({cond}): _bad({f.number}, {x})")
+                else:
+                    lines.append(
+                        f"    if not {f.raw_min} <= {r} <= {f.raw_max}: _bad({f.number}, {x})"
+                    )
+                if f.bitmask is not None:
+                    lines.append(f"    if {r} & {~f.bitmask & f.raw_max}: _bad({f.number}, {x})")
+            n = f.size
+            if n == 3:
+                if f.signed:
+                    lines.append(f"    {r} &= 0xFFFFFF")
+                args += [f"{r} >> 16", f"{r} & 0xFFFF"]
+            elif n == 5:
+                args += [f"{r} >> 32", f"{r} & 0xFFFFFFFF"]
+            else:
+                args.append(r)
+        lines.append(f"    return _pack({', '.join(args)})")
+        exec("\n".join(lines), ns)  # generated from the table only, never from input
+        fn = ns["_enc"]
+        self._enc[pv] = fn
+        return fn
+
+    def _compile_decoder(self, pv: int, base: int = 0) -> tuple[Any, int]:
+        if pv & ~self.all_bits:
+            extra = pv & ~self.all_bits
+            first = (extra & -extra).bit_length()
+            raise DecodeError(
+                f"{self.defn.title}: presence vector 0x{pv:0{2 * self.pv_bytes}X} sets bit "
+                f"{first - 1} (field {first}) but the message has {len(self.defn.fields)} fields",
+                offset=base,
+                set_id=f"#{self.defn.type}",
+                field="presence_vector",
+                rule="seed L4376-4383",
+            )
+        if len(self._dec) >= _CACHE_LIMIT:
+            self._dec.clear()
+        fields = self._present(pv)
+        parts = "".join(_wire_parts(f) for f in fields)
+        st = struct.Struct(">" + parts)
+        ns: dict[str, Any] = {"_unpack_from": st.unpack_from, "_cstr": _cstr}
+        names: list[str] = []
+        items: list[str] = []
+        for i, f in enumerate(fields):
+            a = f"a{i}"
+            if f.size in (3, 5) and f.kind not in ("text",):
+                h, lo = f"{a}h", f"{a}l"
+                names += [h, lo]
+                shift = 16 if f.size == 3 else 32
+                raw = f"({h} << {shift} | {lo})"
+                if f.size == 3 and f.signed:
+                    raw = f"(({raw} ^ {_SIGN24}) - {_SIGN24})"
+            else:
+                names.append(a)
+                raw = a
+            k = f.kind
+            if k == "text":
+                val = f"_cstr({raw})"
+            elif k == "time":
+                val = f"{raw} / 1000.0"
+            elif k in ("scaled", "bam"):
+                val = f"{raw} * {f.lsb!r}"
+            else:
+                val = raw
+            items.append(f"{f.key!r}: {val}")
+        lines = ["def _dec(b):"]
+        if names:
+            tgt = ", ".join(names) + ("," if len(names) == 1 else "")
+            lines.append(f"    {tgt} = _unpack_from(b, {self.pv_bytes})")
+        lines.append("    return {" + ", ".join(items) + "}")
+        exec("\n".join(lines), ns)  # generated from the table only, never from input
+        entry = (ns["_dec"], self.pv_bytes + st.size)
+        self._dec[pv] = entry
+        return entry
+
+    # -- errors and slow paths ----------------------------------------------------------------
+    def _range_error(self, number: int, value: Any) -> None:
+        f = self.defn.fields[number - 1]
+        raise EncodeError(
+            f"{self.defn.title}: {f.name} = {value!r} is out of range",
+            set_id=f"#{self.defn.type}",
+            field=f.key,
+            rule=f"range of {f.uid} (seed L{f.seed_line})" if f.seed_line else f"range of {f.uid}",
+            expected=f.range_text,
+            got=value,
+        )
+
+    def _encode_slow(self, values: Mapping[str, Any], pv: int, fn: Any) -> bytes:
+        """Find the field a fast encoder choked on, or convert datetimes and retry."""
+        fixed = dict(values)
+        changed = False
+        for f in self._present(pv):
+            v = fixed[f.key]
+            if f.kind == "time" and isinstance(v, datetime):
+                fixed[f.key] = datetime_to_dli_time(v)
+                changed = True
+                continue
+            self._check_one(f, v)
+        if changed:
+            try:
+                return fn(fixed)  # type: ignore[no-any-return]
+            except (TypeError, ValueError, OverflowError, struct.error, AttributeError):
+                pass
+        raise EncodeError(  # pragma: no cover - every failure is named by _check_one
+            f"{self.defn.title}: cannot encode values",
+            set_id=f"#{self.defn.type}",
+            rule="encode",
+        )
+
+    def _check_one(self, f: FieldDef, v: Any) -> None:
+        def bad(why: str) -> EncodeError:
+            return EncodeError(
+                f"{self.defn.title}: {f.name} = {v!r}: {why}",
+                set_id=f"#{self.defn.type}",
+                field=f.key,
+                rule=f"{f.uid} {f.printed_type}",
+                expected=f.range_text,
+                got=v,
+            )
+
+        if f.kind == "text":
+            if not isinstance(v, str):
+                raise bad("expected a str")
+            try:
+                b = v.encode("ascii")
+            except UnicodeEncodeError:
+                raise bad("not ASCII") from None
+            if len(b) >= f.size or 0 in b:
+                raise bad("too long or contains NUL")
+            return
+        if f.kind == "float":
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise bad("expected a number")
+            try:
+                struct.pack(">f", v)
+            except OverflowError:
+                raise bad("beyond IEEE 754 single range") from None
+            return
+        if f.kind in ("scaled", "bam", "time"):
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise bad("expected a number")
+            if not math.isfinite(v):
+                raise bad("not a finite number")
+            return
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise bad("expected an integer")
+
+    def _length_error(self, pv: int, got: int, base: int) -> None:
+        off = self.pv_bytes
+        for f in self._present(pv):
+            if off + f.size > got:
+                raise DecodeError(
+                    f"{self.defn.title}: payload of {got} bytes ends inside {f.name} "
+                    f"(presence vector 0x{pv:0{2 * self.pv_bytes}X} needs "
+                    f"{self._dec[pv][1]} bytes)",
+                    offset=base + got,
+                    set_id=f"#{self.defn.type}",
+                    field=f.key,
+                    rule="Message Length vs presence vector (seed L4265, L4376)",
+                    expected=self._dec[pv][1],
+                    got=got,
+                )
+            off += f.size
+        raise DecodeError(
+            f"{self.defn.title}: {got - off} byte(s) after the last field present in presence "
+            f"vector 0x{pv:0{2 * self.pv_bytes}X}",
+            offset=base + off,
+            set_id=f"#{self.defn.type}",
+            field="presence_vector",
+            rule="Message Length vs presence vector (seed L4265, L4376)",
+            expected=off,
+            got=got,
+        )
+
+    def _decode_slow(self, payload: bytes | bytearray | memoryview, pv: int, base: int) -> dict:
+        off = self.pv_bytes
+        for f in self._present(pv):
+            if f.kind == "text":
+                try:
+                    _cstr(bytes(payload[off : off + f.size]))
+                except UnicodeDecodeError:
+                    raise DecodeError(
+                        f"{self.defn.title}: {f.name} holds non-ASCII bytes",
+                        offset=base + off,
+                        set_id=f"#{self.defn.type}",
+                        field=f.key,
+                        rule="Character n is ASCII (seed L5427-5430)",
+                    ) from None
+            off += f.size
+        raise DecodeError(  # pragma: no cover - only text fields can fail after the length check
+            f"{self.defn.title}: cannot decode payload",
+            offset=base,
+            set_id=f"#{self.defn.type}",
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# messages and datagrams
+
+
+@dataclass(slots=True)
+class DliMessage:
+    """One wrapped DLI message: its type, engineering field values and wrapper fields.
+
+    ``checksum`` is the optional checksum length (0, 2 or 4) read from / written to Message
+    Properties; ``raw`` is the payload as on the wire (set by the decoder); ``error`` says why
+    a message decoded with ``strict=False`` carries no fields.
+    """
+
+    type: int
+    fields: dict[str, Any] = field(default_factory=dict)
+    ack_requested: bool = False
+    source_id: int = 0
+    dest_id: int = 0
+    sequence: int = SEQUENCE_UNUSED
+    version: int = IDD_VERSION_ED3
+    checksum: int = 0
+    raw: bytes = b""
+    error: str | None = None
+
+
+def _db(db: MessageDatabase | None) -> MessageDatabase:
+    if db is not None:
+        return db
+    from .table import load_database
+
+    return load_database()
+
+
+def encode_message(
+    msg: DliMessage, *, checksum: int | None = None, db: MessageDatabase | None = None
+) -> bytes:
+    """One wrapped message: 16-byte header, payload, optional checksum."""
+    database = _db(db)
+    defn = database.get(msg.type)
+    if defn is not None:
+        payload = defn.encode(msg.fields)
+    elif msg.raw and not msg.fields:
+        payload = msg.raw  # e.g. a private message (50000-65000) passed through
+    else:
+        raise EncodeError(
+            f"message type {msg.type} is not in the DLI message table",
+            set_id=f"#{msg.type}",
+            rule="message table",
+        )
+    return _wrap(msg, payload, msg.checksum if checksum is None else checksum)
+
+
+def _wrap(msg: DliMessage, payload: bytes, cs: int) -> bytes:
+    n = len(payload)
+    if not 1 <= n <= MAX_MESSAGE_LENGTH:
+        raise EncodeError(
+            f"message #{msg.type}: payload of {n} bytes",
+            set_id=f"#{msg.type}",
+            rule="Message Length 1..528 (seed L4265-4266)",
+            expected="1..528",
+            got=n,
+        )
+    code = _CHECKSUM_CODE_OF.get(cs)
+    if code is None:
+        raise EncodeError(
+            f"checksum length must be 0, 2 or 4, not {cs!r}",
+            field="checksum",
+            rule="Table B1-5",
+            got=cs,
+        )
+    try:
+        head = HEADER.pack(
+            msg.sequence,
+            n,
+            msg.source_id,
+            msg.dest_id,
+            msg.type,
+            (ACK_BIT if msg.ack_requested else 0) | ((msg.version & 0x7F) << 8) | (code << 6),
+        )
+    except struct.error as exc:
+        raise EncodeError(
+            f"message #{msg.type}: bad wrapper value ({exc})",
+            set_id=f"#{msg.type}",
+            rule="wrapper (Table B1-3)",
+        ) from None
+    if cs == 0:
+        return head + payload
+    body = head + payload
+    s = sum(body)
+    if cs == 2:
+        return body + (s & 0xFFFF).to_bytes(2, "big")
+    return body + (s & 0xFFFFFFFF).to_bytes(4, "big")
+
+
+def encode_datagram(
+    messages: Sequence[DliMessage] | DliMessage,
+    *,
+    checksum: int | None = None,
+    db: MessageDatabase | None = None,
+) -> bytes:
+    """Several messages in one datagram, each with its own wrapper and optional checksum.
+
+    ``checksum`` (0, 2 or 4) overrides each message's own ``checksum``. Raises EncodeError
+    when the datagram would exceed 548 bytes (seed L4268-4275); see :func:`pack_datagrams`.
+    """
+    if isinstance(messages, DliMessage):
+        messages = (messages,)
+    if len(messages) == 1:
+        out = encode_message(messages[0], checksum=checksum, db=db)
+    else:
+        database = _db(db)
+        out = b"".join(encode_message(m, checksum=checksum, db=database) for m in messages)
+    if len(out) > MAX_DATAGRAM:
+        raise EncodeError(
+            f"datagram of {len(out)} bytes",
+            rule="at most 548 bytes per datagram (seed L4268-4275)",
+            expected=f"<= {MAX_DATAGRAM}",
+            got=len(out),
+        )
+    return out
+
+
+def pack_datagrams(
+    messages: Iterable[DliMessage],
+    *,
+    checksum: int | None = None,
+    max_size: int = MAX_DATAGRAM,
+    db: MessageDatabase | None = None,
+) -> list[bytes]:
+    """Encode messages in order, packing as many as fit into each datagram of ``max_size``."""
+    database = _db(db)
+    out: list[bytes] = []
+    cur = bytearray()
+    for m in messages:
+        b = encode_message(m, checksum=checksum, db=database)
+        if cur and len(cur) + len(b) > max_size:
+            out.append(bytes(cur))
+            cur.clear()
+        cur += b
+    if cur:
+        out.append(bytes(cur))
+    return out
+
+
+def decode_message(
+    data: bytes | bytearray | memoryview,
+    offset: int = 0,
+    *,
+    strict: bool = True,
+    db: MessageDatabase | None = None,
+) -> tuple[DliMessage, int]:
+    """Decode the wrapped message at ``offset``; returns it and the offset after it.
+
+    Framing faults (truncated header, bad length, bad checksum, undefined checksum code)
+    always raise DecodeError. With ``strict=False`` an unknown message type or a payload that
+    does not decode yields a DliMessage with empty ``fields``, the ``raw`` payload and
+    ``error`` set, so that a caller can count it and go on with the next message.
+    """
+    total = len(data)
+    if total - offset < HEADER_SIZE:
+        raise DecodeError(
+            f"{total - offset} byte(s) left, a message wrapper needs {HEADER_SIZE}",
+            offset=offset,
+            field="wrapper",
+            rule="16-byte wrapper (Table B1-3)",
+        )
+    seq, n, src, dst, mtype, props = HEADER.unpack_from(data, offset)
+    code = (props >> 6) & 3
+    if code == 3:
+        raise DecodeError(
+            "checksum length code 11 is undefined",
+            offset=offset + 14,
+            field="message_properties",
+            rule="Table B1-5",
+            got=f"0x{props:04X}",
+        )
+    cs = CHECKSUM_CODES[code]
+    if n == 0 or n > MAX_MESSAGE_LENGTH:
+        raise DecodeError(
+            f"message length {n}",
+            offset=offset + 2,
+            field="message_length",
+            rule="Message Length 1..528 (seed L4265-4266)",
+            expected="1..528",
+            got=n,
+        )
+    start = offset + HEADER_SIZE
+    end = start + n
+    if end + cs > total:
+        raise DecodeError(
+            f"message #{mtype} says {n} payload bytes"
+            + (f" + {cs} checksum bytes" if cs else "")
+            + f" but only {total - start} remain",
+            offset=offset + 2,
+            set_id=f"#{mtype}",
+            field="message_length",
+            rule="Message Length (seed L4265)",
+            expected=n + cs,
+            got=total - start,
+        )
+    if cs:
+        want = int.from_bytes(data[end : end + cs], "big")
+        got_sum = sum(data[offset:end]) & (0xFFFF if cs == 2 else 0xFFFFFFFF)
+        if want != got_sum:
+            raise DecodeError(
+                f"message #{mtype}: bad checksum",
+                offset=end,
+                set_id=f"#{mtype}",
+                field="checksum",
+                rule="byte sum of wrapper and payload (seed L4336-4339)",
+                expected=f"0x{got_sum:0{2 * cs}X}",
+                got=f"0x{want:0{2 * cs}X}",
+            )
+    payload = bytes(data[start:end])
+    msg = DliMessage(
+        mtype,
+        {},
+        bool(props & ACK_BIT),
+        src,
+        dst,
+        seq,
+        (props >> 8) & 0x7F,
+        cs,
+        payload,
+    )
+    defn = _db(db).get(mtype)
+    if defn is None:
+        if strict:
+            raise DecodeError(
+                f"unknown message type {mtype}",
+                offset=offset + 12,
+                set_id=f"#{mtype}",
+                field="message_type",
+                rule="message table",
+                got=mtype,
+            )
+        msg.error = f"unknown message type {mtype}"
+        return msg, end + cs
+    try:
+        msg.fields = defn.codec.decode(payload, start)
+    except DecodeError as exc:
+        if strict:
+            raise
+        msg.error = str(exc)
+    return msg, end + cs
+
+
+def decode_datagram(
+    data: bytes | bytearray | memoryview,
+    *,
+    strict: bool = True,
+    db: MessageDatabase | None = None,
+) -> list[DliMessage]:
+    """Every message of a datagram, in order (see :func:`decode_message` for ``strict``).
+
+    In strict mode a datagram over 548 bytes (seed L4268-4275) is refused too.
+    """
+    total = len(data)
+    if total == 0:
+        raise DecodeError("empty datagram", offset=0, field="wrapper", rule="Table B1-3")
+    if strict and total > MAX_DATAGRAM:
+        raise DecodeError(
+            f"datagram of {total} bytes",
+            offset=MAX_DATAGRAM,
+            rule="at most 548 bytes per datagram (seed L4268-4275)",
+            expected=f"<= {MAX_DATAGRAM}",
+            got=total,
+        )
+    database = _db(db)
+    out: list[DliMessage] = []
+    off = 0
+    while off < total:
+        msg, off = decode_message(data, off, strict=strict, db=database)
+        out.append(msg)
+    return out
+
+
+__all__ = [
+    "BROADCAST_ID",
+    "DLI_EPOCH",
+    "HEADER_SIZE",
+    "IDD_VERSION_ED3",
+    "MAX_DATAGRAM",
+    "MAX_MESSAGE_LENGTH",
+    "NULL_ID",
+    "SEQUENCE_UNUSED",
+    "DliMessage",
+    "MessageCodec",
+    "checksum",
+    "datetime_to_dli_time",
+    "decode_datagram",
+    "decode_message",
+    "dli_time_to_datetime",
+    "encode_datagram",
+    "encode_message",
+    "message_properties",
+    "pack_datagrams",
+]

@@ -1,0 +1,213 @@
+"""DLI codec: golden vectors computed by hand from the seed tables, wrapper, datagrams."""
+
+from __future__ import annotations
+
+import math
+import struct
+from datetime import UTC, datetime
+
+import pytest
+
+from gateway.dli_upload.codec import (
+    DliMessage,
+    checksum,
+    datetime_to_dli_time,
+    decode_datagram,
+    decode_message,
+    dli_time_to_datetime,
+    encode_datagram,
+    message_properties,
+    pack_datagrams,
+)
+from gateway.dli_upload.table import load_database
+from gateway.errors import DecodeError, EncodeError
+
+DB = load_database()
+
+# The #13002 of ../shared/notes/dli.md section 2.7, recomputed here field by field from the
+# seed rules rather than copied: BAM I4 LSB = pi/2^31 (L3586-3590), 0.02 m (Table B1-76),
+# 0.5 m/s, time = ms since 2000-01-01 (L3555-3557), PV bit k-1 = field k (L4376-4383).
+WP_VALUES = {
+    "time_stamp": datetime_to_dli_time(datetime(2024, 1, 1, tzinfo=UTC)),
+    "waypoint_number": 1,
+    "waypoint_to_latitude_or_relative_y": math.radians(51.5),
+    "waypoint_to_longitude_or_relative_x": math.radians(-1.25),
+    "location_type": 0,
+    "waypoint_to_altitude": 150.0,
+    "waypoint_altitude_type": 3,
+    "waypoint_to_speed": 25.0,
+    "waypoint_speed_type": 1,
+    "next_waypoint": 2,
+    "turn_type": 0,
+    "optional_messages_for_waypoint": 0x01,
+    "activity_id": 0,
+}
+
+
+def _golden_13002_payload() -> bytes:
+    ms = (datetime(2024, 1, 1, tzinfo=UTC) - datetime(2000, 1, 1, tzinfo=UTC)).total_seconds()
+    ms = int(ms) * 1000
+    lat = round(math.radians(51.5) / (math.pi / 2**31))
+    lon = round(math.radians(-1.25) / (math.pi / 2**31))
+    pv = sum(1 << (k - 1) for k in (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 14, 15, 16))
+    return (
+        pv.to_bytes(3, "big")
+        + ms.to_bytes(5, "big")
+        + (1).to_bytes(2, "big")
+        + lat.to_bytes(4, "big", signed=True)
+        + lon.to_bytes(4, "big", signed=True)
+        + b"\x00"
+        + (7500).to_bytes(3, "big", signed=True)  # 150 m / 0.02
+        + b"\x03"
+        + (50).to_bytes(2, "big")  # 25 m/s / 0.5
+        + b"\x01"
+        + (2).to_bytes(2, "big")
+        + b"\x00"
+        + b"\x01"
+        + (0).to_bytes(3, "big")
+    )
+
+
+def test_golden_13002_payload() -> None:
+    golden = _golden_13002_payload()
+    assert golden[:3] == bytes.fromhex("00E3FF")
+    assert golden[3:8] == bytes.fromhex("B057824800")
+    assert golden[10:18] == bytes.fromhex("249F49F5FF1C71C7")
+    m = DB.by_type(13002)
+    assert m.encode(WP_VALUES) == golden
+    back = m.decode(golden)
+    assert set(back) == set(WP_VALUES)
+    assert back["waypoint_to_altitude"] == pytest.approx(150.0)
+    assert math.degrees(back["waypoint_to_latitude_or_relative_y"]) == pytest.approx(51.5, abs=1e-7)
+
+
+def test_golden_13002_datagram_with_ack_and_checksum() -> None:
+    payload = _golden_13002_payload()
+    # Table B1-3: seq 0xFFFF (L4261), length, src, dst, type 13002, props: ack bit 15,
+    # version 30 in bits 14-8 (Table B1-4), checksum code 01 in bits 7-6 (Table B1-5).
+    head = struct.pack(">HHIIHH", 0xFFFF, len(payload), 0x1B200001, 0x1B000001, 13002, 0x9E40)
+    body = head + payload
+    golden = body + (sum(body) % 65536).to_bytes(2, "big")
+    assert golden[-2:] == bytes.fromhex("0CFB")  # the value of notes/dli.md section 2.7
+    msg = DliMessage(13002, WP_VALUES, ack_requested=True, source_id=0x1B200001, dest_id=0x1B000001)
+    assert encode_datagram([msg], checksum=2) == golden
+    (back,) = decode_datagram(golden)
+    assert back.type == 13002
+    assert back.ack_requested is True
+    assert (back.source_id, back.dest_id) == (0x1B200001, 0x1B000001)
+    assert back.version == 30 and back.checksum == 2 and back.sequence == 0xFFFF
+    assert back.fields["next_waypoint"] == 2
+    assert back.raw == payload
+
+
+def test_message_properties_bits() -> None:
+    assert message_properties(False) == 0x1E00
+    assert message_properties(True) == 0x9E00
+    assert message_properties(False, checksum_length=2) == 0x1E40
+    assert message_properties(False, checksum_length=4) == 0x1E80
+    assert message_properties(True, 30, 2) == 0x9E40
+
+
+def test_checksum_4_bytes_and_bad_checksum() -> None:
+    msg = DliMessage(16002, {"time_stamp": 1.5})
+    data = encode_datagram(msg, checksum=4)
+    assert len(data) == 16 + 6 + 4
+    assert int.from_bytes(data[-4:], "big") == sum(data[:-4])
+    assert checksum(data[:-4], 4) == sum(data[:-4])
+    assert decode_datagram(data)[0].fields == {"time_stamp": 1.5}
+    bad = data[:-1] + bytes([(data[-1] + 1) % 256])
+    with pytest.raises(DecodeError) as ei:
+        decode_datagram(bad)
+    assert ei.value.field == "checksum"
+    assert ei.value.offset == 22
+
+
+def test_several_messages_in_one_datagram() -> None:
+    msgs = [
+        DliMessage(13000, {"mission_id": "M1", "mission_plan_mode": 2}, checksum=2),
+        DliMessage(14000, {"mission_id": "M1", "status": 1, "percent_complete": 100}),
+        DliMessage(17000, {"original_message_time_stamp": 12.345, "original_message_type": 13000}),
+    ]
+    data = encode_datagram(msgs)
+    back = decode_datagram(data)
+    assert [m.type for m in back] == [13000, 14000, 17000]
+    assert back[0].checksum == 2 and back[1].checksum == 0
+    assert back[0].fields == {"mission_id": "M1", "mission_plan_mode": 2}
+    assert back[1].fields["percent_complete"] == 100
+    assert back[2].fields["original_message_time_stamp"] == 12.345
+    # walking by hand: 16 + len + checksum
+    n0 = int.from_bytes(data[2:4], "big")
+    assert int.from_bytes(data[16 + n0 + 2 + 12 : 16 + n0 + 2 + 14], "big") == 14000
+    m, off = decode_message(data, 0)
+    assert off == 16 + n0 + 2 and m.type == 13000
+
+
+def test_wire_order_follows_field_numbers_14000() -> None:
+    # Table B1-81: Mission ID (0900.06) is F#2, Status (0900.04) F#3 (seed L9222-9226)
+    p = DB.by_type(14000).encode({"mission_id": "AB", "status": 2})
+    assert p == bytes([0b110]) + b"AB" + bytes(18) + b"\x02"
+
+
+def test_time_helpers() -> None:
+    t = datetime(2024, 1, 1, tzinfo=UTC)
+    assert datetime_to_dli_time(t) == 757382400.0
+    assert dli_time_to_datetime(757382400.0) == t
+    p = DB.by_type(16002).encode({"time_stamp": t})  # datetimes are accepted too
+    assert p[1:] == bytes.fromhex("B057824800")
+
+
+def test_out_of_range_names_message_field_range() -> None:
+    m = DB.by_type(13002)
+    with pytest.raises(EncodeError) as ei:
+        m.encode({"waypoint_number": 0})  # 1 <= x <= 65535 (seed L8671)
+    e = ei.value
+    assert e.field == "waypoint_number"
+    assert "13002" in str(e) and "1 <= x <= 65535" in str(e)
+    with pytest.raises(EncodeError, match="waypoint_to_altitude"):
+        m.encode({"waypoint_to_altitude": 100_000.5})
+    with pytest.raises(EncodeError, match="location_type"):
+        m.encode({"location_type": 2})
+    with pytest.raises(EncodeError, match="no field"):
+        m.encode({"lattitude": 1.0})
+    with pytest.raises(EncodeError, match="integer"):
+        m.encode({"waypoint_number": 1.5})
+    with pytest.raises(EncodeError, match="number"):
+        m.encode({"waypoint_to_speed": "fast"})
+    with pytest.raises(EncodeError, match="mission_id"):
+        DB.by_type(13000).encode({"mission_id": "x" * 20})  # 19 characters + NUL max
+
+
+def test_absent_and_none_fields_are_off_the_wire() -> None:
+    m = DB.by_type(13000)
+    assert m.encode({}) == b"\x00"
+    assert m.encode({"mission_id": None, "mission_plan_mode": 3}) == b"\x04\x03"
+
+
+def test_decode_errors_carry_offset_and_field() -> None:
+    m = DB.by_type(13002)
+    p = m.encode(WP_VALUES)
+    with pytest.raises(DecodeError) as ei:
+        m.decode(p[:-1])
+    assert ei.value.field == "activity_id"
+    with pytest.raises(DecodeError) as ei:
+        m.decode(b"\x01\x00\x00")  # bit 16 set: #13002 has 16 fields
+    assert ei.value.field == "presence_vector"
+    data = encode_datagram(DliMessage(13002, WP_VALUES))
+    with pytest.raises(DecodeError) as ei:
+        decode_datagram(data[:-3])
+    assert ei.value.field == "message_length"
+    unknown = data[:12] + (50001).to_bytes(2, "big") + data[14:]
+    with pytest.raises(DecodeError, match="unknown message type"):
+        decode_datagram(unknown)
+    (lenient,) = decode_datagram(unknown, strict=False)
+    assert lenient.error and lenient.fields == {} and lenient.raw == p
+
+
+def test_pack_datagrams_respects_548() -> None:
+    msgs = [DliMessage(13002, dict(WP_VALUES, waypoint_number=i)) for i in range(1, 60)]
+    grams = pack_datagrams(msgs, checksum=2)
+    assert all(len(g) <= 548 for g in grams)
+    back = [m for g in grams for m in decode_datagram(g)]
+    assert [m.fields["waypoint_number"] for m in back] == list(range(1, 60))
+    with pytest.raises(EncodeError, match="548"):
+        encode_datagram(msgs)
