@@ -1,0 +1,618 @@
+"""Repositories of the mission database. Every function takes a :class:`Session`; the caller
+owns the transaction (``with Session(engine) as s, s.begin(): ...``).
+
+Writes are bulk: one ``executemany`` INSERT per table and message (``session.execute(insert(
+Row), rows)``), never one ORM flush per row, so a 10,000-mission ATO is stored in seconds.
+Reads come back as domain model objects (:mod:`gateway.model`), converted in
+:mod:`gateway.store.convert`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import and_, exists, func, insert, or_, select, update
+from sqlalchemy.orm import Session, selectinload
+
+from gateway.model import (
+    AirspaceControlOrder,
+    AirTask,
+    AirTaskingOrder,
+    MessageHeader,
+    MessageReference,
+    Mission,
+    RawSet,
+)
+from gateway.model.airspace import Airspace
+
+from . import convert
+from .airspaces import AirspacePeriodRow, AirspaceRow, ControlPointRow
+from .messages import (
+    CURRENT_STATUSES,
+    MessageReferenceRow,
+    MessageRow,
+    RawSetRow,
+    RejectionRow,
+)
+from .tasking import (
+    AircraftRow,
+    MissionLocationRow,
+    MissionRow,
+    RoutePointRow,
+    TargetRow,
+    TaskingUnitRow,
+)
+
+#: Qualifiers that amend or replace the message with the same identifier, originator, serial.
+AMENDING_QUALIFIERS: frozenset[str] = frozenset({"CHG", "UPD", "AMP"})
+
+
+def now_utc() -> datetime:
+    return datetime.now(UTC)
+
+
+def sha256_text(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
+
+
+# --------------------------------------------------------------------------- records
+
+
+@dataclass(slots=True, kw_only=True)
+class MessageRecord:
+    """A stored message as the repository reports it (header in model form)."""
+
+    id: int
+    kind: str
+    status: str
+    header: MessageHeader
+    sha256: str
+    source: str | None
+    start_line: int | None
+    received_at: datetime
+    warnings: list[Any] = field(default_factory=list)
+    supersedes_id: int | None = None
+    superseded_by_id: int | None = None
+    corrects_id: int | None = None
+    referenced_message_ids: list[int | None] = field(default_factory=list)
+    mission_count: int = 0
+    airspace_count: int = 0
+    raw_text: str | None = None
+    area: str | None = None
+    area_serial: str | None = None
+    datum: str | None = None
+    general_text: list[tuple[str, str]] = field(default_factory=list)
+    raw_sets: list[RawSet] = field(default_factory=list)
+
+
+@dataclass(slots=True, kw_only=True)
+class MissionRecord:
+    """A mission with where it is stored: its message and the message's status."""
+
+    message_id: int
+    mission_id: int
+    status: str
+    mission: Mission
+
+
+@dataclass(slots=True, kw_only=True)
+class AirspaceRecord:
+    message_id: int
+    airspace_id: int
+    status: str
+    airspace: Airspace
+
+
+# --------------------------------------------------------------------------- writes
+
+
+def message_kind(decoded: object) -> str:
+    if isinstance(decoded, AirTaskingOrder):
+        return "ato"
+    if isinstance(decoded, AirspaceControlOrder):
+        return "aco"
+    if isinstance(decoded, AirTask):
+        return "airtask"
+    return "generic"
+
+
+def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+    if rows:
+        session.execute(insert(table), rows)
+
+
+def _ids(session: Session, table: Any, message_id: int) -> list[int]:
+    return list(
+        session.execute(
+            select(table.id).where(table.message_id == message_id).order_by(table.seq)
+        ).scalars()
+    )
+
+
+def save_message(
+    session: Session,
+    decoded: object,
+    *,
+    raw_text: str,
+    sha256: str | None = None,
+    source: str | None = None,
+    start_line: int | None = None,
+    warnings: Iterable[Any] = (),
+    received_at: datetime | None = None,
+    status: str = "stored",
+) -> MessageRow:
+    """Store one decoded message (``decoded.header`` a :class:`MessageHeader`; ATO, AIRTASK and
+    FRAGO missions, ACO airspaces and raw sets when the object has them) with its raw text.
+
+    Raises :class:`sqlalchemy.exc.IntegrityError` when a message with the same SHA-256 is
+    already stored (the caller reports it as a duplicate).
+    """
+    header: MessageHeader = decoded.header  # type: ignore[attr-defined]
+    cols = convert.header_columns(header)
+    row = MessageRow(
+        sha256=sha256 or sha256_text(raw_text),
+        source=source,
+        start_line=start_line,
+        raw_text=raw_text,
+        size_bytes=len(raw_text.encode("utf-8", "surrogatepass")),
+        kind=message_kind(decoded),
+        received_at=received_at or now_utc(),
+        status=status,
+        warnings=list(warnings),
+        area=getattr(decoded, "area", None),
+        area_serial=getattr(decoded, "aco_serial", None),
+        datum=getattr(decoded, "datum", None),
+        general_text=[list(p) for p in getattr(decoded, "general_text", None) or []] or None,
+        **cols,
+    )
+    session.add(row)
+    session.flush()  # the id; a duplicate SHA-256 fails here
+    mid = row.id
+
+    _bulk(session, MessageReferenceRow, convert.reference_rows(mid, header.references))
+    _bulk(
+        session,
+        RawSetRow,
+        convert.raw_set_rows(mid, list(getattr(decoded, "raw_sets", None) or [])),
+    )
+    missions: list[Mission] = list(getattr(decoded, "missions", None) or [])
+    if missions:
+        _save_missions(session, mid, missions)
+    spaces: list[Airspace] = list(getattr(decoded, "airspaces", None) or [])
+    if spaces:
+        _save_airspaces(session, mid, spaces)
+    return row
+
+
+def _save_missions(session: Session, mid: int, missions: list[Mission]) -> None:
+    unit_seq: dict[tuple[Any, ...], int] = {}
+    for m in missions:
+        key = convert.unit_key(m)
+        if key not in unit_seq and any(v is not None for v in key):
+            unit_seq[key] = len(unit_seq)
+    _bulk(session, TaskingUnitRow, [convert.unit_row(mid, s, k) for k, s in unit_seq.items()])
+    unit_ids = _ids(session, TaskingUnitRow, mid) if unit_seq else []
+    rows = []
+    for i, m in enumerate(missions):
+        s = unit_seq.get(convert.unit_key(m))
+        rows.append(convert.mission_row(mid, unit_ids[s] if s is not None else None, i, m))
+    _bulk(session, MissionRow, rows)
+    ids = _ids(session, MissionRow, mid)
+    aircraft: list[dict[str, Any]] = []
+    locations: list[dict[str, Any]] = []
+    targets: list[dict[str, Any]] = []
+    route: list[dict[str, Any]] = []
+    raw: list[dict[str, Any]] = []
+    for mission_id, m in zip(ids, missions, strict=True):
+        aircraft += convert.aircraft_rows(mission_id, m.aircraft)
+        locations += convert.location_rows(mission_id, m.locations)
+        targets += convert.target_rows(mission_id, m.targets)
+        route += convert.route_rows(mission_id, m.route)
+        raw += convert.raw_set_rows(mid, m.raw_sets, mission_id=mission_id)
+    _bulk(session, AircraftRow, aircraft)
+    _bulk(session, MissionLocationRow, locations)
+    _bulk(session, TargetRow, targets)
+    _bulk(session, RoutePointRow, route)
+    _bulk(session, RawSetRow, raw)
+
+
+def _save_airspaces(session: Session, mid: int, spaces: list[Airspace]) -> None:
+    _bulk(session, AirspaceRow, [convert.airspace_row(mid, i, a) for i, a in enumerate(spaces)])
+    ids = _ids(session, AirspaceRow, mid)
+    periods: list[dict[str, Any]] = []
+    points: list[dict[str, Any]] = []
+    raw: list[dict[str, Any]] = []
+    for airspace_id, a in zip(ids, spaces, strict=True):
+        periods += convert.period_rows(airspace_id, a.periods)
+        points += convert.control_point_rows(airspace_id, a.control_points)
+        raw += convert.raw_set_rows(mid, a.raw_sets, airspace_id=airspace_id)
+    _bulk(session, AirspacePeriodRow, periods)
+    _bulk(session, ControlPointRow, points)
+    _bulk(session, RawSetRow, raw)
+
+
+def record_rejection(
+    session: Session,
+    *,
+    raw_text: str,
+    errors: Sequence[dict[str, Any]],
+    source: str | None = None,
+    start_line: int | None = None,
+    sha256: str | None = None,
+    size_bytes: int | None = None,
+    truncated: bool = False,
+    header: MessageHeader | None = None,
+    received_at: datetime | None = None,
+) -> RejectionRow:
+    """Keep input that was not taken, with its errors (``GatewayError.to_dict()`` objects)."""
+    row = RejectionRow(
+        received_at=received_at or now_utc(),
+        source=source,
+        start_line=start_line,
+        sha256=sha256 or sha256_text(raw_text),
+        raw_text=raw_text,
+        truncated=truncated,
+        size_bytes=size_bytes
+        if size_bytes is not None
+        else len(raw_text.encode("utf-8", "surrogatepass")),
+        identifier=header.identifier if header else None,
+        originator=header.originator if header else None,
+        serial=header.serial if header else None,
+        errors=list(errors),
+    )
+    session.add(row)
+    session.flush()
+    return row
+
+
+def find_by_sha256(session: Session, sha256: str) -> MessageRow | None:
+    return session.execute(select(MessageRow).where(MessageRow.sha256 == sha256)).scalar()
+
+
+def _lock(stmt: Any, session: Session) -> Any:
+    if session.get_bind().dialect.name == "postgresql":
+        return stmt.with_for_update()
+    return stmt
+
+
+def _current_versions(
+    session: Session, identifier: str, originator: str, serial: str | None, exclude: int
+) -> list[MessageRow]:
+    stmt = select(MessageRow).where(
+        MessageRow.identifier == identifier,
+        MessageRow.originator == originator,
+        MessageRow.serial.is_(None) if serial is None else MessageRow.serial == serial,
+        MessageRow.status.in_(CURRENT_STATUSES),
+        MessageRow.id != exclude,
+    )
+    return list(session.execute(_lock(stmt.order_by(MessageRow.id), session)).scalars())
+
+
+def supersede_previous(session: Session, row: MessageRow) -> MessageRow | None:
+    """For a CHG / UPD / AMP message: mark the earlier version(s) in force with the same
+    identifier, originator and serial superseded, and this one ``amended``; return the
+    version it replaced (None when there was none, the message then stays ``stored``).
+
+    A qualified message older than the version in force (a lower qualifier serial of the
+    same qualifier) is itself marked superseded by that version.
+    """
+    previous = _current_versions(session, row.identifier, row.originator, row.serial, row.id)
+    if not previous:
+        return None
+    latest = previous[-1]
+    if (
+        latest.qualifier in AMENDING_QUALIFIERS
+        and latest.qualifier == row.qualifier
+        and latest.qualifier_serial is not None
+        and row.qualifier_serial is not None
+        and latest.qualifier_serial > row.qualifier_serial
+    ):
+        row.status = "superseded"
+        row.superseded_by_id = latest.id
+        row.status_changed_at = now_utc()
+        row.warnings = [
+            *row.warnings,
+            {
+                "message": f"arrived after {latest.qualifier}/{latest.qualifier_serial} "
+                f"(message {latest.id}); stored as superseded",
+                "rule": "amendments apply in qualifier-serial order",
+            },
+        ]
+        row.supersedes_id = None
+        session.flush()
+        return latest
+    t = now_utc()
+    for p in previous:
+        p.status = "superseded"
+        p.superseded_by_id = row.id
+        p.status_changed_at = t
+    row.status = "amended"
+    row.supersedes_id = latest.id
+    session.flush()
+    return latest
+
+
+def find_referenced(session: Session, ref: MessageReference) -> MessageRow | None:
+    """The newest stored message a REF points at (type, originator and serial when given)."""
+    if not ref.message_type or not ref.originator:
+        return None
+    stmt = select(MessageRow).where(
+        MessageRow.identifier == ref.message_type.upper(),
+        MessageRow.originator == ref.originator,
+    )
+    if ref.serial:
+        stmt = stmt.where(MessageRow.serial == ref.serial)
+    current = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
+    found = session.execute(current.order_by(MessageRow.id.desc()).limit(1)).scalar()
+    if found is None:
+        found = session.execute(stmt.order_by(MessageRow.id.desc()).limit(1)).scalar()
+    return found
+
+
+def cancel_message(session: Session, target: MessageRow, by: MessageRow) -> None:
+    """MSGCORRCANX cancels ``target`` (seed L18498: "used to cancel a message(s)")."""
+    target.status = "cancelled"
+    target.status_changed_at = now_utc()
+    by.corrects_id = target.id
+    session.flush()
+
+
+def correct_message(session: Session, target: MessageRow, by: MessageRow) -> None:
+    """MSGCORRCANX corrects ``target`` (seed L18498-L18500): the target stays in force, marked
+    ``amended``, and the correction points at it."""
+    if target.status in CURRENT_STATUSES:
+        target.status = "amended"
+        target.status_changed_at = now_utc()
+    by.corrects_id = target.id
+    session.flush()
+
+
+def resolve_references(session: Session, row: MessageRow) -> int:
+    """Link this message's REF sets to the messages they name, and earlier messages' dangling
+    REFs to this one (an ATO received before its ACO). Returns the number of links made."""
+    made = 0
+    refs = session.execute(
+        select(MessageReferenceRow).where(MessageReferenceRow.message_id == row.id)
+    ).scalars()
+    for r in refs:
+        target = find_referenced(session, convert.reference_from_row(r))
+        if target is not None and target.id != row.id:
+            r.referenced_message_id = target.id
+            made += 1
+    cond = [
+        MessageReferenceRow.referenced_message_id.is_(None),
+        MessageReferenceRow.message_id != row.id,
+        func.upper(MessageReferenceRow.message_type) == row.identifier,
+        MessageReferenceRow.originator == row.originator,
+    ]
+    serial_ok = or_(MessageReferenceRow.serial.is_(None), MessageReferenceRow.serial == row.serial)
+    res = session.execute(
+        update(MessageReferenceRow)
+        .where(*cond, serial_ok)
+        .values(referenced_message_id=row.id)
+        .execution_options(synchronize_session=False)
+    )
+    made += int(getattr(res, "rowcount", 0) or 0)
+    session.flush()
+    return made
+
+
+# --------------------------------------------------------------------------- reads
+
+
+def _message_record(session: Session, row: MessageRow, *, with_text: bool) -> MessageRecord:
+    n_missions = session.execute(
+        select(func.count()).select_from(MissionRow).where(MissionRow.message_id == row.id)
+    ).scalar_one()
+    n_spaces = session.execute(
+        select(func.count()).select_from(AirspaceRow).where(AirspaceRow.message_id == row.id)
+    ).scalar_one()
+    return MessageRecord(
+        id=row.id,
+        kind=row.kind,
+        status=row.status,
+        header=convert.header_from_row(row),
+        sha256=row.sha256,
+        source=row.source,
+        start_line=row.start_line,
+        received_at=row.received_at,
+        warnings=list(row.warnings or []),
+        supersedes_id=row.supersedes_id,
+        superseded_by_id=row.superseded_by_id,
+        corrects_id=row.corrects_id,
+        referenced_message_ids=[r.referenced_message_id for r in row.references],
+        mission_count=int(n_missions),
+        airspace_count=int(n_spaces),
+        raw_text=row.raw_text if with_text else None,
+        area=row.area,
+        area_serial=row.area_serial,
+        datum=row.datum,
+        general_text=[(str(a), str(b)) for a, b in (row.general_text or [])],
+        raw_sets=[convert.raw_set_from_row(r) for r in row.raw_sets] if with_text else [],
+    )
+
+
+def get_message(
+    session: Session, message_id: int, *, with_text: bool = True
+) -> MessageRecord | None:
+    """One stored message by database id (raw text and raw sets included by default)."""
+    row = session.get(MessageRow, message_id)
+    if row is None:
+        return None
+    return _message_record(session, row, with_text=with_text)
+
+
+def list_messages(
+    session: Session,
+    *,
+    identifier: str | None = None,
+    status: str | None = None,
+    limit: int | None = None,
+) -> list[MessageRecord]:
+    stmt = select(MessageRow).options(selectinload(MessageRow.references))
+    if identifier:
+        stmt = stmt.where(MessageRow.identifier == identifier.upper())
+    if status:
+        stmt = stmt.where(MessageRow.status == status)
+    stmt = stmt.order_by(MessageRow.id)
+    if limit:
+        stmt = stmt.limit(limit)
+    rows = session.execute(stmt).scalars().all()
+    return [_message_record(session, r, with_text=False) for r in rows]
+
+
+def list_rejections(session: Session, *, limit: int | None = None) -> list[RejectionRow]:
+    stmt = select(RejectionRow).order_by(RejectionRow.id)
+    if limit:
+        stmt = stmt.limit(limit)
+    return list(session.execute(stmt).scalars())
+
+
+_MISSION_LOAD = (
+    selectinload(MissionRow.unit_row),
+    selectinload(MissionRow.aircraft),
+    selectinload(MissionRow.locations),
+    selectinload(MissionRow.targets),
+    selectinload(MissionRow.route),
+    selectinload(MissionRow.raw_sets),
+)
+
+
+def list_mission_records(
+    session: Session,
+    *,
+    mission_number: str | None = None,
+    message_id: int | None = None,
+    include_superseded: bool = False,
+    limit: int | None = None,
+) -> list[MissionRecord]:
+    """Missions with their message id and status; by default only those of messages in force,
+    in order of message then mission."""
+    stmt = (
+        select(MissionRow, MessageRow.status)
+        .join(MessageRow, MessageRow.id == MissionRow.message_id)
+        .options(*_MISSION_LOAD)
+    )
+    if not include_superseded:
+        stmt = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
+    if mission_number is not None:
+        stmt = stmt.where(MissionRow.mission_number == mission_number)
+    if message_id is not None:
+        stmt = stmt.where(MissionRow.message_id == message_id)
+    stmt = stmt.order_by(MissionRow.message_id, MissionRow.seq)
+    if limit:
+        stmt = stmt.limit(limit)
+    return [
+        MissionRecord(
+            message_id=m.message_id,
+            mission_id=m.id,
+            status=status,
+            mission=convert.mission_from_row(m),
+        )
+        for m, status in session.execute(stmt).all()
+    ]
+
+
+def list_missions(session: Session, **filters: Any) -> list[Mission]:
+    """Missions as model objects (filters as :func:`list_mission_records`)."""
+    return [r.mission for r in list_mission_records(session, **filters)]
+
+
+def get_mission_record(
+    session: Session, mission_number: str, *, message_id: int | None = None
+) -> MissionRecord | None:
+    """The current version of a mission: from the newest message in force that holds it."""
+    stmt = (
+        select(MissionRow, MessageRow.status)
+        .join(MessageRow, MessageRow.id == MissionRow.message_id)
+        .where(MissionRow.mission_number == mission_number)
+        .where(MessageRow.status.in_(CURRENT_STATUSES))
+        .options(*_MISSION_LOAD)
+        .order_by(MessageRow.id.desc(), MissionRow.seq)
+        .limit(1)
+    )
+    if message_id is not None:
+        stmt = stmt.where(MissionRow.message_id == message_id)
+    found = session.execute(stmt).first()
+    if found is None:
+        return None
+    m, status = found
+    return MissionRecord(
+        message_id=m.message_id, mission_id=m.id, status=status, mission=convert.mission_from_row(m)
+    )
+
+
+def get_mission(session: Session, mission_number: str) -> Mission | None:
+    """The current (non-superseded, non-cancelled) version of a mission, or None."""
+    rec = get_mission_record(session, mission_number)
+    return rec.mission if rec is not None else None
+
+
+def list_airspace_records(
+    session: Session,
+    *,
+    active_at: datetime | None = None,
+    message_id: int | None = None,
+    name: str | None = None,
+    usage: str | None = None,
+    include_superseded: bool = False,
+) -> list[AirspaceRecord]:
+    """Airspaces with their message id; by default only those of messages in force.
+
+    ``active_at``: only airspaces with an activation period holding that instant (start <= t
+    <= end, an open end counting as until further notice); an airspace without periods of its
+    own is active during its ACO's PERIOD (or always when neither gives a time).
+    """
+    stmt = (
+        select(AirspaceRow, MessageRow.status)
+        .join(MessageRow, MessageRow.id == AirspaceRow.message_id)
+        .options(
+            selectinload(AirspaceRow.periods),
+            selectinload(AirspaceRow.control_points),
+            selectinload(AirspaceRow.raw_sets),
+        )
+    )
+    if not include_superseded:
+        stmt = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
+    if message_id is not None:
+        stmt = stmt.where(AirspaceRow.message_id == message_id)
+    if name is not None:
+        stmt = stmt.where(AirspaceRow.name == name)
+    if active_at is not None:
+        from gateway.model import utc
+
+        t = utc(active_at)
+        P = AirspacePeriodRow
+        own = P.airspace_id == AirspaceRow.id
+        in_period = exists(select(P.id).where(own, P.start <= t, or_(P.end.is_(None), P.end >= t)))
+        no_period = ~exists(select(P.id).where(own))
+        msg_covers = and_(
+            or_(MessageRow.period_start.is_(None), MessageRow.period_start <= t),
+            or_(MessageRow.period_end.is_(None), MessageRow.period_end >= t),
+        )
+        stmt = stmt.where(or_(in_period, and_(no_period, msg_covers)))
+    stmt = stmt.order_by(AirspaceRow.message_id, AirspaceRow.seq)
+    out = [
+        AirspaceRecord(
+            message_id=a.message_id,
+            airspace_id=a.id,
+            status=status,
+            airspace=convert.airspace_from_row(a),
+        )
+        for a, status in session.execute(stmt).all()
+    ]
+    if usage is not None:
+        out = [r for r in out if r.airspace.admits(usage)]
+    return out
+
+
+def list_airspaces(
+    session: Session, *, active_at: datetime | None = None, **filters: Any
+) -> list[Airspace]:
+    """Airspaces of the messages in force as model objects; ``active_at`` as
+    :func:`list_airspace_records`."""
+    return [r.airspace for r in list_airspace_records(session, active_at=active_at, **filters)]
