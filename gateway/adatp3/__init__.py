@@ -4,5 +4,7 @@ Public names are re-exported here; implementations live in the modules beside th
 """
 
 from ._syntax import Field, Message, Set, SetKind, Warning_
+from .parser import parse, split_messages
 
 __all__ = ["Field", "Message", "Set", "SetKind", "Warning_"]
+__all__ += ["parse", "split_messages"]

@@ -100,6 +100,8 @@ class Message:
     sets: list[Set] = field(default_factory=list)
     envelope: list[str] = field(default_factory=list)
     source: str | None = None
+    #: envelope trailer lines after the last set (``BT``, ``NNNN``, ...); added by the grammar
+    trailer: list[str] = field(default_factory=list)
     text: str = ""
     warnings: list[Warning_] = field(default_factory=list)
 

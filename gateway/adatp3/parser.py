@@ -1,0 +1,578 @@
+"""The ADatP-3 message text grammar: text in, :class:`~gateway.adatp3.Message` out.
+
+``parse`` reads one message (sets, fields and their source positions); ``split_messages``
+cuts a file that holds several messages into one text per message. The grammar is written up
+in docs/adatp3_grammar.md; the rule identifiers (``ADATP3-...``) used in warnings and errors
+are listed there. Where a rule comes from the standard the seed line is cited (STANAG 4586
+Ed. 3, Annex B Appendix 2: the ADatP-3 messages are Build 11 messages, seed L17371-L17372);
+the grammar itself is not in the seed and follows /work/shared/notes/adatp3.md section 1.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_right
+
+from gateway.errors import LimitError, ParseError
+
+from ._lex import BLANK, HEADER_STARTS, SET, SET_OPEN, TRAILER_LINES, scan, set_start
+from ._syntax import Field, Message, Set, SetKind, Warning_
+
+#: Sets whose content is free text (may hold ``/`` and ``:``; runs up to the closing ``//``).
+FREE_TEXT_SETS: frozenset[str] = frozenset({"AMPN", "NARR", "RMKS", "GENTEXT", "HEADING"})
+
+#: Free-text sets that carry one heading field before the text (``GENTEXT/<heading>/<text>//``).
+HEADED_FREE_TEXT_SETS: frozenset[str] = frozenset({"GENTEXT"})
+
+#: Line length a generator must respect; longer lines are accepted on input with a warning.
+MAX_LINE = 69
+
+DEFAULT_MAX_BYTES = 4_000_000
+
+# Rule identifiers of the grammar (documented in docs/adatp3_grammar.md).
+R_SIZE = "ADATP3-SIZE"
+R_ENCODING = "ADATP3-ENCODING"
+R_EMPTY = "ADATP3-EMPTY"
+R_LINE_LENGTH = "ADATP3-LINE-LENGTH"
+R_BLANK_LINE = "ADATP3-BLANK-LINE"
+R_STRAY = "ADATP3-STRAY-TEXT"
+R_SET_END = "ADATP3-SET-END"
+R_WRAP = "ADATP3-WRAP-MID-FIELD"
+R_CHARSET = "ADATP3-CHARSET"
+R_COLUMNAR = "ADATP3-COLUMNAR-LAYOUT"
+R_MULTI = "ADATP3-MULTI-MESSAGE"
+R_INDENT = "ADATP3-SET-INDENT"
+
+
+class _Sink:
+    """Collects grammar warnings, or raises the first one as a ParseError in strict mode."""
+
+    __slots__ = ("source", "strict", "warnings")
+
+    def __init__(self, source: str | None, strict: bool) -> None:
+        self.source = source
+        self.strict = strict
+        self.warnings: list[Warning_] = []
+
+    def __call__(
+        self,
+        message: str,
+        rule: str,
+        line: int | None,
+        column: int | None = None,
+        set_id: str | None = None,
+        field: int | None = None,
+    ) -> None:
+        if self.strict:
+            raise ParseError(
+                message,
+                source=self.source,
+                line=line,
+                column=column,
+                set_id=set_id,
+                field=field,
+                rule=rule,
+            )
+        self.warnings.append(
+            Warning_(
+                message=message, rule=rule, line=line, column=column, set_id=set_id, field=field
+            )
+        )
+
+
+def _field(text: str, line: int, column: int) -> Field:
+    """One field: ``KEY:value`` when the part before the first ``:`` is a descriptor (upper-case
+    letters and digits, starting with a letter), else a plain value."""
+    c = text.find(":")
+    if c > 0:
+        key = text[:c]
+        if key.isalnum() and key.isascii() and key.isupper() and key[0].isalpha():
+            return Field(
+                text=text, value=text[c + 1 :].strip(), descriptor=key, line=line, column=column
+            )
+    return Field(text=text, value=text.strip(), line=line, column=column)
+
+
+def _to_text(data: str | bytes, source: str | None) -> str:
+    if isinstance(data, str):
+        return data
+    if isinstance(data, bytes | bytearray | memoryview):
+        try:
+            return bytes(data).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ParseError(
+                "input is not UTF-8 text",
+                source=source,
+                offset=exc.start,
+                rule=R_ENCODING,
+            ) from None
+    raise ParseError(
+        f"input must be text, got {type(data).__name__}", source=source, rule=R_ENCODING
+    )
+
+
+def _check_size(text: str, max_bytes: int, source: str | None) -> None:
+    n = len(text)
+    if n > max_bytes or (n * 4 > max_bytes and not text.isascii()):
+        size = len(text.encode("utf-8", "surrogatepass"))
+        if size > max_bytes:
+            raise LimitError(
+                f"message of {size} bytes is over the limit of {max_bytes} bytes",
+                source=source,
+                rule=R_SIZE,
+                expected=f"<= {max_bytes} bytes",
+                got=size,
+            )
+
+
+def _lines(text: str) -> list[str]:
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
+
+
+def _envelope_end(lines: list[str]) -> int:
+    """Index of the first set line when the lines before it form a transmission envelope (the
+    first set is EXER, OPER or MSGID and no line before it starts a set); else 0."""
+    for idx, line in enumerate(lines):
+        if set_start(line) is not None:
+            return idx if line.lstrip().startswith(HEADER_STARTS) else 0
+    return 0
+
+
+def parse(
+    text: str | bytes,
+    *,
+    source: str | None = None,
+    strict: bool = False,
+    max_bytes: int = DEFAULT_MAX_BYTES,
+) -> Message:
+    """Parse one ADatP-3 message.
+
+    ``text`` may use LF or CRLF line ends and may start with a transmission envelope (kept in
+    :attr:`Message.envelope`) and end with trailer lines such as ``BT`` (kept in
+    :attr:`Message.trailer`). Bytes are decoded as UTF-8.
+
+    Lenient mode (the default) accepts what real producers send and records each departure
+    from the grammar as a :class:`Warning_` on ``Message.warnings``: lines over 69 characters,
+    blank lines, stray text, a missing ``//``, a linear set wrapped inside a field, characters
+    outside the printable ASCII repertoire, a columnar set not laid out in columns, a second
+    MSGID. ``strict=True`` raises the first of them as a :class:`ParseError` instead.
+
+    Raises only:
+
+    * :class:`gateway.errors.LimitError` when the text is over ``max_bytes`` bytes (UTF-8);
+    * :class:`gateway.errors.ParseError` when the input is not text, holds no set at all, or
+      (strict mode) breaks a grammar rule.
+
+    Catalogue rules (set order, mandatory sets, field codes) are checked by
+    :func:`gateway.adatp3.validate.validate`, which raises
+    :class:`gateway.errors.ValidationError`.
+    """
+    text = _to_text(text, source)
+    _check_size(text, max_bytes, source)
+    lines = _lines(text)
+    warn = _Sink(source, strict)
+    env_end = _envelope_end(lines)
+    envelope = [ln.rstrip() for ln in lines[:env_end] if ln.strip()]
+    chunks = scan(lines, env_end)
+
+    sets: list[Set] = []
+    append = sets.append
+    blanks: list[int] = []
+    stray: list[int] = []
+    msgid_seen = False
+    free_sets = FREE_TEXT_SETS
+    for kind, a, b in chunks:
+        if kind == SET and a == b:
+            line = lines[a]
+            if len(line) > MAX_LINE:
+                warn(
+                    f"line of {len(line)} characters is longer than {MAX_LINE}",
+                    R_LINE_LENGTH,
+                    a + 1,
+                    MAX_LINE + 1,
+                )
+            if not (line.isascii() and line.isprintable()):
+                _charset(warn, line, a + 1)
+            if blanks or stray:
+                _flush_gap(warn, lines, blanks, stray)
+            k = line.find("/")
+            sid = line[:k]
+            first = sid[:1]
+            if first in (" ", "\t") or first.isdigit() or sid in free_sets:
+                s = _build(lines, a, b, True, warn)
+            else:
+                # hot path: one linear set on one line
+                end = len(line) - 2 if line[-1] == "/" else len(line.rstrip()) - 2
+                lineno = a + 1
+                fields: list[Field] = []
+                if end > k + 1:
+                    col = k + 2
+                    add = fields.append
+                    for p in line[k + 1 : end].split("/"):
+                        if ":" in p:
+                            add(_field(p, lineno, col))
+                        else:
+                            add(Field(text=p, value=p.strip(), line=lineno, column=col))
+                        col += len(p) + 1
+                s = Set(set_id=sid, fields=fields, line=lineno, end_line=lineno, text=line)
+        elif kind in (SET, SET_OPEN):
+            if blanks or stray:
+                _flush_gap(warn, lines, blanks, stray)
+            for idx in range(a, b + 1):
+                ln = lines[idx]
+                if len(ln) > MAX_LINE:
+                    warn(
+                        f"line of {len(ln)} characters is longer than {MAX_LINE}",
+                        R_LINE_LENGTH,
+                        idx + 1,
+                        MAX_LINE + 1,
+                    )
+                if not (ln.isascii() and ln.isprintable()):
+                    _charset(warn, ln, idx + 1)
+            s = _build(lines, a, b, kind == SET, warn)
+        elif kind == BLANK:
+            blanks.append(a)
+            continue
+        else:
+            stray.append(a)
+            continue
+        if s.set_id == "MSGID":
+            if msgid_seen:
+                warn(
+                    "a second MSGID: the text holds more than one message (use split_messages)",
+                    R_MULTI,
+                    s.line,
+                    s.column,
+                    "MSGID",
+                )
+            msgid_seen = True
+        append(s)
+
+    trailer: list[str] = []
+    if stray:
+        trailer = [lines[i].rstrip() for i in stray]
+        if not sets:
+            first_line = stray[0] + 1
+            raise ParseError(
+                "no ADatP-3 set found (a set is SETID/field/.../field//)",
+                source=source,
+                line=first_line,
+                column=1,
+                rule=R_EMPTY,
+            )
+        for i in stray:
+            if lines[i].strip() not in TRAILER_LINES:
+                warn(
+                    "text after the last set is not a set",
+                    R_STRAY,
+                    i + 1,
+                    1,
+                )
+    if not sets:
+        raise ParseError(
+            "no ADatP-3 set found (a set is SETID/field/.../field//)",
+            source=source,
+            line=env_end + 1 if lines else None,
+            column=1 if lines else None,
+            rule=R_EMPTY,
+        )
+    return Message(
+        sets=sets,
+        envelope=envelope,
+        source=source,
+        text=text,
+        warnings=warn.warnings,
+        trailer=trailer,
+    )
+
+
+def _charset(warn: _Sink, line: str, lineno: int) -> None:
+    for col, ch in enumerate(line, 1):  # only runs on a line already known to be bad
+        if not (ch.isascii() and ch.isprintable()):
+            warn(
+                f"character {ch!r} is outside the printable ASCII repertoire",
+                R_CHARSET,
+                lineno,
+                col,
+            )
+            return
+
+
+def _flush_gap(warn: _Sink, lines: list[str], blanks: list[int], stray: list[int]) -> None:
+    for i in blanks:
+        warn("blank line between sets", R_BLANK_LINE, i + 1, 1)
+    for i in stray:
+        warn(
+            f"text outside any set: {lines[i].strip()[:40]!r} (a set starts with SETID/)",
+            R_STRAY,
+            i + 1,
+            1,
+        )
+    blanks.clear()
+    stray.clear()
+
+
+def _build(lines: list[str], a: int, b: int, closed: bool, warn: _Sink) -> Set:
+    """Build the set on ``lines[a..b]`` (any kind, any number of lines)."""
+    first = lines[a]
+    indent = len(first) - len(first.lstrip())
+    lineno = a + 1
+    sid = set_start(first)
+    assert sid is not None  # the scanner only gives set chunks that start a set
+    if indent:
+        warn("set identifier is indented", R_INDENT, lineno, 1, sid)
+    raw = "\n".join(lines[a : b + 1])
+    if sid in FREE_TEXT_SETS:
+        return _free_text(sid, lines, a, b, indent, closed, raw, warn)
+    if sid[0].isdigit():
+        rest = first[indent + len(sid) :].strip()
+        if rest in ("", "/", "//"):
+            return _columnar(sid, lines, a, b, indent, closed, raw, warn)
+        warn(
+            "columnar set (identifier starts with a digit) laid out as a linear set",
+            R_COLUMNAR,
+            lineno,
+            indent + 1,
+            sid,
+        )
+        s = _linear(sid, lines, a, b, indent, closed, raw, warn)
+        s.kind = SetKind.COLUMNAR
+        return s
+    return _linear(sid, lines, a, b, indent, closed, raw, warn)
+
+
+def _linear(
+    sid: str,
+    lines: list[str],
+    a: int,
+    b: int,
+    indent: int,
+    closed: bool,
+    raw: str,
+    warn: _Sink,
+) -> Set:
+    # Join the lines: each line break is deleted together with the indentation that follows
+    # it (notes/adatp3.md 1.3). A break that falls inside a field (the line does not end in
+    # "/") is joined with one space when either side had blanks there, else with nothing.
+    pieces: list[str] = []
+    offs: list[int] = []  # offset in the joined text where each piece starts
+    locs: list[tuple[int, int]] = []  # (line, column) of each piece start
+    pos = 0
+    for idx in range(a, b + 1):
+        ln = lines[idx]
+        if idx == a:
+            piece = ln[indent:].rstrip()
+            col0 = indent + 1
+        else:
+            if not ln or ln.isspace():
+                warn("blank line inside a set", R_BLANK_LINE, idx + 1, 1, sid)
+                continue
+            stripped = ln.lstrip()
+            col0 = len(ln) - len(stripped) + 1
+            piece = stripped.rstrip()
+            prev = pieces[-1] if pieces else ""
+            if prev and not prev.endswith("/"):
+                warn(
+                    "set wrapped inside a field (a linear set should break after '/')",
+                    R_WRAP,
+                    idx + 1,
+                    col0,
+                    sid,
+                )
+                if col0 > 1 or lines[idx - 1][-1:].isspace():
+                    pieces.append(" ")
+                    offs.append(pos)
+                    locs.append((idx + 1, max(col0 - 1, 1)))
+                    pos += 1
+        pieces.append(piece)
+        offs.append(pos)
+        locs.append((idx + 1, col0))
+        pos += len(piece)
+    joined = "".join(pieces)
+    if closed:
+        body_end = len(joined) - 2
+    else:
+        warn(
+            "set has no end-of-set marker '//'",
+            R_SET_END,
+            b + 1,
+            len(lines[b]) + 1,
+            sid,
+        )
+        body_end = len(joined)
+    start = len(sid) + 1
+    fields: list[Field] = []
+    if body_end > start:
+        single = len(pieces) == 1
+        p0 = start
+        for part in joined[start:body_end].split("/"):
+            if single:
+                ln_no, col = a + 1, indent + 1 + p0
+            else:
+                k = bisect_right(offs, p0) - 1
+                ln_no, c0 = locs[k]
+                col = c0 + (p0 - offs[k])
+            fields.append(_field(part, ln_no, col))
+            p0 += len(part) + 1
+    return Set(
+        set_id=sid,
+        kind=SetKind.LINEAR,
+        fields=fields,
+        line=a + 1,
+        column=indent + 1,
+        end_line=b + 1,
+        text=raw,
+    )
+
+
+def _free_text(
+    sid: str,
+    lines: list[str],
+    a: int,
+    b: int,
+    indent: int,
+    closed: bool,
+    raw: str,
+    warn: _Sink,
+) -> Set:
+    body = raw[indent + len(sid) + 1 :]
+    if closed:
+        body = body.rstrip()
+        body = body[:-2]
+    else:
+        warn("set has no end-of-set marker '//'", R_SET_END, b + 1, len(lines[b]) + 1, sid)
+    lineno = a + 1
+    col = indent + len(sid) + 2
+    fields: list[Field] = []
+    text = body
+    if sid in HEADED_FREE_TEXT_SETS:
+        cut = body.find("/")
+        nl = body.find("\n")
+        if cut >= 0 and (nl < 0 or cut < nl):
+            heading, text = body[:cut], body[cut + 1 :]
+        else:
+            heading, text = body, ""
+        fields.append(Field(text=heading, value=heading.strip(), line=lineno, column=col))
+        if cut >= 0:
+            col += len(heading) + 1
+            if text:
+                fields.append(Field(text=text, value=text.strip(), line=lineno, column=col))
+    elif text:
+        fields.append(Field(text=text, value=text.strip(), line=lineno, column=col))
+    return Set(
+        set_id=sid,
+        kind=SetKind.FREE_TEXT,
+        fields=fields,
+        free_text=text,
+        line=lineno,
+        column=indent + 1,
+        end_line=b + 1,
+        text=raw,
+    )
+
+
+def _columnar(
+    sid: str,
+    lines: list[str],
+    a: int,
+    b: int,
+    indent: int,
+    closed: bool,
+    raw: str,
+    warn: _Sink,
+) -> Set:
+    heading: list[str] = []
+    rows: list[list[Field]] = []
+    got_heading = False
+    ended = lines[a].rstrip().endswith("//")
+    for idx in range(a + 1, b + 1):
+        ln = lines[idx]
+        if not ln or ln.isspace():
+            warn("blank line inside a columnar set", R_BLANK_LINE, idx + 1, 1, sid)
+            continue
+        body = ln.rstrip()
+        if body.endswith("//"):
+            body = body[:-2]
+        elif body.endswith("/"):
+            body = body[:-1]
+        lead = len(body) - len(body.lstrip())
+        if body[lead : lead + 1] == "/":
+            lead += 1
+        else:
+            warn("columnar row does not start with '/'", R_COLUMNAR, idx + 1, lead + 1, sid)
+        parts = body[lead:].split("/")
+        if not got_heading:
+            heading = [p.strip() for p in parts]
+            got_heading = True
+            continue
+        col = lead + 1
+        row: list[Field] = []
+        for p in parts:
+            row.append(_field(p, idx + 1, col))
+            col += len(p) + 1
+        rows.append(row)
+    if not closed and not ended:
+        warn("set has no end-of-set marker '//'", R_SET_END, b + 1, len(lines[b]) + 1, sid)
+    if not got_heading and not ended:
+        warn("columnar set without a heading row", R_COLUMNAR, a + 1, indent + 1, sid)
+    return Set(
+        set_id=sid,
+        kind=SetKind.COLUMNAR,
+        heading=heading,
+        rows=rows,
+        line=a + 1,
+        column=indent + 1,
+        end_line=b + 1,
+        text=raw,
+    )
+
+
+def split_messages(text: str | bytes, *, source: str | None = None) -> list[tuple[int, str]]:
+    """Cut a text holding one or more messages into ``(start_line, message_text)`` pairs.
+
+    A new message starts at an ``EXER``, ``OPER`` or ``MSGID`` set once the current message has
+    had its MSGID. The lines between two messages are shared out this way: blank lines and
+    envelope trailer lines (``BT``, ``NNNN``) right after the last set go with the message
+    before; everything from the first other line on (the next message's transmission envelope)
+    goes with the message after. Line ends come back as LF; ``start_line`` is 1-based and
+    points at the first non-blank line of the message in ``text``.
+    Raises :class:`ParseError` only when bytes are not UTF-8.
+    """
+    text = _to_text(text, source)
+    lines = _lines(text)
+    n = len(lines)
+    bounds: list[list[int]] = []  # [start, end] line indexes
+    start = 0
+    last_end = -1
+    have_msgid = False
+    for kind, a, b in scan(lines):
+        if kind not in (SET, SET_OPEN):
+            continue
+        sid = set_start(lines[a])
+        if sid in ("EXER", "OPER", "MSGID") and have_msgid:
+            cut = last_end + 1
+            while cut < a and (not lines[cut].strip() or lines[cut].strip() in TRAILER_LINES):
+                cut += 1
+            # keep the blank lines before the next envelope out of both messages
+            prev_end = cut - 1
+            bounds.append([start, prev_end])
+            start = cut
+            have_msgid = False
+        if sid == "MSGID":
+            have_msgid = True
+        last_end = b
+    bounds.append([start, n - 1])
+    out: list[tuple[int, str]] = []
+    for s, e in bounds:
+        while s <= e and not lines[s].strip():
+            s += 1
+        while e >= s and not lines[e].strip():
+            e -= 1
+        if s > e:
+            continue
+        out.append((s + 1, "\n".join(lines[s : e + 1]) + "\n"))
+    return out
