@@ -1,0 +1,415 @@
+"""Four-dimensional airspace deconfliction of a mission plan against the ACO's airspaces.
+
+STANAG 4586 expects the mission plan to go to "higher levels of the command and control
+structure for deconfliction and approval" (seed L16712-L16717, L16944-L16946) and the UCS to
+take "the constraints on the route" from the ACO (seed L16764-L16765). :func:`check_plan` does
+that check locally, in four dimensions:
+
+1. **Horizontal.** Each leg (the flight between two consecutive waypoints, or to the waypoint
+   named by ``next_waypoint``) is a geodesic densified every ``step_m`` and projected into a
+   local azimuthal-equidistant frame centred on the plan; each loiter is its pattern's ground
+   footprint. Airspaces are built geodesically (:mod:`gateway.planning.geometry`) and indexed
+   in a shapely ``STRtree``; the candidate pairs come from one vectorised tree query, and the
+   pieces of each leg inside each airspace from one vectorised intersection.
+2. **Vertical.** The altitude along a leg is linear in distance between its waypoints'
+   altitudes; airspace bands come from EFFLEVEL (lower/upper :class:`VerticalLimit`) through a
+   :class:`~gateway.planning.geometry.VerticalFrame` (FL as pressure altitude ~ MSL under ISA,
+   AGL over an assumed terrain elevation). The part of each inside piece whose altitude lies in
+   the band is solved exactly.
+3. **Time.** Along a leg whose end waypoints both have arrival times, time is linear in
+   distance (constant ground speed), the leg starting when the loiter at its first waypoint
+   ends. A leg with an unknown time at either end is taken to be flown at any time of the
+   plan window (first to last known time); a plan without any time is checked against every
+   activation of every airspace. Airspace activity comes from APERIOD
+   (:mod:`gateway.planning.periods`); the inside-and-in-band piece is cut to each active span.
+4. **Usage.** An airspace whose ``USE:`` lists ``uav_usage`` (for example a ROZ with
+   ``USE:UAV``) admits the vehicle: its conflicts are ``admitted``, not ``blocking``. Line ACMs
+   without width give ``advisory`` crossings.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from gateway.model import (
+    Airspace,
+    Conflict,
+    ConflictSeverity,
+    GeoPoint,
+    LegRef,
+    MissionPlan,
+    Waypoint,
+)
+
+from .geometry import (
+    DEFAULT_STEP_M,
+    LocalProjection,
+    VerticalFrame,
+    airspace_shape,
+    geodesic_path,
+    loiter_footprint,
+)
+from .periods import active_spans
+
+_EPS = 1e-9
+
+
+@dataclass(slots=True)
+class PlanLeg:
+    """One leg of a plan, ready for the check (projected geometry, MSL altitudes, epochs)."""
+
+    ref: LegRef
+    geometry: BaseGeometry
+    alt_a: float
+    alt_b: float
+    t_a: float  # epoch seconds leaving the first waypoint, nan if unknown
+    t_b: float  # epoch seconds at the second waypoint, nan if unknown
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def timed(self) -> bool:
+        return not (math.isnan(self.t_a) or math.isnan(self.t_b))
+
+
+@dataclass(slots=True)
+class DeconflictionReport:
+    conflicts: list[Conflict]
+    legs: int
+    airspaces: int
+    skipped: list[tuple[str, str]]  # (airspace name, why it was not checked)
+    plan_start: datetime | None
+    plan_end: datetime | None
+
+    @property
+    def blocking(self) -> list[Conflict]:
+        return [c for c in self.conflicts if c.blocking]
+
+
+def _epoch(dt: datetime | None) -> float:
+    if dt is None:
+        return math.nan
+    if dt.tzinfo is None:
+        dt = dt.replace(tzinfo=UTC)
+    return dt.timestamp()
+
+
+def _dt(t: float | None) -> datetime | None:
+    if t is None or math.isnan(t) or math.isinf(t):
+        return None
+    return datetime.fromtimestamp(t, UTC)
+
+
+def _loiter_end(wp: Waypoint, arrival: float) -> float:
+    if wp.loiter is not None and wp.loiter.duration_s and not math.isnan(arrival):
+        return arrival + float(wp.loiter.duration_s)
+    return arrival
+
+
+def plan_legs(
+    plan: MissionPlan,
+    proj: LocalProjection,
+    *,
+    frame: VerticalFrame | None = None,
+    step_m: float = DEFAULT_STEP_M,
+    default_loiter_radius_m: float = 500.0,
+) -> tuple[list[PlanLeg], float, float]:
+    """The legs and loiters of ``plan`` and the plan window (epoch seconds, nan if untimed)."""
+    frame = frame or VerticalFrame()
+    by_number: dict[int, tuple[str, Waypoint]] = {}
+    for r in plan.routes:
+        for wp in r.waypoints:
+            by_number.setdefault(wp.number, (r.route_id, wp))
+    times = []
+    for wp in plan.waypoints():
+        t = _epoch(wp.arrival_time)
+        if not math.isnan(t):
+            times.append(t)
+            times.append(_loiter_end(wp, t))
+    p0 = min(times) if times else math.nan
+    p1 = max(times) if times else math.nan
+
+    legs: list[PlanLeg] = []
+    seen: set[tuple[int, int]] = set()
+    for r in plan.routes:
+        wps = r.waypoints
+        for i, wp in enumerate(wps):
+            alt_a, note_a = frame.waypoint(wp)
+            t_arr = _epoch(wp.arrival_time)
+            if wp.loiter is not None:
+                t_end = _loiter_end(wp, t_arr)
+                if t_end == t_arr and not math.isnan(t_arr):  # indefinite: until next arrival
+                    nxt = wps[i + 1] if i + 1 < len(wps) else None
+                    t_end = _epoch(nxt.arrival_time) if nxt is not None else p1
+                geom = loiter_footprint(
+                    wp, wp.loiter, proj, default_radius_m=default_loiter_radius_m
+                )
+                legs.append(
+                    PlanLeg(
+                        LegRef(
+                            route_id=r.route_id,
+                            from_waypoint=wp.number,
+                            to_waypoint=wp.number,
+                            kind="loiter",
+                        ),
+                        geom,
+                        alt_a,
+                        alt_a,
+                        t_arr,
+                        t_end,
+                        [note_a] if note_a else [],
+                    )
+                )
+            nxt_wp: Waypoint | None = None
+            if wp.next_waypoint is not None:
+                if wp.next_waypoint != 0 and wp.next_waypoint in by_number:
+                    nxt_wp = by_number[wp.next_waypoint][1]
+            elif i + 1 < len(wps):
+                nxt_wp = wps[i + 1]
+            if nxt_wp is None or (wp.number, nxt_wp.number) in seen:
+                continue
+            seen.add((wp.number, nxt_wp.number))
+            alt_b, note_b = frame.waypoint(nxt_wp)
+            lon, lat = geodesic_path([wp.position, nxt_wp.position], step_m=step_m)
+            x, y = proj.fwd(lon, lat)
+            if len(x) < 2:
+                x, y = np.repeat(x, 2), np.repeat(y, 2)
+            geom = shapely.LineString(np.column_stack([x, y]))
+            legs.append(
+                PlanLeg(
+                    LegRef(route_id=r.route_id, from_waypoint=wp.number, to_waypoint=nxt_wp.number),
+                    geom,
+                    alt_a,
+                    alt_b,
+                    _loiter_end(wp, t_arr),
+                    _epoch(nxt_wp.arrival_time),
+                    list(dict.fromkeys(n for n in (note_a, note_b) if n)),
+                )
+            )
+    return legs, p0, p1
+
+
+def _merge_intervals(iv: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    iv.sort()
+    out: list[tuple[float, float]] = []
+    for a, b in iv:
+        if out and a <= out[-1][1] + 1e-6:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
+    return out
+
+
+def check_plan(
+    plan: MissionPlan,
+    airspaces: Iterable[Airspace],
+    *,
+    uav_usage: str = "UAV",
+    frame: VerticalFrame | None = None,
+    step_m: float = DEFAULT_STEP_M,
+    buffer_m: float = 0.0,
+) -> list[Conflict]:
+    """Every conflict of ``plan`` with ``airspaces`` (see the module docstring)."""
+    return deconflict(
+        plan, airspaces, uav_usage=uav_usage, frame=frame, step_m=step_m, buffer_m=buffer_m
+    ).conflicts
+
+
+def deconflict(
+    plan: MissionPlan,
+    airspaces: Iterable[Airspace],
+    *,
+    uav_usage: str = "UAV",
+    frame: VerticalFrame | None = None,
+    step_m: float = DEFAULT_STEP_M,
+    buffer_m: float = 0.0,
+    proj: LocalProjection | None = None,
+) -> DeconflictionReport:
+    """:func:`check_plan` with the counts, the skipped airspaces and the plan window."""
+    frame = frame or VerticalFrame()
+    spaces = list(airspaces)
+    wps = plan.waypoints()
+    if proj is None:
+        proj = LocalProjection.around([w.position for w in wps])
+    legs, p0, p1 = plan_legs(plan, proj, frame=frame, step_m=step_m)
+
+    skipped: list[tuple[str, str]] = []
+    kept: list[Airspace] = []
+    geoms: list[BaseGeometry] = []
+    areal: list[bool] = []
+    lo_m: list[float] = []
+    hi_m: list[float] = []
+    vnotes: list[list[str]] = []
+    for a in spaces:
+        if a.status and a.status.upper() == "DELETE":
+            skipped.append((a.name, "ACM status DELETE"))
+            continue
+        shape = airspace_shape(a, proj, step_m=step_m, buffer_m=buffer_m)
+        if shape.geometry is None:
+            skipped.append((a.name, shape.reason or "no extent"))
+            continue
+        lo, hi, notes = frame.band(a)
+        kept.append(a)
+        geoms.append(shape.geometry)
+        areal.append(shape.areal)
+        lo_m.append(lo)
+        hi_m.append(hi)
+        vnotes.append(notes)
+    report = DeconflictionReport([], len(legs), len(kept), skipped, _dt(p0), _dt(p1))
+    if not legs or not kept:
+        return report
+
+    air_geoms = np.array(geoms, dtype=object)
+    air_lo = np.array(lo_m)
+    air_hi = np.array(hi_m)
+    leg_geoms = np.array([leg.geometry for leg in legs], dtype=object)
+    leg_lo = np.array([min(leg.alt_a, leg.alt_b) for leg in legs])
+    leg_hi = np.array([max(leg.alt_a, leg.alt_b) for leg in legs])
+    is_line = np.array([leg.ref.kind == "leg" for leg in legs])
+
+    tree = shapely.STRtree(air_geoms)
+    li, ai = tree.query(leg_geoms, predicate="intersects")
+    keep = (leg_hi[li] >= air_lo[ai]) & (leg_lo[li] <= air_hi[ai])
+    li, ai = li[keep], ai[keep]
+    if li.size == 0:
+        return report
+
+    # Pieces of each line leg inside each candidate airspace, as fractions of the leg.
+    intervals: dict[int, list[tuple[float, float]]] = {}
+    line_pairs = np.nonzero(is_line[li])[0]
+    if line_pairs.size:
+        inter = shapely.intersection(leg_geoms[li[line_pairs]], air_geoms[ai[line_pairs]])
+        parts, pidx = shapely.get_parts(inter, return_index=True)
+        coords, cidx = shapely.get_coordinates(parts, return_index=True)
+        if coords.size:
+            owner = pidx[cidx]  # index into line_pairs
+            fr = shapely.line_locate_point(
+                leg_geoms[li[line_pairs[owner]]], shapely.points(coords), normalized=True
+            )
+            fr = np.nan_to_num(fr, nan=0.0)
+            n_parts = len(parts)
+            f0 = np.full(n_parts, np.inf)
+            f1 = np.full(n_parts, -np.inf)
+            np.minimum.at(f0, cidx, fr)
+            np.maximum.at(f1, cidx, fr)
+            for part, (a, b) in enumerate(zip(f0, f1, strict=True)):
+                if a > b:
+                    continue
+                intervals.setdefault(int(line_pairs[pidx[part]]), []).append((a, b))
+    for k in np.nonzero(~is_line[li])[0]:
+        intervals[int(k)] = [(0.0, 1.0)]
+
+    conflicts = report.conflicts
+    for k in sorted(intervals):
+        leg = legs[int(li[k])]
+        j = int(ai[k])
+        air = kept[j]
+        admitted = air.admits(uav_usage)
+        if admitted:
+            severity = ConflictSeverity.ADMITTED
+        elif not areal[j]:
+            severity = ConflictSeverity.ADVISORY
+        else:
+            severity = ConflictSeverity.BLOCKING
+        lo, hi = float(air_lo[j]), float(air_hi[j])
+        da = leg.alt_b - leg.alt_a
+        for f0_, f1_ in _merge_intervals(intervals[k]):
+            # the part of [f0, f1] whose altitude lies within [lo, hi]
+            if abs(da) < _EPS:
+                if not (lo - _EPS <= leg.alt_a <= hi + _EPS):
+                    continue
+                g0, g1 = f0_, f1_
+            else:
+                fa, fb = (lo - leg.alt_a) / da, (hi - leg.alt_a) / da
+                g0, g1 = max(f0_, min(fa, fb)), min(f1_, max(fa, fb))
+                if g0 > g1 + _EPS:
+                    continue
+            notes = list(dict.fromkeys([*leg.notes, *vnotes[j]]))
+            if leg.timed:
+                dt = leg.t_b - leg.t_a
+                ts, te = leg.t_a + g0 * dt, leg.t_a + g1 * dt
+                spans, tnotes = active_spans(air, _dt(ts), _dt(te))
+                for s, e in spans:
+                    s_ = ts if s is None else s.timestamp()
+                    e_ = te if e is None else e.timestamp()
+                    if dt > 0:
+                        h0 = min(max((s_ - leg.t_a) / dt, g0), g1)
+                        h1 = min(max((e_ - leg.t_a) / dt, g0), g1)
+                    else:
+                        h0, h1 = g0, g1
+                    conflicts.append(
+                        _conflict(
+                            leg, air, h0, h1, s_, e_, admitted, severity, notes + tnotes, proj
+                        )
+                    )
+            else:
+                q0 = None if math.isnan(p0) else _dt(p0)
+                q1 = None if math.isnan(p1) else _dt(p1)
+                spans, tnotes = active_spans(air, q0, q1)
+                extra = (
+                    ["leg has no times: the plan window is used"]
+                    if q0 is not None
+                    else ["plan has no times: every activation counts"]
+                )
+                for s, e in spans:
+                    conflicts.append(
+                        _conflict(
+                            leg,
+                            air,
+                            g0,
+                            g1,
+                            s.timestamp() if s is not None else math.nan,
+                            e.timestamp() if e is not None else math.nan,
+                            admitted,
+                            severity,
+                            notes + tnotes + extra,
+                            proj,
+                        )
+                    )
+    return report
+
+
+def _point_at(leg: PlanLeg, f: float, proj: LocalProjection) -> GeoPoint | None:
+    if leg.ref.kind != "leg":
+        return None
+    p = shapely.line_interpolate_point(leg.geometry, f, normalized=True)
+    lon, lat = proj.inv(np.array([p.x]), np.array([p.y]))
+    return GeoPoint(lat=round(float(lat[0]), 7), lon=round(float(lon[0]), 7))
+
+
+def _conflict(
+    leg: PlanLeg,
+    air: Airspace,
+    h0: float,
+    h1: float,
+    ts: float,
+    te: float,
+    admitted: bool,
+    severity: ConflictSeverity,
+    notes: Sequence[str],
+    proj: LocalProjection,
+) -> Conflict:
+    a0 = leg.alt_a + h0 * (leg.alt_b - leg.alt_a)
+    a1 = leg.alt_a + h1 * (leg.alt_b - leg.alt_a)
+    return Conflict(
+        leg=leg.ref,
+        airspace_name=air.name,
+        airspace_type=air.acm_type,
+        airspace_shape=str(air.shape),
+        usages=list(air.usages),
+        time_start=_dt(ts),
+        time_end=_dt(te),
+        lower_m=round(min(a0, a1), 3),
+        upper_m=round(max(a0, a1), 3),
+        usage_admits_uav=admitted,
+        severity=severity,
+        entry=_point_at(leg, h0, proj),
+        exit=_point_at(leg, h1, proj),
+        notes=list(dict.fromkeys(notes)),
+    )
