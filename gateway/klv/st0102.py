@@ -1,0 +1,360 @@
+"""MISB ST 0102 Security Metadata Local Set: ST 0601 tag 48 (notes/klv.md §1.7).
+
+Inside ST 0601 the set is bare (no key, no checksum): ``<tag> <BER length> <value>`` items with
+one-byte tags. Items (ST 0102.12):
+
+==  ==============================================  ================================
+ 1  Security Classification                         uint8: 1 U, 2 R, 3 C, 4 S, 5 TS
+ 2  Classifying Country and Releasing Instructions  uint8 enum (0x0E GENC 3-letter)
+    Country Coding Method
+ 3  Classifying Country                             string, ``//`` + code (``//USA``)
+ 4  SCI/SHI Information                             string
+ 5  Caveats                                         string
+ 6  Releasing Instructions                          string, codes separated by spaces
+ 7  Classified By / 8 Derived From / 9 Reason       strings
+10  Declassification Date                           string YYYYMMDD
+11  Classification and Marking System               string
+12  Object Country Coding Method                    uint8 enum
+13  Object Country Codes                            UTF-16 (big-endian) string
+14  Classification Comments                         string
+15-18 UMIDs (removed in 0102.12)                    bytes, carried
+19  Stream ID                                       uint8
+20  Transport Stream ID                             uint16
+21  Item Designator ID                              16 bytes
+22  Version                                         uint16 (12 for ST 0102.12)
+23/24 coding method version dates                   strings YYYY-MM-DD
+==  ==============================================  ================================
+
+:func:`classification_to_security` and :func:`security_to_classification` convert to and from
+:class:`gateway.model.Classification` (decisions in docs/decisions.md, "KLV (ST 0601) codec").
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from gateway.errors import DecodeError, EncodeError
+from gateway.model.classification import Classification, Level
+
+from ._ber import SECURITY_LS_KEY, decode_ber_length, decode_ber_oid, encode_ber_length
+
+
+class SecurityClassification(enum.IntEnum):
+    UNCLASSIFIED = 1
+    RESTRICTED = 2
+    CONFIDENTIAL = 3
+    SECRET = 4
+    TOP_SECRET = 5
+
+
+class CountryCodingMethod(enum.IntEnum):
+    """Item 2 (classifying country and releasing instructions)."""
+
+    ISO_3166_TWO_LETTER = 0x01
+    ISO_3166_THREE_LETTER = 0x02
+    FIPS_10_4_TWO_LETTER = 0x03
+    FIPS_10_4_FOUR_LETTER = 0x04
+    ISO_3166_NUMERIC = 0x05
+    STANAG_1059_TWO_LETTER = 0x06
+    STANAG_1059_THREE_LETTER = 0x07
+    FIPS_10_4_MIXED = 0x0A
+    ISO_3166_MIXED = 0x0B
+    STANAG_1059_MIXED = 0x0C
+    GENC_TWO_LETTER = 0x0D
+    GENC_THREE_LETTER = 0x0E
+    GENC_NUMERIC = 0x0F
+    GENC_MIXED = 0x10
+
+
+class ObjectCountryCodingMethod(enum.IntEnum):
+    """Item 12."""
+
+    ISO_3166_TWO_LETTER = 0x01
+    ISO_3166_THREE_LETTER = 0x02
+    ISO_3166_NUMERIC = 0x03
+    FIPS_10_4_TWO_LETTER = 0x04
+    FIPS_10_4_FOUR_LETTER = 0x05
+    STANAG_1059_TWO_LETTER = 0x06
+    STANAG_1059_THREE_LETTER = 0x07
+    GENC_TWO_LETTER = 0x0D
+    GENC_THREE_LETTER = 0x0E
+    GENC_NUMERIC = 0x0F
+    GENC_ADMINISTRATIVE_SUBDIVISION = 0x40
+
+
+# tag -> (attribute, kind, max length); kinds: u8 u16 str utf16 bytes
+_ITEMS: dict[int, tuple[str, str, int]] = {
+    1: ("classification", "u8", 1),
+    2: ("country_coding_method", "u8", 1),
+    3: ("classifying_country", "str", 6),
+    4: ("sci_shi", "str", 40),
+    5: ("caveats", "str", 32),
+    6: ("releasing_instructions", "str", 1024),
+    7: ("classified_by", "str", 40),
+    8: ("derived_from", "str", 40),
+    9: ("classification_reason", "str", 48),
+    10: ("declassification_date", "str", 8),
+    11: ("marking_system", "str", 40),
+    12: ("object_country_coding_method", "u8", 1),
+    13: ("object_country_codes", "utf16", 40 * 2),
+    14: ("classification_comments", "str", 480),
+    15: ("umid_video", "bytes", 32),
+    16: ("umid_audio", "bytes", 32),
+    17: ("umid_data", "bytes", 32),
+    18: ("umid_system", "bytes", 32),
+    19: ("stream_id", "u8", 1),
+    20: ("transport_stream_id", "u16", 2),
+    21: ("item_designator_id", "bytes", 16),
+    22: ("version", "u16", 2),
+    23: ("ccm_version_date", "str", 10),
+    24: ("occm_version_date", "str", 10),
+}
+_ATTR_TAG = {a: t for t, (a, _k, _m) in _ITEMS.items()}
+
+
+@dataclass(slots=True)
+class SecurityLocalSet:
+    """The decoded ST 0102 set. Absent items are None; ``unknown`` keeps other tags' bytes;
+    ``order`` the tags as they appeared (for byte-exact re-encoding)."""
+
+    classification: SecurityClassification | int | None = None
+    country_coding_method: CountryCodingMethod | int | None = None
+    classifying_country: str | None = None
+    sci_shi: str | None = None
+    caveats: str | None = None
+    releasing_instructions: str | None = None
+    classified_by: str | None = None
+    derived_from: str | None = None
+    classification_reason: str | None = None
+    declassification_date: str | None = None
+    marking_system: str | None = None
+    object_country_coding_method: ObjectCountryCodingMethod | int | None = None
+    object_country_codes: str | None = None
+    classification_comments: str | None = None
+    umid_video: bytes | None = None
+    umid_audio: bytes | None = None
+    umid_data: bytes | None = None
+    umid_system: bytes | None = None
+    stream_id: int | None = None
+    transport_stream_id: int | None = None
+    item_designator_id: bytes | None = None
+    version: int | None = None
+    ccm_version_date: str | None = None
+    occm_version_date: str | None = None
+    unknown: dict[int, bytes] = field(default_factory=dict)
+    raw: bytes | None = field(default=None, compare=False, repr=False)
+
+    def to_bytes(self) -> bytes:
+        return encode_security(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None or f.name in ("raw", "unknown"):
+                continue
+            if isinstance(v, enum.Enum):
+                v = v.name
+            elif isinstance(v, bytes):
+                v = v.hex()
+            out[f.name] = v
+        if self.unknown:
+            out["unknown"] = {str(k): v.hex() for k, v in self.unknown.items()}
+        return out
+
+
+def _err(msg: str, offset: int, tag: int | None = None, **kw: Any) -> DecodeError:
+    return DecodeError(msg, offset=offset, set_id="ST 0102", field=tag, rule="ST 0102", **kw)
+
+
+def _decode_str(b: bytes, off: int, tag: int) -> str:
+    try:
+        return b.decode("utf-8")
+    except UnicodeDecodeError:
+        raise _err("string is not ASCII/UTF-8", off, tag, got=b[:32].hex()) from None
+
+
+def _decode_utf16(b: bytes, off: int, tag: int) -> str:
+    # ST 0102 item 13 is UTF-16 (big-endian); writers that put ASCII there are read as ASCII.
+    if len(b) % 2 == 0 and (not b or all(x == 0 for x in b[0::2])):
+        return b.decode("utf-16-be")
+    if len(b) % 2 == 0:
+        try:
+            return b.decode("utf-16-be")
+        except UnicodeDecodeError:
+            pass
+    return _decode_str(b, off, tag)
+
+
+def decode_security(
+    data: bytes | bytearray | memoryview, *, base_offset: int = 0
+) -> SecurityLocalSet:
+    """Decode a bare ST 0102 local set (the value of ST 0601 tag 48)."""
+    b = bytes(data)
+    out = SecurityLocalSet(raw=b)
+    pos, end = 0, len(b)
+    while pos < end:
+        t, j = decode_ber_oid(b, pos, end)
+        n, j = decode_ber_length(b, j, end)
+        if j + n > end:
+            raise _err("item runs past the end of the security set", base_offset + pos, t)
+        v = b[j : j + n]
+        spec = _ITEMS.get(t)
+        if spec is None:
+            out.unknown[t] = v
+        else:
+            attr, kind, _mx = spec
+            if kind in ("u8", "u16"):
+                if not 1 <= n <= 2 or (kind == "u8" and n != 1):
+                    raise _err(f"item {t} ({attr}) has a bad length", base_offset + pos, t, got=n)
+                iv = int.from_bytes(v, "big")
+                val: Any = iv
+                if t == 1:
+                    val = _enum(SecurityClassification, iv)
+                elif t == 2:
+                    val = _enum(CountryCodingMethod, iv)
+                elif t == 12:
+                    val = _enum(ObjectCountryCodingMethod, iv)
+            elif kind == "str":
+                val = _decode_str(v, base_offset + j, t)
+            elif kind == "utf16":
+                val = _decode_utf16(v, base_offset + j, t)
+            else:
+                val = v
+            setattr(out, attr, val)
+        pos = j + n
+    return out
+
+
+def _enum(cls: type[enum.IntEnum], v: int) -> Any:
+    try:
+        return cls(v)
+    except ValueError:
+        return v
+
+
+def encode_security(sls: SecurityLocalSet | Classification, *, standalone: bool = False) -> bytes:
+    """Encode the set's items in tag order (bare, for ST 0601 tag 48). ``standalone`` adds the
+    ST 0102 key, BER length and nothing else. A :class:`Classification` is converted first."""
+    if isinstance(sls, Classification):
+        sls = classification_to_security(sls)
+    if not isinstance(sls, SecurityLocalSet):
+        raise EncodeError(
+            "tag 48 needs a SecurityLocalSet or a Classification", field=48, rule="ST 0102"
+        )
+    parts: list[bytes] = []
+    for t, (attr, kind, mx) in _ITEMS.items():
+        v = getattr(sls, attr)
+        if v is None:
+            continue
+        if kind == "u8":
+            vb = _int_bytes(int(v), 1, attr)
+        elif kind == "u16":
+            vb = _int_bytes(int(v), 2, attr)
+        elif kind == "str":
+            vb = str(v).encode("utf-8")
+        elif kind == "utf16":
+            vb = str(v).encode("utf-16-be")
+        else:
+            vb = bytes(v)
+        if len(vb) > mx:
+            raise EncodeError(
+                f"ST 0102 {attr} too long",
+                set_id="ST 0102",
+                field=t,
+                expected=f"<= {mx} bytes",
+                got=len(vb),
+            )
+        parts.append(bytes((t,)) + encode_ber_length(len(vb)) + vb)
+    for t, vb in sorted(sls.unknown.items()):
+        parts.append(bytes((t,)) + encode_ber_length(len(vb)) + vb)
+    body = b"".join(parts)
+    if standalone:
+        return SECURITY_LS_KEY + encode_ber_length(len(body)) + body
+    return body
+
+
+def _int_bytes(v: int, n: int, attr: str) -> bytes:
+    try:
+        return v.to_bytes(n, "big")
+    except OverflowError:
+        raise EncodeError(f"ST 0102 {attr} out of range", set_id="ST 0102", got=v) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Model conversion
+# ---------------------------------------------------------------------------------------------
+
+_SYSTEM_TO_COUNTRY = {"US": "USA", "UK": "GBR", "GB": "GBR", "FR": "FRA", "DE": "DEU", "CA": "CAN"}
+
+
+def classification_to_security(
+    c: Classification,
+    *,
+    classifying_country: str | None = None,
+    object_countries: str | None = None,
+    version: int = 12,
+) -> SecurityLocalSet:
+    """Model -> ST 0102 set, with the ST 0902 minimum items (1, 2, 3, 12, 13, 22).
+
+    level -> item 1 (model level + 1); ``system`` (or ``classifying_country``) -> item 3 as
+    ``//`` + code, GENC three-letter (item 2 = 0x0E; "NATO" is written as is); releasable_to ->
+    item 6 joined by spaces; caveats -> item 5 joined by ``//``; the verbatim marking ->
+    item 14 when it says more than the level name. Object country codes (item 13) default to
+    the classifying country.
+    """
+    country = (classifying_country or c.system or "NATO").upper().lstrip("/")
+    country = _SYSTEM_TO_COUNTRY.get(country, country)
+    level_word = c.level.name.replace("_", " ")
+    sls = SecurityLocalSet(
+        classification=SecurityClassification(int(c.level) + 1),
+        country_coding_method=CountryCodingMethod.GENC_THREE_LETTER,
+        classifying_country="//" + country,
+        object_country_coding_method=ObjectCountryCodingMethod.GENC_THREE_LETTER,
+        object_country_codes=object_countries or country,
+        version=version,
+    )
+    if c.caveats:
+        sls.caveats = "//".join(c.caveats)
+    if c.releasable_to:
+        sls.releasing_instructions = " ".join(c.releasable_to)
+    if c.marking and c.marking.strip().upper() != level_word:
+        sls.classification_comments = c.marking
+    return sls
+
+
+def security_to_classification(sls: SecurityLocalSet) -> Classification:
+    """ST 0102 set -> model. A missing or unknown item 1 is never guessed as UNCLASSIFIED: it
+    raises :class:`DecodeError`."""
+    cl = sls.classification
+    if cl is None or not 1 <= int(cl) <= 5:
+        raise DecodeError(
+            "ST 0102 security classification missing or unknown",
+            set_id="ST 0102",
+            field=1,
+            rule="ST 0102 item 1",
+            expected="1..5",
+            got=cl,
+        )
+    level = Level(int(cl) - 1)
+    country = (sls.classifying_country or "").lstrip("/").strip() or None
+    rel = sls.releasing_instructions.split() if sls.releasing_instructions else []
+    cav = [x.strip() for x in sls.caveats.split("//") if x.strip()] if sls.caveats else []
+    marking = sls.classification_comments or level.name.replace("_", " ")
+    return Classification(
+        level=level, marking=marking, releasable_to=rel, caveats=cav, system=country
+    )
+
+
+__all__ = [
+    "CountryCodingMethod",
+    "ObjectCountryCodingMethod",
+    "SecurityClassification",
+    "SecurityLocalSet",
+    "classification_to_security",
+    "decode_security",
+    "encode_security",
+    "security_to_classification",
+]

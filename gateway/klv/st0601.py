@@ -1,0 +1,1474 @@
+"""MISB ST 0601.19 UAS Datalink Local Set: the tag table and the packet codec.
+
+Packet layout (notes/klv.md §1.1; seed Attachment B2-5, L21661-21770, names the EG 0601.1
+elements a UCS provides and the DLI field each comes from)::
+
+    06 0E 2B 34 02 0B 01 01 0E 01 03 01 01 00 00 00   UAS Datalink LS key (16 bytes)
+    <BER length>                                      of everything that follows
+    02 08 <8 bytes>                                   Precision Time Stamp, first
+    <tag BER-OID> <BER length> <value> ...            any order
+    01 02 <checksum>                                  last; running 16-bit sum (_checksum.py)
+
+Every tag 1-143 has a row in :data:`TAGS` (number, key, name, family, range, lengths, units and,
+for tags 1-72, the EG 0601.1 name / interface / DLI field of seed Table B2-5.1). The families:
+
+=========  ==================================================================================
+UMAP       unsigned mapped ``[lo, hi]``: ``v = lo + raw*(hi-lo)/(2**(8L)-1)``
+SMAP       signed mapped ``±hi``: ``v = raw*hi/(2**(8L-1)-1)``; raw ``-2**(8L-1)`` is the error
+           indicator, decoded to :data:`ERROR` (``item.error`` is True)
+IMAPB      ST 1201 (st1201.py), variable length 1-8
+UINT/INT   plain integers (fixed length, or variable: minimal length on encode)
+ENUM/FLAGS uint8 enumerations and bit sets, decoded to the IntEnum / IntFlag when known
+TIME       MISP time, microseconds since 1970-01-01 UTC (tags 2, 72, 131), decoded to ``int``
+UTF8       strings (max 127 bytes; tag 129: 32)
+SET        nested local sets: 48 = ST 0102 security (st0102.py), 74 = ST 0903 VMTI (st0903.py),
+           the others carried as bytes
+PACK       packs / DLPs (81, 94, 102, 115, ...): carried as bytes, byte-exact
+OPAQUE     tag 66 (deprecated): bytes
+=========  ==================================================================================
+
+Decoding is one pass over the buffer that splits items and checks the structure and the
+checksum; physical values are converted on first access (``packet[tag]``) and cached. Any
+input either decodes or raises :class:`gateway.errors.DecodeError`.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+from typing import Any, NamedTuple
+
+from gateway.errors import DecodeError, EncodeError
+
+from ._ber import UAS_LS_KEY, decode_ber_length, decode_ber_oid, encode_ber_length, encode_ber_oid
+from ._checksum import packet_checksum
+from .st1201 import ImapSpecial, imapb
+
+# ---------------------------------------------------------------------------------------------
+# Enumerations (ST 0601.19 items 34, 47, 63, 77, 124, 125, 126)
+# ---------------------------------------------------------------------------------------------
+
+
+class IcingDetected(enum.IntEnum):
+    DETECTOR_OFF = 0
+    NO_ICING_DETECTED = 1
+    ICING_DETECTED = 2
+
+
+class GenericFlags(enum.IntFlag):
+    LASER_RANGE = 1 << 0
+    AUTO_TRACK = 1 << 1
+    IR_BLACK_HOT = 1 << 2
+    ICING_DETECTED = 1 << 3
+    SLANT_RANGE_MEASURED = 1 << 4
+    IMAGE_INVALID = 1 << 5
+
+
+class SensorFovName(enum.IntEnum):
+    ULTRANARROW = 0
+    NARROW = 1
+    MEDIUM = 2
+    WIDE = 3
+    ULTRAWIDE = 4
+    NARROW_MEDIUM = 5
+    TWO_X_ULTRANARROW = 6
+    FOUR_X_ULTRANARROW = 7
+    CONTINUOUS_ZOOM = 8
+
+
+class OperationalMode(enum.IntEnum):
+    OTHER = 0
+    OPERATIONAL = 1
+    TRAINING = 2
+    EXERCISE = 3
+    MAINTENANCE = 4
+    TEST = 5
+
+
+class PositioningMethodSource(enum.IntFlag):
+    INS = 1 << 0
+    GPS = 1 << 1
+    GALILEO = 1 << 2
+    QZSS = 1 << 3
+    NAVIC = 1 << 4
+    GLONASS = 1 << 5
+    BEIDOU_1 = 1 << 6
+    BEIDOU_2 = 1 << 7
+
+
+class PlatformStatus(enum.IntEnum):
+    ACTIVE = 0
+    PRE_FLIGHT = 1
+    PRE_FLIGHT_TAXIING = 2
+    RUN_UP = 3
+    TAKE_OFF = 4
+    INGRESS = 5
+    MANUAL_OPERATION = 6
+    AUTOMATED_ORBIT = 7
+    TRANSITIONING = 8
+    EGRESS = 9
+    LANDING = 10
+    LANDED_TAXIING = 11
+    LANDED_PARKED = 12
+
+
+class SensorControlMode(enum.IntEnum):
+    OFF = 0
+    HOME_POSITION = 1
+    UNCONTROLLED = 2
+    MANUAL_CONTROL = 3
+    CALIBRATING = 4
+    AUTO_HOLDING_POSITION = 5
+    AUTO_TRACKING = 6
+
+
+# ---------------------------------------------------------------------------------------------
+# The tag table
+# ---------------------------------------------------------------------------------------------
+
+
+class Family(enum.Enum):
+    CHECKSUM = "checksum"
+    TIME = "time"
+    UTF8 = "utf8"
+    UMAP = "unsigned-mapped"
+    SMAP = "signed-mapped"
+    IMAPB = "imapb"
+    UINT = "uint"
+    INT = "int"
+    ENUM = "enum"
+    FLAGS = "flags"
+    SET = "set"
+    PACK = "pack"
+    OPAQUE = "opaque"
+
+
+CHECKSUM, TIME, UTF8, UMAP, SMAP, IMAPB = (
+    Family.CHECKSUM,
+    Family.TIME,
+    Family.UTF8,
+    Family.UMAP,
+    Family.SMAP,
+    Family.IMAPB,
+)
+UINT, INT, ENUM, FLAGS, SET, PACK, OPAQUE = (
+    Family.UINT,
+    Family.INT,
+    Family.ENUM,
+    Family.FLAGS,
+    Family.SET,
+    Family.PACK,
+    Family.OPAQUE,
+)
+
+
+class SeedRef(NamedTuple):
+    """What seed Table B2-5.1 (EG 0601.1) says about a tag 1-72."""
+
+    name: str  # the EG 0601.1 element name as printed
+    interface: str  # "D&C" (DLI and CCI) or "Co" (CCI only)
+    suggested: bool  # the "X" column: suggested for image exploitation
+    dli: str  # DLI unique identifier (message.field), "" when the table has "-"
+    line: int  # line of the seed text
+
+
+@dataclass(frozen=True, slots=True)
+class TagSpec:
+    """One row of the ST 0601 tag table.
+
+    ``min_len``/``max_len`` bound the value length (equal for fixed-length items; 0/0 for sets
+    and packs, which have no fixed bound); ``default_len`` is the length written for IMAPB items.
+    ``lo``/``hi`` are the mapping range of UMAP/SMAP/IMAPB items.
+    """
+
+    tag: int
+    key: str
+    name: str
+    family: Family
+    lo: float
+    hi: float
+    min_len: int
+    max_len: int
+    default_len: int
+    units: str
+    enum: type[enum.IntEnum] | type[enum.IntFlag] | None = None
+    seed: SeedRef | None = None
+
+    @property
+    def fixed_len(self) -> int:
+        """The length every value of this tag has, or 0 when it varies."""
+        if self.min_len == self.max_len and self.family not in (Family.UTF8, Family.SET):
+            return self.min_len
+        return 0
+
+
+def _row(
+    tag: int,
+    key: str,
+    name: str,
+    family: Family,
+    lo: float,
+    hi: float,
+    min_len: int,
+    max_len: int,
+    default_len: int,
+    units: str,
+    enum: type[enum.IntEnum] | type[enum.IntFlag] | None = None,
+    seed: tuple[str, str, bool, str, int] | None = None,
+) -> TagSpec:
+    return TagSpec(
+        tag,
+        key,
+        name,
+        family,
+        float(lo),
+        float(hi),
+        min_len,
+        max_len,
+        default_len or max_len,
+        units,
+        enum,
+        SeedRef(*seed) if seed else None,
+    )
+
+
+# fmt: off
+#: Rows 1-143. Ranges and lengths: ST 0601.19 as digested in notes/klv.md §1.5 (KWIVER's
+#: ST 0601.17 traits table cross-checked with stanag4609's ST 0601.19 field table); ``seed``:
+#: seed Table B2-5.1 (L21681-21754).
+_ROWS: tuple[TagSpec, ...] = (
+    _row(1, 'checksum', 'Checksum', CHECKSUM, 0, 0, 2, 2, 0, '', seed=('Checksum', 'Co', True, '', 21681)),
+    _row(2, 'precision_timestamp', 'Precision Timestamp', TIME, 0, 0, 8, 8, 0, 'us', seed=('UNIX Time Stamp', 'D&C', True, '0101.01', 21682)),
+    _row(3, 'mission_id', 'Mission ID', UTF8, 0, 0, 0, 127, 0, '', seed=('Mission ID', 'Co', True, '0020.10', 21683)),
+    _row(4, 'platform_tail_number', 'Platform Tail Number', UTF8, 0, 0, 0, 127, 0, '', seed=('Platform Tail Number', 'Co', False, '0020.09', 21684)),
+    _row(5, 'platform_heading_angle', 'Platform Heading Angle', UMAP, 0, 360, 2, 2, 0, 'deg', seed=('Platform Heading Angle', 'D&C', True, '0101.16', 21685)),
+    _row(6, 'platform_pitch_angle', 'Platform Pitch Angle', SMAP, -20, 20, 2, 2, 0, 'deg', seed=('Platform Pitch Angle', 'D&C', True, '0101.15', 21686)),
+    _row(7, 'platform_roll_angle', 'Platform Roll Angle', SMAP, -50, 50, 2, 2, 0, 'deg', seed=('Platform Roll Angle', 'D&C', True, '0101.14', 21687)),
+    _row(8, 'platform_true_airspeed', 'Platform True Airspeed', UMAP, 0, 255, 1, 1, 0, 'm/s', seed=('Platform True Airspeed', 'Co', False, '0102.06', 21688)),
+    _row(9, 'platform_indicated_airspeed', 'Platform Indicated Airspeed', UMAP, 0, 255, 1, 1, 0, 'm/s', seed=('Platform Indicated Airspeed', 'Co', False, '0102.07', 21689)),
+    _row(10, 'platform_designation', 'Platform Designation', UTF8, 0, 0, 0, 127, 0, '', seed=('Platform Designation', 'Co', False, '0020.06 & 0020.07', 21690)),
+    _row(11, 'image_source_sensor', 'Image Source Sensor', UTF8, 0, 0, 0, 127, 0, '', seed=('Image Source Sensor', 'D&C', True, '', 21691)),
+    _row(12, 'image_coordinate_system', 'Image Coordinate System', UTF8, 0, 0, 0, 127, 0, '', seed=('Image Coordinate System', 'Co', True, '', 21692)),
+    _row(13, 'sensor_latitude', 'Sensor Latitude', SMAP, -90, 90, 4, 4, 0, 'deg', seed=('Sensor Latitude', 'D&C', True, '0101.04', 21693)),
+    _row(14, 'sensor_longitude', 'Sensor Longitude', SMAP, -180, 180, 4, 4, 0, 'deg', seed=('Sensor Longitude', 'D&C', True, '0101.05', 21694)),
+    _row(15, 'sensor_true_altitude', 'Sensor True Altitude', UMAP, -900, 19000, 2, 2, 0, 'm', seed=('Sensor True Altitude', 'D&C', True, '0101.06', 21695)),
+    _row(16, 'sensor_horizontal_field_of_view', 'Sensor Horizontal Field of View', UMAP, 0, 180, 2, 2, 0, 'deg', seed=('Sensor Horizontal Field of View', 'D&C', True, '0302.13', 21696)),
+    _row(17, 'sensor_vertical_field_of_view', 'Sensor Vertical Field of View', UMAP, 0, 180, 2, 2, 0, 'deg', seed=('Sensor Vertical Field of View', 'D&C', True, '0302.11', 21697)),
+    _row(18, 'sensor_relative_azimuth_angle', 'Sensor Relative Azimuth Angle', UMAP, 0, 360, 4, 4, 0, 'deg', seed=('Sensor Relative Azimuth Angle', 'D&C', True, '0302.12', 21698)),
+    _row(19, 'sensor_relative_elevation_angle', 'Sensor Relative Elevation Angle', SMAP, -180, 180, 4, 4, 0, 'deg', seed=('Sensor Relative Elevation Angle', 'D&C', True, '0302.10', 21699)),
+    _row(20, 'sensor_relative_roll_angle', 'Sensor Relative Roll Angle', UMAP, 0, 360, 4, 4, 0, 'deg', seed=('Sensor Relative Roll Angle', 'D&C', True, '0302.14', 21700)),
+    _row(21, 'slant_range', 'Slant Range', UMAP, 0, 5e6, 4, 4, 0, 'm', seed=('Slant Range', 'Co', False, '', 21701)),
+    _row(22, 'target_width', 'Target Width', UMAP, 0, 10000, 2, 2, 0, 'm', seed=('Target Width', 'Co', True, '', 21702)),
+    _row(23, 'frame_center_latitude', 'Frame Center Latitude', SMAP, -90, 90, 4, 4, 0, 'deg', seed=('Frame Center Latitude', 'Co', True, '0302.16', 21703)),
+    _row(24, 'frame_center_longitude', 'Frame Center Longitude', SMAP, -180, 180, 4, 4, 0, 'deg', seed=('Frame Center Longitude', 'Co', True, '0302.17', 21704)),
+    _row(25, 'frame_center_elevation', 'Frame Center Elevation', UMAP, -900, 19000, 2, 2, 0, 'm', seed=('Frame Center Elevation', 'Co', True, '0302.18', 21705)),
+    _row(26, 'offset_corner_latitude_point_1', 'Offset Corner Latitude Point 1', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Latitude Point 1', 'Co', False, '', 21706)),
+    _row(27, 'offset_corner_longitude_point_1', 'Offset Corner Longitude Point 1', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Longitude Point 1', 'Co', False, '', 21707)),
+    _row(28, 'offset_corner_latitude_point_2', 'Offset Corner Latitude Point 2', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Latitude Point 2', 'Co', False, '', 21708)),
+    _row(29, 'offset_corner_longitude_point_2', 'Offset Corner Longitude Point 2', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Longitude Point 2', 'Co', False, '', 21709)),
+    _row(30, 'offset_corner_latitude_point_3', 'Offset Corner Latitude Point 3', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Latitude Point 3', 'Co', False, '', 21710)),
+    _row(31, 'offset_corner_longitude_point_3', 'Offset Corner Longitude Point 3', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Longitude Point 3', 'Co', False, '', 21711)),
+    _row(32, 'offset_corner_latitude_point_4', 'Offset Corner Latitude Point 4', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Latitude Point 4', 'Co', False, '', 21712)),
+    _row(33, 'offset_corner_longitude_point_4', 'Offset Corner Longitude Point 4', SMAP, -0.075, 0.075, 2, 2, 0, 'deg', seed=('Offset Corner Longitude Point 4', 'Co', False, '', 21713)),
+    _row(34, 'icing_detected', 'Icing Detected', ENUM, 0, 0, 1, 1, 0, '', enum=IcingDetected, seed=('Icing Detected', 'D&C', False, '', 21714)),
+    _row(35, 'wind_direction', 'Wind Direction', UMAP, 0, 360, 2, 2, 0, 'deg', seed=('Wind Direction', 'Co', False, '0102.09 & 0102.10', 21715)),
+    _row(36, 'wind_speed', 'Wind Speed', UMAP, 0, 100, 1, 1, 0, 'm/s', seed=('Wind Speed', 'Co', False, '0102.09 & 0102.10', 21716)),
+    _row(37, 'static_pressure', 'Static Pressure', UMAP, 0, 5000, 2, 2, 0, 'mbar', seed=('Static Pressure', 'D&C', False, '0102.14', 21717)),
+    _row(38, 'density_altitude', 'Density Altitude', UMAP, -900, 19000, 2, 2, 0, 'm', seed=('Density Altitude', 'D&C', False, '0102.08 & 0102.14', 21718)),
+    _row(39, 'outside_air_temperature', 'Outside Air Temperature', INT, 0, 0, 1, 1, 0, 'degC', seed=('Outside Air Temperature', 'D&C', False, '0102.08', 21719)),
+    _row(40, 'target_location_latitude', 'Target Location Latitude', SMAP, -90, 90, 4, 4, 0, 'deg', seed=('Target Location Latitude', 'Co', False, '', 21720)),
+    _row(41, 'target_location_longitude', 'Target Location Longitude', SMAP, -180, 180, 4, 4, 0, 'deg', seed=('Target Location Longitude', 'Co', False, '', 21721)),
+    _row(42, 'target_location_elevation', 'Target Location Elevation', UMAP, -900, 19000, 2, 2, 0, 'm', seed=('Target Location Elevation', 'Co', False, '', 21722)),
+    _row(43, 'target_track_gate_width', 'Target Track Gate Width', UMAP, 0, 510, 1, 1, 0, 'px', seed=('Target Track Gate Width', 'Co', False, '', 21723)),
+    _row(44, 'target_track_gate_height', 'Target Track Gate Height', UMAP, 0, 510, 1, 1, 0, 'px', seed=('Target Track Gate Height', 'Co', False, '', 21724)),
+    _row(45, 'target_error_estimate_ce90', 'Target Error Estimate - CE90', UMAP, 0, 4095, 2, 2, 0, 'm', seed=('Target Error Estimate - CE90', 'Co', False, '', 21725)),
+    _row(46, 'target_error_estimate_le90', 'Target Error Estimate - LE90', UMAP, 0, 4095, 2, 2, 0, 'm', seed=('Target Error Estimate - LE90', 'Co', False, '', 21726)),
+    _row(47, 'generic_flag_data', 'Generic Flag Data', FLAGS, 0, 0, 1, 1, 0, '', enum=GenericFlags, seed=('Generic Flag Data', 'Co', False, '', 21727)),
+    _row(48, 'security_local_set', 'Security Local Set', SET, 0, 0, 0, 0, 0, '', seed=('Security Local Metadata Set', 'Co', False, '', 21728)),
+    _row(49, 'differential_pressure', 'Differential Pressure', UMAP, 0, 5000, 2, 2, 0, 'mbar', seed=('Differential Pressure', 'D&C', False, '0102.07', 21729)),
+    _row(50, 'platform_angle_of_attack', 'Platform Angle of Attack', SMAP, -20, 20, 2, 2, 0, 'deg', seed=('Platform Angle of Attack', 'D&C', False, '0102.04', 21730)),
+    _row(51, 'platform_vertical_speed', 'Platform Vertical Speed', SMAP, -180, 180, 2, 2, 0, 'm/s', seed=('Platform Vertical Speed', 'D&C', False, '0101.10', 21731)),
+    _row(52, 'platform_sideslip_angle', 'Platform Sideslip Angle', SMAP, -20, 20, 2, 2, 0, 'deg', seed=('Platform Sideslip Angle', 'D&C', False, '0102.05', 21732)),
+    _row(53, 'airfield_barometric_pressure', 'Airfield Barometric Pressure', UMAP, 0, 5000, 2, 2, 0, 'mbar', seed=('Airfield Barometric Pressure', 'Co', False, '', 21733)),
+    _row(54, 'airfield_elevation', 'Airfield Elevation', UMAP, -900, 19000, 2, 2, 0, 'm', seed=('Airfield Elevation', 'Co', False, '', 21734)),
+    _row(55, 'relative_humidity', 'Relative Humidity', UMAP, 0, 100, 1, 1, 0, '%', seed=('Relative Humidity', 'Co', False, '', 21735)),
+    _row(56, 'platform_ground_speed', 'Platform Ground Speed', UMAP, 0, 255, 1, 1, 0, 'm/s', seed=('Platform Ground Speed', 'D&C', False, '0102.17 & 0102.18', 21736)),
+    _row(57, 'ground_range', 'Ground Range', UMAP, 0, 5e6, 4, 4, 0, 'm', seed=('Ground Range', 'Co', False, '', 21737)),
+    _row(58, 'platform_fuel_remaining', 'Platform Fuel Remaining', UMAP, 0, 10000, 2, 2, 0, 'kg', seed=('Platform Fuel Remaining', 'D&C', False, '0104.16', 21738)),
+    _row(59, 'platform_call_sign', 'Platform Call Sign', UTF8, 0, 0, 0, 127, 0, '', seed=('Platform Call Sign', 'Co', False, '0020.08', 21739)),
+    _row(60, 'weapon_load', 'Weapon Load', UINT, 0, 0, 2, 2, 0, '', seed=('Weapon Load', 'Co', False, '', 21740)),
+    _row(61, 'weapon_fired', 'Weapon Fired', UINT, 0, 0, 1, 1, 0, '', seed=('Weapon Fired', 'Co', False, '', 21741)),
+    _row(62, 'laser_prf_code', 'Laser PRF Code', UINT, 0, 0, 2, 2, 0, '', seed=('Laser PRF Code', 'Co', False, '0302.24', 21742)),
+    _row(63, 'sensor_field_of_view_name', 'Sensor Field of View Name', ENUM, 0, 0, 1, 1, 0, '', enum=SensorFovName, seed=('Sensor Field of View Name', 'Co', False, '', 21743)),
+    _row(64, 'platform_magnetic_heading', 'Platform Magnetic Heading', UMAP, 0, 360, 2, 2, 0, 'deg', seed=('Platform Magnetic Heading', 'D&C', False, '0101.16 & 0101.20', 21744)),
+    _row(65, 'uas_datalink_ls_version_number', 'UAS Datalink LS Version Number', UINT, 0, 0, 1, 1, 0, '', seed=('UAS LDS Version Number', 'D&C', False, '', 21745)),
+    _row(66, 'deprecated_tag', 'Deprecated Tag', OPAQUE, 0, 0, 0, 0, 0, '', seed=('Target Location Covariance Matrix', '', False, '', 21746)),
+    _row(67, 'alternate_platform_latitude', 'Alternate Platform Latitude', SMAP, -90, 90, 4, 4, 0, 'deg', seed=('Alternate Platform Latitude', 'D&C', False, '', 21749)),
+    _row(68, 'alternate_platform_longitude', 'Alternate Platform Longitude', SMAP, -180, 180, 4, 4, 0, 'deg', seed=('Alternate Platform Longitude', 'D&C', False, '', 21750)),
+    _row(69, 'alternate_platform_altitude', 'Alternate Platform Altitude', UMAP, -900, 19000, 2, 2, 0, 'm', seed=('Alternate Platform Altitude', 'D&C', False, '', 21751)),
+    _row(70, 'alternate_platform_name', 'Alternate Platform Name', UTF8, 0, 0, 0, 127, 0, '', seed=('Alternate Platform Name', 'D&C', False, '', 21752)),
+    _row(71, 'alternate_platform_heading', 'Alternate Platform Heading', UMAP, 0, 360, 2, 2, 0, 'deg', seed=('Alternate Platform Heading', 'D&C', False, '', 21753)),
+    _row(72, 'event_start_time', 'Event Start Time', TIME, 0, 0, 8, 8, 0, 'us', seed=('Event Start Time - UTC', 'Co', False, '', 21754)),
+    _row(73, 'rvt_local_set', 'RVT Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(74, 'vmti_local_set', 'VMTI Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(75, 'sensor_ellipsoid_height', 'Sensor Ellipsoid Height', UMAP, -900, 19000, 2, 2, 0, 'm'),
+    _row(76, 'alternate_platform_ellipsoid_height', 'Alternate Platform Ellipsoid Height', UMAP, -900, 19000, 2, 2, 0, 'm'),
+    _row(77, 'operational_mode', 'Operational Mode', ENUM, 0, 0, 1, 1, 0, '', enum=OperationalMode),
+    _row(78, 'frame_center_height_above_ellipsoid', 'Frame Center Height Above Ellipsoid', UMAP, -900, 19000, 2, 2, 0, 'm'),
+    _row(79, 'sensor_north_velocity', 'Sensor North Velocity', SMAP, -327, 327, 2, 2, 0, 'm/s'),
+    _row(80, 'sensor_east_velocity', 'Sensor East Velocity', SMAP, -327, 327, 2, 2, 0, 'm/s'),
+    _row(81, 'image_horizon_pixel_pack', 'Image Horizon Pixel Pack', PACK, 0, 0, 0, 0, 0, ''),
+    _row(82, 'corner_latitude_point_1_full', 'Corner Latitude Point 1 (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(83, 'corner_longitude_point_1_full', 'Corner Longitude Point 1 (Full)', SMAP, -180, 180, 4, 4, 0, 'deg'),
+    _row(84, 'corner_latitude_point_2_full', 'Corner Latitude Point 2 (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(85, 'corner_longitude_point_2_full', 'Corner Longitude Point 2 (Full)', SMAP, -180, 180, 4, 4, 0, 'deg'),
+    _row(86, 'corner_latitude_point_3_full', 'Corner Latitude Point 3 (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(87, 'corner_longitude_point_3_full', 'Corner Longitude Point 3 (Full)', SMAP, -180, 180, 4, 4, 0, 'deg'),
+    _row(88, 'corner_latitude_point_4_full', 'Corner Latitude Point 4 (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(89, 'corner_longitude_point_4_full', 'Corner Longitude Point 4 (Full)', SMAP, -180, 180, 4, 4, 0, 'deg'),
+    _row(90, 'platform_pitch_angle_full', 'Platform Pitch Angle (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(91, 'platform_roll_angle_full', 'Platform Roll Angle (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(92, 'platform_angle_of_attack_full', 'Platform Angle of Attack (Full)', SMAP, -90, 90, 4, 4, 0, 'deg'),
+    _row(93, 'platform_sideslip_angle_full', 'Platform Sideslip Angle (Full)', SMAP, -180, 180, 4, 4, 0, 'deg'),
+    _row(94, 'miis_core_identifier', 'MIIS Core Identifier', PACK, 0, 0, 0, 0, 0, ''),
+    _row(95, 'sar_motion_imagery_local_set', 'SAR Motion Imagery Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(96, 'target_width_extended', 'Target Width Extended', IMAPB, 0, 1.5e6, 1, 8, 3, 'm'),
+    _row(97, 'range_image_local_set', 'Range Image Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(98, 'geo_registration_local_set', 'Geo-Registration Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(99, 'composite_imaging_local_set', 'Composite Imaging Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(100, 'segment_local_set', 'Segment Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(101, 'amend_local_set', 'Amend Local Set', SET, 0, 0, 0, 0, 0, ''),
+    _row(102, 'sdcc_flp', 'SDCC-FLP', PACK, 0, 0, 0, 0, 0, ''),
+    _row(103, 'density_altitude_extended', 'Density Altitude Extended', IMAPB, -900, 40000, 1, 8, 3, 'm'),
+    _row(104, 'sensor_ellipsoid_height_extended', 'Sensor Ellipsoid Height Extended', IMAPB, -900, 40000, 1, 8, 3, 'm'),
+    _row(105, 'alternate_platform_ellipsoid_height_extended', 'Alternate Platform Ellipsoid Height Extended', IMAPB, -900, 40000, 1, 8, 3, 'm'),
+    _row(106, 'stream_designator', 'Stream Designator', UTF8, 0, 0, 0, 127, 0, ''),
+    _row(107, 'operational_base', 'Operational Base', UTF8, 0, 0, 0, 127, 0, ''),
+    _row(108, 'broadcast_source', 'Broadcast Source', UTF8, 0, 0, 0, 127, 0, ''),
+    _row(109, 'range_to_recovery_location', 'Range to Recovery Location', IMAPB, 0, 21000, 1, 4, 4, 'km'),
+    _row(110, 'time_airborne', 'Time Airborne', UINT, 0, 0, 1, 4, 0, 's'),
+    _row(111, 'propulsion_unit_speed', 'Propulsion Unit Speed', UINT, 0, 0, 1, 4, 0, 'rpm'),
+    _row(112, 'platform_course_angle', 'Platform Course Angle', IMAPB, 0, 360, 1, 8, 2, 'deg'),
+    _row(113, 'altitude_above_ground_level', 'Altitude Above Ground Level', IMAPB, -900, 40000, 1, 4, 3, 'm'),
+    _row(114, 'radar_altimeter', 'Radar Altimeter', IMAPB, -900, 40000, 1, 4, 3, 'm'),
+    _row(115, 'control_command', 'Control Command', PACK, 0, 0, 0, 0, 0, ''),
+    _row(116, 'control_command_verification_list', 'Control Command Verification List', PACK, 0, 0, 0, 0, 0, ''),
+    _row(117, 'sensor_azimuth_rate', 'Sensor Azimuth Rate', IMAPB, -1000, 1000, 1, 4, 3, 'deg/s'),
+    _row(118, 'sensor_elevation_rate', 'Sensor Elevation Rate', IMAPB, -1000, 1000, 1, 4, 3, 'deg/s'),
+    _row(119, 'sensor_roll_rate', 'Sensor Roll Rate', IMAPB, -1000, 1000, 1, 4, 3, 'deg/s'),
+    _row(120, 'on_board_mi_storage_percent_full', 'On-board MI Storage Percent Full', IMAPB, 0, 100, 1, 3, 2, '%'),
+    _row(121, 'active_wavelength_list', 'Active Wavelength List', PACK, 0, 0, 0, 0, 0, ''),
+    _row(122, 'country_codes', 'Country Codes', PACK, 0, 0, 0, 0, 0, ''),
+    _row(123, 'number_of_navsats_in_view', 'Number of NAVSATs in View', UINT, 0, 0, 1, 1, 0, ''),
+    _row(124, 'positioning_method_source', 'Positioning Method Source', FLAGS, 0, 0, 1, 1, 0, '', enum=PositioningMethodSource),
+    _row(125, 'platform_status', 'Platform Status', ENUM, 0, 0, 1, 1, 0, '', enum=PlatformStatus),
+    _row(126, 'sensor_control_mode', 'Sensor Control Mode', ENUM, 0, 0, 1, 1, 0, '', enum=SensorControlMode),
+    _row(127, 'sensor_frame_rate_pack', 'Sensor Frame Rate Pack', PACK, 0, 0, 0, 0, 0, ''),
+    _row(128, 'wavelengths_list', 'Wavelengths List', PACK, 0, 0, 0, 0, 0, ''),
+    _row(129, 'target_id', 'Target ID', UTF8, 0, 0, 0, 32, 0, ''),
+    _row(130, 'airbase_locations', 'Airbase Locations', PACK, 0, 0, 0, 0, 0, ''),
+    _row(131, 'take_off_time', 'Take-off Time', TIME, 0, 0, 1, 8, 0, ''),
+    _row(132, 'transmission_frequency', 'Transmission Frequency', IMAPB, 1, 99999, 1, 4, 3, 'MHz'),
+    _row(133, 'on_board_mi_storage_capacity', 'On-board MI Storage Capacity', UINT, 0, 0, 1, 4, 0, 'GB'),
+    _row(134, 'zoom_percentage', 'Zoom Percentage', IMAPB, 0, 100, 1, 4, 1, '%'),
+    _row(135, 'communications_method', 'Communications Method', UTF8, 0, 0, 0, 127, 0, ''),
+    _row(136, 'leap_seconds', 'Leap Seconds', INT, 0, 0, 1, 4, 0, 's'),
+    _row(137, 'correction_offset', 'Correction Offset', INT, 0, 0, 1, 8, 0, 'us'),
+    _row(138, 'payload_list', 'Payload List', PACK, 0, 0, 0, 0, 0, ''),
+    _row(139, 'active_payloads', 'Active Payloads', PACK, 0, 0, 0, 0, 0, ''),
+    _row(140, 'weapons_stores', 'Weapons Stores', PACK, 0, 0, 0, 0, 0, ''),
+    _row(141, 'waypoint_list', 'Waypoint List', PACK, 0, 0, 0, 0, 0, ''),
+    _row(142, 'view_domain', 'View Domain', PACK, 0, 0, 0, 0, 0, ''),
+    _row(143, 'metadata_substream_id', 'Metadata Substream ID', PACK, 0, 0, 0, 0, 0, ''),
+)
+# fmt: on
+
+#: tag -> TagSpec for tags 1-143.
+TAGS: dict[int, TagSpec] = {r.tag: r for r in _ROWS}
+#: key (snake_case name) -> tag.
+TAG_BY_KEY: dict[str, int] = {r.key: r.tag for r in _ROWS}
+
+_NTAGS = 144
+_FIXED: list[int] = [0] * _NTAGS
+for _r in _ROWS:
+    _FIXED[_r.tag] = _r.fixed_len
+
+
+# ---------------------------------------------------------------------------------------------
+# Sentinels and wrappers
+# ---------------------------------------------------------------------------------------------
+
+
+class _ErrorIndicator:
+    """The signed-mapped error / out-of-range indicator (raw ``0x80..00``)."""
+
+    __slots__ = ()
+    _inst: _ErrorIndicator | None = None
+
+    def __new__(cls) -> _ErrorIndicator:
+        if cls._inst is None:
+            cls._inst = object.__new__(cls)
+        return cls._inst
+
+    def __repr__(self) -> str:
+        return "ERROR"
+
+    def __bool__(self) -> bool:
+        return False
+
+    def __reduce__(self) -> str:
+        return "ERROR"
+
+
+#: Decoded value of a signed-mapped item that carries the error indicator; pass it to
+#: :func:`encode_packet` to write the indicator.
+ERROR = _ErrorIndicator()
+
+
+class Raw(NamedTuple):
+    """Pass-through value: ``encode_packet({74: Raw(b"...")})`` writes these bytes as-is."""
+
+    data: bytes
+
+
+class Sized(NamedTuple):
+    """A value with an explicit length (IMAPB and variable-length integer items)."""
+
+    value: Any
+    length: int
+
+
+@dataclass(slots=True)
+class Problem:
+    """Something a lenient decode tolerated (strict decode raises instead)."""
+
+    rule: str
+    message: str
+    offset: int | None = None
+    tag: int | None = None
+
+    def __str__(self) -> str:
+        where = f"byte {self.offset}: " if self.offset is not None else ""
+        tag = f"[tag {self.tag}] " if self.tag is not None else ""
+        return f"{where}{tag}{self.message} (rule {self.rule})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rule": self.rule, "message": self.message, "offset": self.offset, "tag": self.tag}
+
+
+def misp_to_datetime(us: int) -> datetime:
+    """MISP time (µs since 1970, leap seconds not counted) -> aware UTC datetime."""
+    return datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=us)
+
+
+def datetime_to_misp(dt: datetime) -> int:
+    """Aware (or naive = UTC) datetime -> MISP time in microseconds."""
+    if dt.tzinfo is None:
+        dt = dt.replace(tzinfo=UTC)
+    delta = dt - datetime(1970, 1, 1, tzinfo=UTC)
+    return (delta.days * 86400 + delta.seconds) * 1_000_000 + delta.microseconds
+
+
+# ---------------------------------------------------------------------------------------------
+# Value decoders: (bytes, tag) -> physical value; raise DecodeError
+# ---------------------------------------------------------------------------------------------
+
+_Dec = Callable[[bytes], Any]
+
+
+def _umap_dec(spec: TagSpec) -> _Dec:
+    lo, span, den = spec.lo, spec.hi - spec.lo, (1 << (8 * spec.min_len)) - 1
+    if lo == 0.0:
+
+        def dec(b: bytes) -> float:
+            return int.from_bytes(b, "big") * span / den
+    else:
+
+        def dec(b: bytes) -> float:
+            return lo + int.from_bytes(b, "big") * span / den
+
+    return dec
+
+
+def _smap_dec(spec: TagSpec) -> _Dec:
+    hi, den = spec.hi, (1 << (8 * spec.min_len - 1)) - 1
+    err = -(den + 1)
+
+    def dec(b: bytes) -> Any:
+        raw = int.from_bytes(b, "big", signed=True)
+        if raw == err:
+            return ERROR
+        return raw * hi / den
+
+    return dec
+
+
+def _imapb_dec(spec: TagSpec) -> _Dec:
+    lo, hi = spec.lo, spec.hi
+
+    def dec(b: bytes) -> Any:
+        n = len(b)
+        if not 1 <= n <= 8:
+            raise DecodeError(
+                "IMAPB value length out of 1..8", field=spec.tag, rule="ST 1201", got=n
+            )
+        return imapb(lo, hi, n).decode_int(int.from_bytes(b, "big"), b)
+
+    return dec
+
+
+def _uint_dec(b: bytes) -> int:
+    return int.from_bytes(b, "big")
+
+
+def _int_dec(b: bytes) -> int:
+    return int.from_bytes(b, "big", signed=True)
+
+
+def _enum_dec(spec: TagSpec) -> _Dec:
+    cls = spec.enum
+    assert cls is not None
+    if issubclass(cls, enum.IntFlag):
+
+        def dec(b: bytes) -> Any:
+            return cls(int.from_bytes(b, "big"))
+    else:
+        members = {int(m): m for m in cls}
+
+        def dec(b: bytes) -> Any:
+            v = int.from_bytes(b, "big")
+            return members.get(v, v)
+
+    return dec
+
+
+def _utf8_dec(spec: TagSpec) -> _Dec:
+    def dec(b: bytes) -> str:
+        try:
+            return b.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise DecodeError(
+                "string is not valid UTF-8",
+                field=spec.tag,
+                rule="ST 0601 UTF-8 strings",
+                got=b[:32].hex(),
+            ) from exc
+
+    return dec
+
+
+def _bytes_dec(b: bytes) -> bytes:
+    return b
+
+
+def _security_dec(b: bytes) -> Any:
+    from .st0102 import decode_security
+
+    return decode_security(b)
+
+
+def _vmti_dec(b: bytes) -> Any:
+    from .st0903 import decode_vmti
+
+    return decode_vmti(b)
+
+
+def _make_decoder(spec: TagSpec) -> _Dec:
+    f = spec.family
+    if f is UMAP:
+        return _umap_dec(spec)
+    if f is SMAP:
+        return _smap_dec(spec)
+    if f is IMAPB:
+        return _imapb_dec(spec)
+    if f in (UINT, TIME, CHECKSUM):
+        return _uint_dec
+    if f is INT:
+        return _int_dec
+    if f in (ENUM, FLAGS):
+        return _enum_dec(spec)
+    if f is UTF8:
+        return _utf8_dec(spec)
+    if spec.tag == 48:
+        return _security_dec
+    if spec.tag == 74:
+        return _vmti_dec
+    return _bytes_dec
+
+
+_DECODERS: list[_Dec] = [_bytes_dec] * _NTAGS
+for _r in _ROWS:
+    _DECODERS[_r.tag] = _make_decoder(_r)
+
+
+def decode_value(tag: int, value: bytes) -> Any:
+    """The physical value of one item's value bytes (unknown tags: the bytes)."""
+    if 0 < tag < _NTAGS:
+        fl = _FIXED[tag]
+        if fl and len(value) != fl:
+            raise DecodeError(
+                f"tag {tag} value has the wrong length",
+                field=tag,
+                rule="ST 0601 item length",
+                expected=fl,
+                got=len(value),
+            )
+        return _DECODERS[tag](bytes(value))
+    return bytes(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# Value encoders: value -> value bytes; raise EncodeError
+# ---------------------------------------------------------------------------------------------
+
+_Enc = Callable[[Any, str], bytes]
+_POLICIES = ("error", "clamp", "indicator")
+
+
+def _num(spec: TagSpec, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise EncodeError(
+                f"{spec.name} needs a number",
+                field=spec.tag,
+                rule="ST 0601 value type",
+                got=repr(value)[:40],
+            ) from None
+    return value
+
+
+def _range_error(spec: TagSpec, value: Any) -> EncodeError:
+    return EncodeError(
+        f"{spec.name} out of range",
+        field=spec.tag,
+        rule="ST 0601 mapped range",
+        expected=f"[{spec.lo:g}, {spec.hi:g}] {spec.units}".rstrip(),
+        got=value,
+    )
+
+
+def _umap_enc(spec: TagSpec) -> _Enc:
+    lo, hi, n = spec.lo, spec.hi, spec.min_len
+    den = (1 << (8 * n)) - 1
+    k = den / (hi - lo)
+
+    def enc(value: Any, policy: str) -> bytes:
+        v = _num(spec, value)
+        if not lo <= v <= hi:
+            if v != v or policy == "error":
+                raise _range_error(spec, value)
+            v = lo if v < lo else hi
+        return round((v - lo) * k).to_bytes(n, "big")
+
+    return enc
+
+
+def _smap_enc(spec: TagSpec) -> _Enc:
+    hi, n = spec.hi, spec.min_len
+    den = (1 << (8 * n - 1)) - 1
+    err = (den + 1).to_bytes(n, "big")
+    k = den / hi
+
+    def enc(value: Any, policy: str) -> bytes:
+        if value is ERROR:
+            return err
+        v = _num(spec, value)
+        if not -hi <= v <= hi:
+            if policy == "indicator" or (v != v and policy != "error"):
+                return err
+            if v != v or policy == "error":
+                raise _range_error(spec, value)
+            v = -hi if v < 0 else hi
+        return round(v * k).to_bytes(n, "big", signed=True)
+
+    return enc
+
+
+def _imapb_enc(spec: TagSpec) -> _Enc:
+    lo, hi, dflt = spec.lo, spec.hi, spec.default_len
+
+    def enc(value: Any, policy: str) -> bytes:
+        n = dflt
+        if isinstance(value, Sized):
+            value, n = value.value, value.length
+            if not spec.min_len <= n <= spec.max_len:
+                raise EncodeError(
+                    f"{spec.name}: IMAPB length out of range",
+                    field=spec.tag,
+                    rule="ST 0601 IMAPB length",
+                    expected=f"{spec.min_len}..{spec.max_len}",
+                    got=n,
+                )
+        if isinstance(value, ImapSpecial):
+            return value.raw
+        v = _num(spec, value)
+        if not lo <= v <= hi and policy == "error" and math.isfinite(v):
+            raise _range_error(spec, value)
+        if policy == "clamp" and math.isfinite(v):
+            v = min(max(v, lo), hi)
+        return imapb(lo, hi, n).encode_int(float(v)).to_bytes(n, "big")
+
+    return enc
+
+
+def _int_enc(spec: TagSpec, signed: bool) -> _Enc:
+    lmin, lmax = spec.min_len, spec.max_len
+
+    def enc(value: Any, policy: str) -> bytes:
+        n = 0
+        if isinstance(value, Sized):
+            value, n = value.value, value.length
+        if isinstance(value, datetime):
+            value = datetime_to_misp(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            try:
+                if isinstance(value, float) and not value.is_integer():
+                    raise ValueError
+                value = int(value)
+            except (TypeError, ValueError, OverflowError):
+                raise EncodeError(
+                    f"{spec.name} needs an integer",
+                    field=spec.tag,
+                    rule="ST 0601 value type",
+                    got=repr(value)[:40],
+                ) from None
+        if not n:
+            if lmin == lmax:
+                n = lmin
+            else:
+                bits = (value if value >= 0 else ~value).bit_length() + (1 if signed else 0)
+                n = max(lmin, (bits + 7) // 8)
+        if not lmin <= n <= lmax:
+            raise EncodeError(
+                f"{spec.name} does not fit",
+                field=spec.tag,
+                rule="ST 0601 item length",
+                expected=f"{lmin}..{lmax} bytes",
+                got=value,
+            )
+        try:
+            return value.to_bytes(n, "big", signed=signed)
+        except OverflowError:
+            raise EncodeError(
+                f"{spec.name} does not fit in {n} bytes",
+                field=spec.tag,
+                rule="ST 0601 item length",
+                got=value,
+            ) from None
+
+    return enc
+
+
+def _utf8_enc(spec: TagSpec) -> _Enc:
+    mx = spec.max_len
+
+    def enc(value: Any, policy: str) -> bytes:
+        if isinstance(value, str):
+            b = value.encode("utf-8")
+        elif isinstance(value, (bytes, bytearray, memoryview)):
+            b = bytes(value)
+        else:
+            raise EncodeError(
+                f"{spec.name} needs a string", field=spec.tag, rule="ST 0601 value type"
+            )
+        if len(b) > mx:
+            raise EncodeError(
+                f"{spec.name} too long",
+                field=spec.tag,
+                rule="ST 0601 string length",
+                expected=f"<= {mx} bytes",
+                got=len(b),
+            )
+        return b
+
+    return enc
+
+
+def _blob_enc(spec: TagSpec | None, tag: int) -> _Enc:
+    def enc(value: Any, policy: str) -> bytes:
+        if isinstance(value, (bytes, bytearray, memoryview)):
+            return bytes(value)
+        if tag == 48:
+            from .st0102 import encode_security
+
+            return encode_security(value)
+        to_bytes = getattr(value, "to_bytes", None) or getattr(value, "encode", None)
+        if callable(to_bytes):
+            out = to_bytes()
+            if isinstance(out, (bytes, bytearray)):
+                return bytes(out)
+        raise EncodeError(
+            f"tag {tag} needs bytes (or an object with to_bytes())",
+            field=tag,
+            rule="ST 0601 nested set / pack",
+            got=type(value).__name__,
+        )
+
+    return enc
+
+
+def _make_encoder(spec: TagSpec) -> _Enc:
+    f = spec.family
+    if f is UMAP:
+        return _umap_enc(spec)
+    if f is SMAP:
+        return _smap_enc(spec)
+    if f is IMAPB:
+        return _imapb_enc(spec)
+    if f in (UINT, TIME, CHECKSUM, ENUM, FLAGS):
+        return _int_enc(spec, False)
+    if f is INT:
+        return _int_enc(spec, True)
+    if f is UTF8:
+        return _utf8_enc(spec)
+    return _blob_enc(spec, spec.tag)
+
+
+_ENCODERS: list[_Enc] = [_blob_enc(None, 0)] * _NTAGS
+_PREFIX: list[bytes] = [b""] * _NTAGS  # tag bytes (+ length byte for fixed-length items)
+for _r in _ROWS:
+    _ENCODERS[_r.tag] = _make_encoder(_r)
+    _PREFIX[_r.tag] = encode_ber_oid(_r.tag) + (bytes((_r.fixed_len,)) if _r.fixed_len else b"")
+
+
+def encode_value(tag: int, value: Any, *, out_of_range: str = "error") -> bytes:
+    """The value bytes of one item (no tag, no length)."""
+    if isinstance(value, Raw):
+        return bytes(value.data)
+    if 0 < tag < _NTAGS:
+        return _ENCODERS[tag](value, out_of_range)
+    return _blob_enc(None, tag)(value, out_of_range)
+
+
+def encode_item(tag: int, value: Any, *, out_of_range: str = "error") -> bytes:
+    """One complete item: BER-OID tag, BER length, value."""
+    if 0 < tag < _NTAGS and _FIXED[tag] and not isinstance(value, Raw):
+        return _PREFIX[tag] + _ENCODERS[tag](value, out_of_range)
+    v = encode_value(tag, value, out_of_range=out_of_range)
+    return encode_ber_oid(tag) + encode_ber_length(len(v)) + v
+
+
+# ---------------------------------------------------------------------------------------------
+# Packets
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(slots=True)
+class Item:
+    """One decoded item. Offsets are relative to the start of the packet (its key)."""
+
+    tag: int
+    offset: int  # of the tag's first byte
+    value_offset: int
+    length: int
+    raw: bytes
+    value: Any
+    error: bool = False  # the error indicator (signed-mapped) or an IMAPB special value
+    problem: str | None = None  # set when a lenient decode could not convert the value
+
+    @property
+    def spec(self) -> TagSpec | None:
+        return TAGS.get(self.tag)
+
+    @property
+    def name(self) -> str:
+        s = TAGS.get(self.tag)
+        return s.name if s else f"Unknown tag {self.tag}"
+
+
+class Packet:
+    """A decoded ST 0601 packet.
+
+    ``packet[tag]`` gives the physical value (converted on first access, then cached),
+    ``packet.raw(tag)`` the value bytes, ``packet.items`` every item in order (unknown tags
+    included, raw), ``packet.problems`` what a lenient decode tolerated. ``data`` holds the
+    whole packet (key to checksum) and ``offset`` where it started in the decoded buffer.
+    """
+
+    __slots__ = (
+        "_cache",
+        "_index",
+        "_items",
+        "checksum",
+        "checksum_computed",
+        "data",
+        "offset",
+        "problems",
+        "strict",
+    )
+
+    def __init__(
+        self,
+        data: bytes,
+        offset: int,
+        items: list[tuple[int, int, int, int]],
+        checksum: int | None,
+        checksum_computed: int,
+        problems: list[Problem],
+        strict: bool,
+    ) -> None:
+        self.data = data
+        self.offset = offset
+        self._items = items
+        self.checksum = checksum
+        self.checksum_computed = checksum_computed
+        self.problems = problems
+        self.strict = strict
+        self._index: dict[int, tuple[int, int, int, int]] | None = None
+        self._cache: dict[int, Any] = {}
+
+    # -- mapping-like access -------------------------------------------------------------
+    def _idx(self) -> dict[int, tuple[int, int, int, int]]:
+        idx = self._index
+        if idx is None:
+            idx = {}
+            for it in self._items:
+                if it[0] not in idx:
+                    idx[it[0]] = it
+            self._index = idx
+        return idx
+
+    def _convert(self, it: tuple[int, int, int, int]) -> Any:
+        tag, _toff, voff, n = it
+        b = self.data[voff : voff + n]
+        if tag >= _NTAGS:
+            return b
+        fl = _FIXED[tag]
+        if fl and n != fl:
+            return None  # flagged as a problem during the split (lenient only)
+        try:
+            return _DECODERS[tag](b)
+        except DecodeError as exc:
+            if self.strict:
+                exc.offset = self.offset + voff
+                exc.field = tag
+                raise
+            self.problems.append(Problem("ST 0601 value", exc.message, self.offset + voff, tag))
+            return None
+
+    def __getitem__(self, tag: int) -> Any:
+        c = self._cache
+        if tag in c:
+            return c[tag]
+        it = self._idx()[tag]
+        v = c[tag] = self._convert(it)
+        return v
+
+    def get(self, tag: int, default: Any = None) -> Any:
+        try:
+            return self[tag]
+        except KeyError:
+            return default
+
+    def __contains__(self, tag: object) -> bool:
+        return tag in self._idx()
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._idx())
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def tags(self) -> list[int]:
+        """Tags in packet order (repeats included)."""
+        return [it[0] for it in self._items]
+
+    def raw(self, tag: int) -> bytes:
+        _t, _o, voff, n = self._idx()[tag]
+        return self.data[voff : voff + n]
+
+    def is_error(self, tag: int) -> bool:
+        """True when the item carries the error indicator or an IMAPB special value."""
+        v = self[tag]
+        return (
+            v is ERROR
+            or isinstance(v, ImapSpecial)
+            or (isinstance(v, float) and not math.isfinite(v))
+        )
+
+    @property
+    def values(self) -> dict[int, Any]:
+        """Every tag's physical value (first occurrence of repeated tags)."""
+        return {t: self[t] for t in self._idx()}
+
+    @property
+    def items(self) -> list[Item]:
+        out = []
+        for it in self._items:
+            tag, toff, voff, n = it
+            v = self[tag] if self._idx()[tag] is it else self._convert(it)
+            err = (
+                v is ERROR
+                or isinstance(v, ImapSpecial)
+                or (isinstance(v, float) and not math.isfinite(v))
+            )
+            out.append(Item(tag, toff, voff, n, self.data[voff : voff + n], v, err))
+        return out
+
+    # -- conveniences ---------------------------------------------------------------------
+    @property
+    def timestamp(self) -> int | None:
+        """Tag 2, microseconds since 1970 (MISP time), or None."""
+        v = self.get(2)
+        return v if isinstance(v, int) else None
+
+    @property
+    def datetime(self) -> datetime | None:
+        ts = self.timestamp
+        return misp_to_datetime(ts) if ts is not None else None
+
+    @property
+    def version(self) -> int | None:
+        v = self.get(65)
+        return v if isinstance(v, int) else None
+
+    @property
+    def checksum_ok(self) -> bool:
+        return self.checksum == self.checksum_computed
+
+    @property
+    def size(self) -> int:
+        return len(self.data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready description (for ``gateway klv dump --json``)."""
+        items = []
+        for it in self.items:
+            items.append(
+                {
+                    "tag": it.tag,
+                    "key": TAGS[it.tag].key if it.tag in TAGS else None,
+                    "name": it.name,
+                    "value": _jsonable(it.value),
+                    "units": TAGS[it.tag].units if it.tag in TAGS else "",
+                    "error": it.error,
+                    "offset": it.offset,
+                    "length": it.length,
+                    "raw": it.raw.hex(),
+                }
+            )
+        return {
+            "offset": self.offset,
+            "size": self.size,
+            "timestamp": self.timestamp,
+            "time": self.datetime.isoformat() if self.timestamp is not None else None,
+            "version": self.version,
+            "checksum": self.checksum,
+            "checksum_computed": self.checksum_computed,
+            "checksum_ok": self.checksum_ok,
+            "items": items,
+            "problems": [p.to_dict() for p in self.problems],
+        }
+
+    def __repr__(self) -> str:
+        return f"<Packet {len(self._items)} items, {self.size} bytes at {self.offset}>"
+
+
+def _jsonable(v: Any) -> Any:
+    if v is ERROR:
+        return None
+    if isinstance(v, enum.Enum):
+        return v.name if v.name is not None else int(v)
+    if isinstance(v, (bytes, bytearray)):
+        return v.hex()
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    if isinstance(v, ImapSpecial):
+        return v.kind
+    to_dict = getattr(v, "to_dict", None)
+    if callable(to_dict):
+        return to_dict()
+    return v
+
+
+def _fail(
+    strict: bool, problems: list[Problem], rule: str, msg: str, offset: int, tag: int | None = None
+) -> None:
+    if strict:
+        raise DecodeError(msg, offset=offset, rule=rule, field=tag)
+    problems.append(Problem(rule, msg, offset, tag))
+
+
+def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
+    """Decode the packet whose key starts at ``data[start]``; ``data`` is bytes."""
+    end_all = len(data)
+    if data[start : start + 16] != UAS_LS_KEY:
+        got = data[start : start + 16].hex()
+        raise DecodeError(
+            "not an ST 0601 UAS Datalink Local Set (key mismatch)",
+            offset=start,
+            rule="ST 0601 key",
+            expected=UAS_LS_KEY.hex(),
+            got=got,
+        )
+    n, body = decode_ber_length(data, start + 16, end_all)
+    end = body + n
+    if end > end_all:
+        raise DecodeError(
+            "truncated packet: the BER length runs past the end of the data",
+            offset=start + 16,
+            rule="ST 0601 packet length",
+            expected=n,
+            got=end_all - body,
+        )
+    if start or end != end_all:
+        data = data[start:end]
+        body -= start
+        end -= start
+    problems: list[Problem] = []
+    items: list[tuple[int, int, int, int]] = []
+    app = items.append
+    fixed = _FIXED
+    i = body
+    while i < end:
+        t = data[i]
+        if t < 0x80:
+            j = i + 1
+        else:
+            t, j = decode_ber_oid(data, i, end)
+        if j >= end:
+            raise DecodeError(
+                "truncated item: length expected", offset=start + j, rule="ST 0601 item", field=t
+            )
+        ln = data[j]
+        if ln < 0x80:
+            j += 1
+        else:
+            ln, j = decode_ber_length(data, j, end)
+        if j + ln > end:
+            raise DecodeError(
+                "item runs past the end of the packet",
+                offset=start + i,
+                rule="ST 0601 item length",
+                field=t,
+                expected=ln,
+                got=end - j,
+            )
+        if t < _NTAGS and fixed[t] and fixed[t] != ln:
+            _fail(
+                strict,
+                problems,
+                "ST 0601 item length",
+                f"tag {t} has length {ln}, expected {fixed[t]}",
+                start + i,
+                t,
+            )
+        app((t, i, j, ln))
+        i = j + ln
+    if not items:
+        raise DecodeError("empty local set", offset=start, rule="ST 0601 mandatory items")
+    last = items[-1]
+    checksum: int | None = None
+    if last[0] == 1 and last[3] == 2:
+        checksum = (data[end - 2] << 8) | data[end - 1]
+        computed = packet_checksum(data)
+        if checksum != computed:
+            _fail(
+                strict,
+                problems,
+                "ST 0601 checksum",
+                f"checksum mismatch: stored 0x{checksum:04X}, computed 0x{computed:04X}",
+                start + end - 2,
+                1,
+            )
+    else:
+        computed = packet_checksum(data)
+        _fail(
+            strict,
+            problems,
+            "ST 0601 checksum last",
+            "the last item is not the 2-byte checksum (tag 1)",
+            start + last[1],
+            last[0],
+        )
+    if items[0][0] != 2:
+        _fail(
+            strict,
+            problems,
+            "ST 0601 tag 2 first",
+            "the first item is not the Precision Time Stamp (tag 2)",
+            start + items[0][1],
+            items[0][0],
+        )
+    for it in items:
+        if it[0] == 65:
+            break
+    else:
+        _fail(
+            strict,
+            problems,
+            "ST 0601 tag 65 present",
+            "no UAS Datalink LS Version Number (tag 65)",
+            start,
+            65,
+        )
+    return Packet(data, start, items, checksum, computed, problems, strict)
+
+
+def decode_packet(data: bytes | bytearray | memoryview, *, strict: bool = True) -> Packet:
+    """Decode one ST 0601 packet (key at ``data[0]``; bytes after the packet are ignored).
+
+    strict: the checksum must be right, tag 2 first, tag 65 present, the checksum last, fixed-
+    length items the right length, converted values valid -- else :class:`DecodeError`.
+    lenient (``strict=False``): those problems are appended to ``packet.problems`` and decoding
+    goes on; structural damage (wrong key, truncation) still raises :class:`DecodeError`.
+    """
+    if not isinstance(data, bytes):
+        data = bytes(data)
+    if len(data) < 17:
+        raise DecodeError(
+            "truncated: a packet needs at least 17 bytes",
+            offset=0,
+            rule="ST 0601 key",
+            got=len(data),
+        )
+    return _decode_at(data, 0, strict)
+
+
+def split_packets(
+    buffer: bytes | bytearray | memoryview, *, resync: bool = False
+) -> Iterator[tuple[int, int]]:
+    """``(start, end)`` of every KLV packet (any 16-byte key) in a buffer of concatenated
+    packets. With ``resync``, bytes that do not start a key are skipped up to the next
+    ``06 0E 2B 34``; without it they raise :class:`DecodeError`."""
+    data = buffer if isinstance(buffer, bytes) else bytes(buffer)
+    pos, end = 0, len(data)
+    while pos < end:
+        if data[pos : pos + 4] != b"\x06\x0e\x2b\x34" or pos + 17 > end:
+            if not resync:
+                raise DecodeError(
+                    "no KLV key here",
+                    offset=pos,
+                    rule="SMPTE 336 key",
+                    got=data[pos : pos + 4].hex(),
+                )
+            nxt = data.find(b"\x06\x0e\x2b\x34", pos + 1)
+            if nxt < 0:
+                return
+            pos = nxt
+            continue
+        try:
+            n, body = decode_ber_length(data, pos + 16, end)
+        except DecodeError:
+            if not resync:
+                raise
+            pos += 1
+            continue
+        if body + n > end:
+            if not resync:
+                raise DecodeError(
+                    "truncated packet at the end of the buffer",
+                    offset=pos,
+                    rule="ST 0601 packet length",
+                    expected=n,
+                    got=end - body,
+                )
+            pos += 1
+            continue
+        yield pos, body + n
+        pos = body + n
+
+
+def iter_packets(
+    buffer: bytes | bytearray | memoryview, *, strict: bool = True
+) -> Iterator[Packet]:
+    """Decode every ST 0601 packet of a buffer of concatenated packets. Lenient mode
+    (``strict=False``) skips garbage and packets with other keys and resynchronises on the next
+    key; strict mode raises :class:`DecodeError` on the first bad byte."""
+    data = buffer if isinstance(buffer, bytes) else bytes(buffer)
+    for start, _end in split_packets(data, resync=not strict):
+        if data[start : start + 16] != UAS_LS_KEY and not strict:
+            continue
+        try:
+            yield _decode_at(data, start, strict)
+        except DecodeError:
+            if strict:
+                raise
+
+
+# ---------------------------------------------------------------------------------------------
+# Encoding
+# ---------------------------------------------------------------------------------------------
+
+
+class UasDataset(dict[int, Any]):
+    """Tag -> physical value, buildable by key names::
+
+        UasDataset(sensor_latitude=60.17, sensor_longitude=128.42, platform_heading_angle=159.9)
+        ds.sensor_latitude  # 60.17
+
+    Order is kept (the encoder writes the items in this order, tag 2 first, checksum last).
+    ``None`` values are skipped by the encoder.
+    """
+
+    def __init__(self, items: Mapping[int | str, Any] | None = None, /, **by_key: Any) -> None:
+        super().__init__()
+        if items:
+            for k, v in items.items():
+                self[_tag_of(k)] = v
+        for k, v in by_key.items():
+            self[_tag_of(k)] = v
+
+    def __getattr__(self, key: str) -> Any:
+        try:
+            return self[TAG_BY_KEY[key]]
+        except KeyError:
+            raise AttributeError(key) from None
+
+    def set(self, key: int | str, value: Any) -> None:
+        self[_tag_of(key)] = value
+
+    def by_key(self) -> dict[str, Any]:
+        return {(TAGS[t].key if t in TAGS else str(t)): v for t, v in self.items()}
+
+
+def _tag_of(k: int | str) -> int:
+    if isinstance(k, int):
+        return k
+    try:
+        return TAG_BY_KEY[k]
+    except KeyError:
+        if k.isdigit():
+            return int(k)
+        raise EncodeError(f"unknown ST 0601 item key {k!r}", rule="ST 0601 tag table") from None
+
+
+_TAG2 = b"\x02\x08"
+_CK_HEAD = b"\x01\x02"
+
+
+def encode_packet(
+    items: Mapping[int, Any] | UasDataset | Packet,
+    *,
+    timestamp: int | datetime | None = None,
+    version: int = 19,
+    out_of_range: str = "error",
+) -> bytes:
+    """Encode one ST 0601 packet.
+
+    ``items`` maps tags (or key names, via :class:`UasDataset`) to physical values; a decoded
+    :class:`Packet` re-encodes byte-exact from its raw items. ``timestamp`` (µs since 1970 or a
+    datetime) overrides/sets tag 2, which is always written first; tag 65 gets ``version`` unless
+    given; tag 1 (the checksum) is computed and written last (any given value is ignored).
+    ``out_of_range``: ``"error"`` (EncodeError), ``"clamp"`` (to the range) or ``"indicator"``
+    (the error indicator where the tag has one, else clamp).
+    """
+    if out_of_range not in _POLICIES:
+        raise EncodeError("out_of_range must be error, clamp or indicator", got=out_of_range)
+    if isinstance(items, Packet):
+        return _reencode(items, timestamp, version)
+    ts = items.get(2) if timestamp is None else timestamp
+    if ts is None:
+        raise EncodeError(
+            "tag 2 (Precision Time Stamp) is mandatory: give items[2] or timestamp=",
+            field=2,
+            rule="ST 0601 tag 2 first",
+        )
+    if isinstance(ts, datetime):
+        ts = datetime_to_misp(ts)
+    elif isinstance(ts, Raw):
+        ts = int.from_bytes(ts.data, "big")
+    if not isinstance(ts, int) or not 0 <= ts < 1 << 64:
+        raise EncodeError(
+            "tag 2 must be microseconds 0..2**64-1", field=2, rule="ST 0601 tag 2", got=ts
+        )
+    parts = [_TAG2, ts.to_bytes(8, "big")]
+    app = parts.append
+    fixed, prefix, encs = _FIXED, _PREFIX, _ENCODERS
+    has65 = False
+    for tag, value in items.items():
+        if value is None or tag == 2 or tag == 1:
+            continue
+        if type(tag) is not int:
+            tag = _tag_of(tag)
+            if tag in (1, 2):
+                continue
+        if tag == 65:
+            has65 = True
+        if 0 < tag < _NTAGS and not isinstance(value, Raw):
+            if fixed[tag]:
+                app(prefix[tag])
+                app(encs[tag](value, out_of_range))
+                continue
+            v = encs[tag](value, out_of_range)
+        else:
+            v = encode_value(tag, value, out_of_range=out_of_range)
+        app(encode_ber_oid(tag))
+        app(encode_ber_length(len(v)))
+        app(v)
+    if not has65:
+        if not 0 <= version <= 255:
+            raise EncodeError("version must be 0..255", field=65, got=version)
+        app(b"\x41\x01")
+        app(bytes((version,)))
+    app(_CK_HEAD)
+    body = b"".join(parts)
+    head = UAS_LS_KEY + encode_ber_length(len(body) + 2) + body
+    n = len(head)
+    ck = ((sum(head[0:n:2]) << 8) + sum(head[1:n:2])) & 0xFFFF
+    return head + ck.to_bytes(2, "big")
+
+
+def _reencode(pkt: Packet, timestamp: int | datetime | None, version: int) -> bytes:
+    d = pkt.data
+    parts: list[bytes] = []
+    if timestamp is not None:
+        ts = datetime_to_misp(timestamp) if isinstance(timestamp, datetime) else int(timestamp)
+        parts.append(_TAG2 + ts.to_bytes(8, "big"))
+    elif 2 in pkt:
+        parts.append(_TAG2 + pkt.raw(2).rjust(8, b"\x00")[-8:])
+    else:
+        raise EncodeError(
+            "the packet has no tag 2 and no timestamp= was given",
+            field=2,
+            rule="ST 0601 tag 2 first",
+        )
+    has65 = False
+    for tag, toff, voff, n in pkt._items:
+        if tag in (1, 2):
+            continue
+        has65 = has65 or tag == 65
+        parts.append(d[toff : voff + n])
+    if not has65:
+        parts.append(b"\x41\x01" + bytes((version,)))
+    parts.append(_CK_HEAD)
+    body = b"".join(parts)
+    head = UAS_LS_KEY + encode_ber_length(len(body) + 2) + body
+    return head + packet_checksum(head + b"\x00\x00").to_bytes(2, "big")
+
+
+__all__ = [
+    "ERROR",
+    "TAGS",
+    "TAG_BY_KEY",
+    "Family",
+    "GenericFlags",
+    "IcingDetected",
+    "Item",
+    "OperationalMode",
+    "Packet",
+    "PlatformStatus",
+    "PositioningMethodSource",
+    "Problem",
+    "Raw",
+    "SeedRef",
+    "SensorControlMode",
+    "SensorFovName",
+    "Sized",
+    "TagSpec",
+    "UasDataset",
+    "datetime_to_misp",
+    "decode_packet",
+    "decode_value",
+    "encode_item",
+    "encode_packet",
+    "encode_value",
+    "iter_packets",
+    "misp_to_datetime",
+    "split_packets",
+]
