@@ -1,0 +1,1079 @@
+"""KLV in MPEG-2 transport streams, MISB ST 1402: reading both carriages, and inserting.
+
+STANAG 4586 requires the CCI's motion imagery to follow STANAG 4609 with EG0601 KLV metadata
+(seed L17256-17257, L17708-17716; IER matrix L18150-18156: "KLV Metadata ... Continuous ...
+metadata as the video is transmitted"), time-tagged against a common time reference with the
+payload data (seed L16455-16461). STANAG 4609 carries that KLV per MISB ST 1402:
+
+* **synchronous**: PMT stream_type 0x15 with a metadata_descriptor (format identifier "KLVA")
+  and a metadata_STD_descriptor; PES stream_id 0xFC with the PTS of the video frame the
+  metadata describes; the PES payload is a metadata access unit of AU cells (5-byte header);
+* **asynchronous**: stream_type 0x06 with a registration descriptor "KLVA"; PES stream_id 0xBD
+  without PTS.
+
+Writing is strict (exactly the above); reading is lenient: stream_id 0xBD or 0xFC, a PTS or
+not (FFmpeg writes async KLV as 0xFC with a PTS), AU cells only when stream_type is 0x15 and the
+bytes really are cells, KLV packets reassembled across PES by their BER length, and several KLV
+PIDs per program.
+
+:func:`insert_klv` adds (or replaces) a KLV PID in an existing stream while copying every
+packet of the video PID through byte for byte; its per-frame hook ``packet_for_frame(frame_index,
+pts_90k) -> bytes | None`` is where telemetry sources (CSV, packets file, DLI recordings, live
+DLI) plug in.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any, BinaryIO, Literal
+
+import numpy as np
+
+from gateway.errors import ParseError, ValidationError
+
+from .ts import (
+    KLV_KEY_PREFIX,
+    KLVA,
+    NULL_PID,
+    PAT_PID,
+    PTS_CLOCK,
+    PTS_MODULO,
+    STREAM_ID_METADATA,
+    STREAM_ID_PRIVATE_1,
+    STREAM_TYPE_METADATA_PES,
+    STREAM_TYPE_PRIVATE_PES,
+    TS_PACKET_SIZE,
+    VIDEO_STREAM_TYPES,
+    ContinuityChecker,
+    Descriptor,
+    ElementaryStream,
+    ErrorLog,
+    PacketBlock,
+    Program,
+    TsDemuxer,
+    VideoFrame,
+    iter_blocks,
+    packet_fields,
+    packetize,
+    parse_pes_header,
+    pat_section,
+    payload_offset,
+    pes_packet,
+    pts_diff,
+    sniff_video_codec,
+)
+
+Mode = Literal["sync", "async"]
+PacketForFrame = Callable[[int, int], "bytes | None"]
+
+# ----------------------------------------------------------------------------- descriptors
+
+#: registration_descriptor "KLVA" (ST 1402: in the ES loop of the KLV stream)
+KLVA_REGISTRATION = Descriptor(0x05, KLVA)
+
+
+def metadata_descriptor(service_id: int = 0) -> Descriptor:
+    """metadata_descriptor: application format 0x0100, format 0xFF + "KLVA", the service id,
+    decoder_config_flags 000, DSM-CC flag 0, reserved 1111 (``26 09 01 00 FF 4B 4C 56 41 ss 0F``)."""
+    return Descriptor(0x26, b"\x01\x00\xff" + KLVA + bytes((service_id & 0xFF, 0x0F)))
+
+
+#: metadata_STD_descriptor with zero leak rates and buffer size (``27 09 C0 00 00`` x3), as
+#: every writer examined puts it.
+METADATA_STD = Descriptor(0x27, b"\xc0\x00\x00" * 3)
+
+
+def klv_stream(pid: int, mode: Mode, service_id: int = 0) -> ElementaryStream:
+    """The PMT entry of a KLV stream in the given carriage."""
+    if mode == "sync":
+        return ElementaryStream(
+            STREAM_TYPE_METADATA_PES,
+            pid,
+            [KLVA_REGISTRATION, metadata_descriptor(service_id), METADATA_STD],
+        )
+    return ElementaryStream(STREAM_TYPE_PRIVATE_PES, pid, [KLVA_REGISTRATION])
+
+
+# ----------------------------------------------------------------------------- AU cells
+
+#: cell_fragment_indication values (ISO/IEC 13818-1 Table 2-97)
+FRAG_COMPLETE, FRAG_FIRST, FRAG_MIDDLE, FRAG_LAST = 0b11, 0b10, 0b00, 0b01
+MAX_CELL_DATA = 0xFFFF - 3 - 5 - 5  #: one cell per PES with PTS
+MAX_ASYNC_PES_DATA = 0xFFFF - 3
+
+
+def au_cell(
+    data: bytes,
+    sequence_number: int,
+    *,
+    service_id: int = 0,
+    fragment: int = FRAG_COMPLETE,
+    random_access: bool = True,
+) -> bytes:
+    """A metadata AU cell: service id, sequence number, flags, 16-bit length, data."""
+    flags = (fragment << 6) | (0x10 if random_access else 0) | 0x0F
+    n = len(data)
+    return bytes((service_id & 0xFF, sequence_number & 0xFF, flags, n >> 8, n & 0xFF)) + data
+
+
+@dataclass(slots=True)
+class AuCell:
+    service_id: int
+    sequence_number: int
+    fragment: int
+    random_access: bool
+    data: bytes
+
+
+def parse_au_cells(payload: bytes, offset: int = 0) -> list[AuCell]:
+    """The AU cells of a synchronous metadata PES payload; ParseError if they do not tile it."""
+    cells: list[AuCell] = []
+    pos = 0
+    n = len(payload)
+    while pos < n:
+        if pos + 5 > n:
+            raise ParseError(
+                "AU cell header cut short",
+                offset=offset + pos,
+                field="au_cell_data_length",
+                rule="ISO/IEC 13818-1 2.12.4 metadata AU cell",
+                expected="5 header bytes",
+                got=n - pos,
+            )
+        flags = payload[pos + 2]
+        ln = (payload[pos + 3] << 8) | payload[pos + 4]
+        if flags & 0x0F != 0x0F:
+            raise ParseError(
+                "AU cell reserved bits are not 1111",
+                offset=offset + pos + 2,
+                field="reserved",
+                rule="ISO/IEC 13818-1 2.12.4 metadata AU cell",
+                expected="1111",
+                got=f"{flags & 0x0F:04b}",
+            )
+        if pos + 5 + ln > n:
+            raise ParseError(
+                "AU cell longer than its PES",
+                offset=offset + pos + 3,
+                field="au_cell_data_length",
+                rule="ISO/IEC 13818-1 2.12.4 metadata AU cell",
+                expected=f"<= {n - pos - 5}",
+                got=ln,
+            )
+        cells.append(
+            AuCell(
+                payload[pos],
+                payload[pos + 1],
+                flags >> 6,
+                bool(flags & 0x10),
+                payload[pos + 5 : pos + 5 + ln],
+            )
+        )
+        pos += 5 + ln
+    return cells
+
+
+# ----------------------------------------------------------------------------- KLV framing
+
+
+def klv_packet_length(buf: bytes | bytearray, pos: int = 0) -> int | None:
+    """Total length of the KLV packet (16-byte key + BER length + value) at ``pos``; None when
+    ``buf`` does not hold its whole length field yet. ParseError on a bad BER length."""
+    if len(buf) < pos + 17:
+        return None
+    b = buf[pos + 16]
+    if b < 0x80:
+        return 17 + b
+    nb = b & 0x7F
+    if nb == 0 or nb > 8:
+        raise ParseError(
+            "bad BER length",
+            offset=pos + 16,
+            field="length",
+            rule="SMPTE ST 336 BER length (1 to 8 bytes)",
+            expected="0x81-0x88",
+            got=f"0x{b:02X}",
+        )
+    if len(buf) < pos + 17 + nb:
+        return None
+    return 17 + nb + int.from_bytes(buf[pos + 17 : pos + 17 + nb], "big")
+
+
+class KlvAssembler:
+    """Cuts a byte stream (async PES payloads, or AU-cell data) into whole KLV packets."""
+
+    __slots__ = ("buf", "max_bytes")
+
+    def __init__(self, max_bytes: int = 16 * 1024 * 1024) -> None:
+        self.buf = bytearray()
+        self.max_bytes = max_bytes
+
+    def push(self, data: bytes, errors: ErrorLog, *, offset: int, pid: int) -> list[bytes]:
+        self.buf += data
+        out: list[bytes] = []
+        buf = self.buf
+        while len(buf) >= 16:
+            if buf[:4] != KLV_KEY_PREFIX:
+                i = buf.find(KLV_KEY_PREFIX, 1)
+                skip = i if i > 0 else max(len(buf) - 3, 1)
+                errors.add(
+                    "klv",
+                    f"{skip} bytes that do not start a KLV packet skipped",
+                    offset=offset,
+                    pid=pid,
+                )
+                del buf[:skip]
+                continue
+            try:
+                n = klv_packet_length(buf)
+            except ParseError as exc:
+                errors.add("klv", exc.message, offset=offset, pid=pid)
+                del buf[:4]
+                continue
+            if n is None or n > len(buf):
+                if n is not None and n > self.max_bytes:
+                    errors.add(
+                        "klv", f"KLV packet of {n} bytes over the limit", offset=offset, pid=pid
+                    )
+                    del buf[:4]
+                    continue
+                break
+            out.append(bytes(buf[:n]))
+            del buf[:n]
+        return out
+
+    def discard(self, errors: ErrorLog, *, offset: int, pid: int) -> None:
+        if self.buf:
+            errors.add(
+                "klv", f"{len(self.buf)} bytes of an unfinished KLV packet", offset=offset, pid=pid
+            )
+        self.buf.clear()
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+@dataclass(slots=True)
+class KlvUnit:
+    """One KLV packet read from a stream."""
+
+    pid: int
+    carriage: str  #: 'sync' or 'async' (from the PMT)
+    stream_id: int
+    pts: int | None  #: its own PTS (sync; FFmpeg-style async)
+    offset: int  #: byte offset of the PES that started it
+    data: bytes  #: the whole KLV packet (key, length, value)
+    frame_index: int | None  #: the video frame it belongs to (sync: same PTS; async: current)
+    video_pts: int | None  #: that frame's PTS
+    service_id: int | None = None
+    sequence_number: int | None = None
+
+    @property
+    def key(self) -> bytes:
+        return self.data[:16]
+
+
+@dataclass(slots=True)
+class KlvReading:
+    """What :func:`read_klv` found: programs, video frames, KLV units, faults."""
+
+    source: str | None
+    programs: list[Program]
+    frames: list[VideoFrame]
+    units: list[KlvUnit]
+    errors: ErrorLog
+    demuxer: TsDemuxer
+
+    def by_pid(self) -> dict[int, list[KlvUnit]]:
+        out: dict[int, list[KlvUnit]] = {}
+        for u in self.units:
+            out.setdefault(u.pid, []).append(u)
+        return out
+
+
+def _looks_like_cells(payload: bytes) -> bool:
+    if len(payload) < 5 or payload[:4] == KLV_KEY_PREFIX:
+        return False
+    return payload[2] & 0x0F == 0x0F and 5 + ((payload[3] << 8) | payload[4]) <= len(payload)
+
+
+def read_klv(source: str | os.PathLike[str] | bytes, *, name: str | None = None) -> KlvReading:
+    """Demux ``source`` (a TS file path or its bytes) and extract every KLV packet."""
+    dem = TsDemuxer(source=name or (None if isinstance(source, bytes) else str(source)))
+    if isinstance(source, bytes):
+        dem.feed_bytes(source)
+    else:
+        dem.feed_file(os.fspath(source))
+    errors = dem.errors
+    # video frames in stream order per PID, for pairing
+    video_pids = dem.video_pids
+    frames = [f for f in dem.frames if f.pid in video_pids] if video_pids else list(dem.frames)
+    frame_offsets = np.array([f.offset for f in frames], dtype=np.int64)
+    by_pts: dict[int, VideoFrame] = {}
+    for f in frames:
+        if f.pts is not None:
+            by_pts.setdefault(f.pts, f)
+    asm: dict[int, KlvAssembler] = {}
+    units: list[KlvUnit] = []
+    klv = {}
+    for prog in dem.programs.values():
+        for s in prog.klv_streams:
+            klv[s.pid] = s
+    for pes in dem.pes_units:
+        s = klv.get(pes.pid)
+        if s is None:
+            continue
+        carriage = s.carriage or "async"
+        if pes.stream_id not in (STREAM_ID_PRIVATE_1, STREAM_ID_METADATA):
+            errors.add(
+                "klv",
+                f"KLV PES with stream_id 0x{pes.stream_id:02X}",
+                offset=pes.offset,
+                pid=pes.pid,
+            )
+        pieces: list[tuple[bytes, int | None, int | None]] = []
+        if s.stream_type == STREAM_TYPE_METADATA_PES and _looks_like_cells(pes.data):
+            try:
+                cells = parse_au_cells(pes.data, pes.offset)
+            except ParseError as exc:
+                errors.add("klv", exc.message, offset=exc.offset, pid=pes.pid)
+                continue
+            pieces = [(c.data, c.service_id, c.sequence_number) for c in cells]
+        else:
+            pieces = [(pes.data, None, None)]
+        a = asm.setdefault(pes.pid, KlvAssembler())
+        if not pes.complete:
+            a.discard(errors, offset=pes.offset, pid=pes.pid)
+        # pair with a frame: the one of the same PTS (sync), the nearest in time (a PTS that
+        # matches no frame), else the next frame to start (writers put metadata ahead of its
+        # frame), or the last one at the end
+        fr: VideoFrame | None = None
+        if pes.pts is not None:
+            fr = by_pts.get(pes.pts)
+            if fr is None and by_pts:
+                fr = min(by_pts.values(), key=lambda f: abs(pts_diff(f.pts or 0, pes.pts or 0)))
+        elif frames:
+            i = int(np.searchsorted(frame_offsets, pes.offset, side="right"))
+            fr = frames[min(i, len(frames) - 1)]
+        for data, sid, seq in pieces:
+            for pkt in a.push(data, errors, offset=pes.offset, pid=pes.pid):
+                units.append(
+                    KlvUnit(
+                        pes.pid,
+                        carriage,
+                        pes.stream_id,
+                        pes.pts,
+                        pes.offset,
+                        pkt,
+                        fr.index if fr is not None else None,
+                        fr.pts if fr is not None else None,
+                        sid,
+                        seq,
+                    )
+                )
+    for pid, a in asm.items():
+        a.discard(errors, offset=-1, pid=pid)
+    return KlvReading(dem.errors.source, list(dem.programs.values()), frames, units, errors, dem)
+
+
+# ----------------------------------------------------------------------------- insertion
+
+
+@dataclass(slots=True)
+class InsertReport:
+    """What :func:`insert_klv` did, and what it found wrong in its input."""
+
+    source: str | None = None
+    output: str | None = None
+    mode: str = "sync"
+    rate: float | None = None
+    program_number: int | None = None
+    pmt_pid: int | None = None
+    video_pid: int | None = None
+    video_codec: str | None = None
+    klv_pid: int | None = None
+    replaced_pids: list[int] = field(default_factory=list)
+    synthesized_psi: bool = False
+    input_bytes: int = 0
+    output_bytes: int = 0
+    input_packets: int = 0
+    output_packets: int = 0
+    video_packets: int = 0
+    frames: int = 0
+    frames_without_pts: int = 0
+    klv_packets: int = 0
+    klv_bytes: int = 0
+    klv_ts_packets: int = 0
+    psi_sections: int = 0
+    psi_ts_packets: int = 0
+    dropped_packets: int = 0
+    first_pts: int | None = None
+    last_pts: int | None = None
+    elapsed_s: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+    errors: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        if self.first_pts is None or self.last_pts is None:
+            return 0.0
+        return max(pts_diff(self.last_pts, self.first_pts), 0) / PTS_CLOCK
+
+    @property
+    def mb_per_s(self) -> float:
+        return self.input_bytes / 1e6 / self.elapsed_s if self.elapsed_s > 0 else 0.0
+
+    @property
+    def error_count(self) -> int:
+        return int(self.errors.get("total", 0))
+
+    def to_dict(self) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        d = asdict(self)
+        d["duration_s"] = round(self.duration_s, 3)
+        d["mb_per_s"] = round(self.mb_per_s, 1)
+        return d
+
+
+class KlvInserter:
+    """Streaming KLV insertion: feed :class:`PacketBlock` s, get output byte pieces back.
+
+    * The input PAT is re-emitted as is (regenerated, so that it can be repeated); the PMT of
+      the video program is re-emitted with the KLV stream added (or replacing the program's
+      KLV streams when ``replace_existing``); both at least every ``psi_interval`` seconds of
+      video time (ST 1402 asks for more than 4 per second) and whenever they change.
+    * Every other packet, the video PID's above all, is copied through untouched: the hot path
+      moves runs of 188-byte packets as slices and only looks at PAT/PMT packets and the
+      video packets that start a PES (for the PTS).
+    * Before each video PES start (= one frame), ``packet_for_frame(index, pts)`` is asked
+      for KLV bytes (every frame, or at ``rate`` Hz) and they go out on the KLV PID just
+      ahead of the frame: sync = PES 0xFC with the frame's PTS and one AU cell, async = PES
+      0xBD without PTS.
+    * Faults of the input are counted in ``errors`` and never stop the work.
+    """
+
+    def __init__(
+        self,
+        packet_for_frame: PacketForFrame,
+        *,
+        mode: Mode = "sync",
+        rate: float | None = None,
+        klv_pid: int | None = None,
+        replace_existing: bool = True,
+        psi_interval: float = 0.1,
+        service_id: int = 0,
+        program_number: int | None = None,
+        source: str | None = None,
+        layout: Program | None = None,
+        used_pids: set[int] | None = None,
+    ) -> None:
+        if mode not in ("sync", "async"):
+            raise ValidationError(
+                "mode must be 'sync' or 'async'", field="mode", expected="sync|async", got=mode
+            )
+        if rate is not None and rate <= 0:
+            raise ValidationError("rate must be positive", field="rate", expected="> 0", got=rate)
+        if klv_pid is not None and not 0x0010 <= klv_pid <= 0x1FFE:
+            raise ValidationError(
+                "KLV PID out of range",
+                field="klv_pid",
+                rule="ISO/IEC 13818-1 Table 2-3: 0x0010-0x1FFE",
+                expected="0x0010-0x1FFE",
+                got=klv_pid,
+            )
+        self.packet_for_frame = packet_for_frame
+        self.mode: Mode = mode
+        self.rate = rate
+        self.requested_klv_pid = klv_pid
+        self.replace_existing = replace_existing
+        self.psi_ticks = max(int(psi_interval * PTS_CLOCK), 1)
+        self.service_id = service_id
+        self.program_number = program_number
+        self.errors = ErrorLog(source)
+        self.report = InsertReport(source=source, mode=mode, rate=rate)
+        self.used_pids: set[int] = set(used_pids or ())
+        # input tables
+        self.tsid = 1
+        self.pat_version = 0
+        self.pat: dict[int, int] | None = None
+        self.programs: dict[int, Program] = {}  # by PMT PID, as parsed from the input
+        self._sections: dict[int, Any] = {}
+        # target state
+        self.target: Program | None = None
+        self.video_pid: int | None = None
+        self.klv_pid: int | None = None
+        self.drop: set[int] = set()
+        self._pat_out: bytes | None = None
+        self._pmt_out: bytes | None = None
+        self._pmt_body: bytes | None = None
+        self._pmt_version: int | None = None
+        self._input_pmt_version: int | None = None
+        self._psi_due = True
+        self._last_psi_t: int | None = None
+        self._cc: dict[int, int] = {}
+        self._seq = 0
+        self._frame = 0
+        self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
+        self._t_wrap = 0
+        self._frame_ticks: int | None = None
+        self._next_klv_t: int | None = None
+        self._checker = ContinuityChecker()
+        if layout is not None:
+            self.report.synthesized_psi = True
+            self.pat = {layout.program_number: layout.pmt_pid}
+            self.programs[layout.pmt_pid] = layout
+            self._select()
+
+    # ---------------------------------------------------------------- tables
+    def _select(self) -> None:
+        """Choose the program with video, the KLV PID, the PIDs to drop; rebuild the PMT."""
+        if self.pat is None:
+            return
+        cands = [self.programs[pid] for n, pid in sorted(self.pat.items()) if pid in self.programs]
+        if self.program_number is not None:
+            cands = [p for p in cands if p.program_number == self.program_number]
+        prog = next((p for p in cands if p.video is not None), None)
+        if prog is None:
+            return
+        video = prog.video
+        assert video is not None
+        old_klv = prog.klv_streams if self.replace_existing else []
+        drop = {s.pid for s in old_klv}
+        if prog.pcr_pid in drop:
+            drop.discard(prog.pcr_pid)
+            self.report.warnings.append(
+                f"KLV PID 0x{prog.pcr_pid:04X} carries the PCR: kept, not replaced"
+            )
+        in_use = (
+            {s.pid for p in self.programs.values() for s in p.streams}
+            | set(self.programs)
+            | self.used_pids
+        )
+        in_use |= {PAT_PID, NULL_PID}
+        if self.requested_klv_pid is not None:
+            klv_pid = self.requested_klv_pid
+            if klv_pid in in_use - drop:
+                raise ValidationError(
+                    f"KLV PID 0x{klv_pid:04X} is already used by the stream",
+                    field="klv_pid",
+                    rule="a PID carries one elementary stream",
+                    expected="an unused PID",
+                    got=f"0x{klv_pid:04X}",
+                )
+        elif self.klv_pid is not None and self.klv_pid not in in_use - drop:
+            klv_pid = self.klv_pid
+        elif drop:
+            klv_pid = min(s.pid for s in old_klv if s.pid in drop)
+        else:
+            klv_pid = (
+                next(p for p in range(video.pid + 1, 0x1FFF) if p not in in_use)
+                if video.pid < 0x1FFE
+                else 0x1FFE
+            )
+            if klv_pid in in_use:
+                klv_pid = next(p for p in range(0x20, 0x1FFF) if p not in in_use)
+        streams: list[ElementaryStream] = []
+        placed = False
+        for s in prog.streams:
+            if s.pid in drop:
+                if not placed:
+                    streams.append(klv_stream(klv_pid, self.mode, self.service_id))
+                    placed = True
+                continue
+            streams.append(s)
+        if not placed:
+            streams.append(klv_stream(klv_pid, self.mode, self.service_id))
+        out = Program(
+            prog.program_number,
+            prog.pmt_pid,
+            prog.pcr_pid,
+            prog.version,
+            list(prog.descriptors),
+            streams,
+        )
+        body = out.section()[8:-4]
+        if body != self._pmt_body or self._input_pmt_version != prog.version:
+            if self._pmt_version is None or self._input_pmt_version != prog.version:
+                version = prog.version
+            else:
+                version = (self._pmt_version + 1) & 31
+            out.version = version
+            self._pmt_version = version
+            self._input_pmt_version = prog.version
+            self._pmt_body = body
+            self._pmt_out = out.section()
+            self._psi_due = True
+        self.target = prog
+        self.video_pid = video.pid
+        self.klv_pid = klv_pid
+        self.drop = drop  # input packets of replaced KLV PIDs (ours included) are dropped
+        r = self.report
+        r.program_number = prog.program_number
+        r.pmt_pid = prog.pmt_pid
+        r.video_pid = video.pid
+        r.video_codec = video.codec
+        r.klv_pid = klv_pid
+        r.replaced_pids = sorted(drop)
+        pat = pat_section(self.tsid, self.pat_version, self.pat)
+        if pat != self._pat_out:
+            self._pat_out = pat
+            self._psi_due = True
+
+    def _input_psi(self, pid: int, pkt: bytes, pusi: bool, off: int) -> bool:
+        from .ts import SectionAssembler, check_section, parse_pat, parse_pmt
+
+        asm = self._sections.get(pid)
+        if asm is None:
+            asm = self._sections[pid] = SectionAssembler()
+        changed = False
+        for sec, soff in asm.push(pkt[payload_offset(pkt) :], pusi, off, self.errors, pid):
+            try:
+                check_section(sec, soff)
+                if pid == PAT_PID and sec[0] == 0x00:
+                    tsid, ver, progs = parse_pat(sec, soff)
+                    if progs != self.pat or ver != self.pat_version or tsid != self.tsid:
+                        self.tsid, self.pat_version, self.pat = tsid, ver, progs
+                        if self.report.synthesized_psi:
+                            self.report.warnings.append(
+                                "a PAT appeared after the PSI was synthesized"
+                            )
+                        changed = True
+                elif sec[0] == 0x02:
+                    prog = parse_pmt(sec, pid, soff)
+                    if self.programs.get(pid) != prog:
+                        self.programs[pid] = prog
+                        changed = True
+            except ParseError as exc:
+                self.errors.add(
+                    "crc" if exc.field == "CRC_32" else "psi",
+                    exc.message,
+                    offset=exc.offset,
+                    pid=pid,
+                )
+        if changed:
+            self._select()
+        return changed
+
+    def _emit(self, pid: int, payload: bytes, *, psi: bool = False) -> bytes:
+        cc = self._cc.get(pid, 0)
+        pkts, cc = packetize(pid, payload, cc, stuff_psi=psi)
+        self._cc[pid] = cc
+        return pkts
+
+    def _psi_packets(self) -> bytes:
+        out = b""
+        if self._pat_out is not None:
+            out += self._emit(PAT_PID, b"\x00" + self._pat_out, psi=True)
+            self.report.psi_sections += 1
+        if self._pmt_out is not None and self.target is not None:
+            out += self._emit(self.target.pmt_pid, b"\x00" + self._pmt_out, psi=True)
+            self.report.psi_sections += 1
+        self.report.psi_ts_packets += len(out) // TS_PACKET_SIZE
+        self._psi_due = False
+        return out
+
+    def _klv_packets(self, klv: bytes, pts: int | None) -> bytes:
+        assert self.klv_pid is not None
+        out = bytearray()
+        if self.mode == "sync":
+            assert pts is not None
+            n = len(klv)
+            chunks = [klv[i : i + MAX_CELL_DATA] for i in range(0, n, MAX_CELL_DATA)] or [b""]
+            for k, chunk in enumerate(chunks):
+                if len(chunks) == 1:
+                    frag = FRAG_COMPLETE
+                elif k == 0:
+                    frag = FRAG_FIRST
+                elif k == len(chunks) - 1:
+                    frag = FRAG_LAST
+                else:
+                    frag = FRAG_MIDDLE
+                cell = au_cell(chunk, self._seq, service_id=self.service_id, fragment=frag)
+                self._seq = (self._seq + 1) & 0xFF
+                out += self._emit(self.klv_pid, pes_packet(STREAM_ID_METADATA, cell, pts=pts))
+        else:
+            for i in range(0, max(len(klv), 1), MAX_ASYNC_PES_DATA):
+                out += self._emit(
+                    self.klv_pid, pes_packet(STREAM_ID_PRIVATE_1, klv[i : i + MAX_ASYNC_PES_DATA])
+                )
+        self.report.klv_packets += 1
+        self.report.klv_bytes += len(klv)
+        self.report.klv_ts_packets += len(out) // TS_PACKET_SIZE
+        return bytes(out)
+
+    # ---------------------------------------------------------------- frames
+    def _frame_start(self, pkt: bytes, off: int) -> bytes:
+        """Packets to put before the video packet ``pkt`` that starts a PES."""
+        r = self.report
+        po = payload_offset(pkt)
+        pts = dts = None
+        try:
+            h = parse_pes_header(pkt[po:], off + po)
+            pts, dts = h.pts, h.dts
+        except ParseError as exc:
+            self.errors.add("pes", exc.message, offset=exc.offset, pid=self.video_pid)
+        index = self._frame
+        self._frame += 1
+        r.frames += 1
+        # unwrapped decode-order time of this frame
+        raw = dts if dts is not None else pts
+        t: int | None = None
+        if raw is not None:
+            if self._last_t is not None:
+                t = self._last_t + pts_diff(raw, self._last_t % PTS_MODULO)
+                step = t - self._last_t
+                if 0 < step < PTS_CLOCK and (self._frame_ticks is None or step < self._frame_ticks):
+                    self._frame_ticks = step
+            else:
+                t = raw
+            self._last_t = t
+        if pts is None:
+            r.frames_without_pts += 1
+        else:
+            if r.first_pts is None:
+                r.first_pts = pts
+            r.last_pts = pts
+        out = b""
+        if self._psi_due or (
+            t is not None and (self._last_psi_t is None or t - self._last_psi_t >= self.psi_ticks)
+        ):
+            out += self._psi_packets()
+            self._last_psi_t = t
+        if self.rate is not None:
+            if t is None:
+                return out
+            period = PTS_CLOCK / self.rate
+            tol = (self._frame_ticks or 1) / 2
+            if self._next_klv_t is not None and t < self._next_klv_t - tol:
+                return out
+            self._next_klv_t = (self._next_klv_t if self._next_klv_t is not None else t) + period
+            while self._next_klv_t <= t - tol:
+                self._next_klv_t += period
+        if self.mode == "sync" and pts is None:
+            self.errors.add(
+                "timestamp",
+                "video frame without PTS: no synchronous KLV for it",
+                offset=off,
+                pid=self.video_pid,
+            )
+            return out
+        klv = self.packet_for_frame(
+            index, pts if pts is not None else (t % PTS_MODULO if t is not None else 0)
+        )
+        if klv:
+            out += self._klv_packets(bytes(klv), pts)
+        return out
+
+    # ---------------------------------------------------------------- blocks
+    def process(self, block: PacketBlock) -> list[Any]:
+        """Output pieces (bytes / memoryview) for one block of input packets, in order."""
+        n = block.count
+        r = self.report
+        r.input_packets += n
+        if not n:
+            return []
+        arr = block.array()
+        f = packet_fields(arr)
+        offsets = block.offsets
+        tei = np.flatnonzero(f.tei)
+        if tei.size:
+            self.errors.add(
+                "transport_error",
+                "transport_error_indicator set",
+                offset=int(offsets[tei[0]]),
+                pid=int(f.pid[tei[0]]),
+                n=int(tei.size),
+            )
+        self._checker.check(f, offsets, self.errors)
+        data = block.data
+        mv = memoryview(data)
+        pieces: list[Any] = []
+        last = 0
+        start = 0
+        pid = f.pid
+        pusi = f.pusi
+        while start < n:
+            psi_pids = [PAT_PID]
+            if self.pat is not None:
+                psi_pids += [
+                    p for p in self.pat.values() if self.target is None or p == self.target.pmt_pid
+                ]
+            if self.target is None:
+                # PMTs of every program until the video program is found
+                psi_pids += list(self.pat.values()) if self.pat else []
+            sub = pid[start:]
+            mask = np.isin(sub, psi_pids)
+            if self.drop:
+                mask |= np.isin(sub, list(self.drop))
+            if self.video_pid is not None:
+                mask |= (sub == self.video_pid) & pusi[start:]
+            idx = np.flatnonzero(mask) + start
+            restart = None
+            for j in idx.tolist():
+                p = int(pid[j])
+                pkt = data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE]
+                if j > last:
+                    pieces.append(mv[last * TS_PACKET_SIZE : j * TS_PACKET_SIZE])
+                last = j + 1
+                if p == self.video_pid and p not in psi_pids:
+                    if f.tei[j]:
+                        pieces.append(pkt)
+                        continue
+                    ins = self._frame_start(pkt, int(offsets[j]))
+                    if ins:
+                        pieces.append(ins)
+                    pieces.append(pkt)
+                    continue
+                if p in psi_pids:
+                    if f.tei[j]:
+                        r.dropped_packets += 1
+                        continue
+                    old_target = (
+                        self.video_pid,
+                        tuple(sorted(self.drop)),
+                        self.target.pmt_pid if self.target else None,
+                    )
+                    changed = self._input_psi(p, pkt, bool(pusi[j]), int(offsets[j]))
+                    r.dropped_packets += 1
+                    if self.target is not None and (
+                        self._psi_due or (changed and self._pmt_out is not None)
+                    ):
+                        ins = self._psi_packets()
+                        pieces.append(ins)
+                    new_target = (
+                        self.video_pid,
+                        tuple(sorted(self.drop)),
+                        self.target.pmt_pid if self.target else None,
+                    )
+                    if changed or new_target != old_target:
+                        restart = j + 1
+                        break
+                    continue
+                # a PID being replaced
+                r.dropped_packets += 1
+            if restart is None:
+                break
+            start = restart
+        if last < n:
+            pieces.append(mv[last * TS_PACKET_SIZE :])
+        if self.video_pid is not None:
+            r.video_packets += int((pid == self.video_pid).sum())
+        r.output_packets += sum(len(x) for x in pieces) // TS_PACKET_SIZE
+        return pieces
+
+    def finish(self) -> InsertReport:
+        self.report.errors = self.errors.to_dict()
+        if self.video_pid is None:
+            self.report.warnings.append("no video stream found: nothing inserted")
+        return self.report
+
+
+# ----------------------------------------------------------------------------- layout probe
+
+
+def probe_layout(
+    data: bytes, *, errors: ErrorLog | None = None
+) -> tuple[TsDemuxer, Program | None, set[int]]:
+    """Read the start of a stream: its PSI, or (when there is none) a program guessed from the
+    PES it carries. Returns the demuxer, the guessed program (None when the PSI is usable) and
+    every PID seen."""
+    from .ts import split_packets
+
+    dem = TsDemuxer(payload_pids=set())
+    block, _ = split_packets(data, errors=errors if errors is not None else ErrorLog(), final=False)
+    if block.count:
+        dem.feed_block(block)
+    seen = set(dem.pid_counts)
+    if any(p.video is not None for p in dem.programs.values()):
+        return dem, None, seen
+    if not block.count:
+        return dem, None, seen
+    # no usable PSI: look for a video PES
+    arr = block.array()
+    f = packet_fields(arr)
+    pcr_pids = set(f.pid[f.has_pcr].tolist())
+    for j in np.flatnonzero(f.pusi).tolist():
+        pkt = block.data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE]
+        po = payload_offset(pkt)
+        pl = pkt[po:]
+        if len(pl) < 9 or pl[:3] != b"\x00\x00\x01" or not 0xE0 <= pl[3] <= 0xEF:
+            continue
+        try:
+            h = parse_pes_header(pl)
+        except ParseError:
+            continue
+        st = sniff_video_codec(pl[h.header_size :])
+        if st is None:
+            continue
+        vpid = int(f.pid[j])
+        pcr = vpid if vpid in pcr_pids else (min(pcr_pids) if pcr_pids else NULL_PID)
+        pmt_pid = next(p for p in range(0x1000, 0x1FFE) if p not in seen)
+        prog = Program(1, pmt_pid, pcr, 0, [], [ElementaryStream(st, vpid, [])])
+        return dem, prog, seen
+    return dem, None, seen
+
+
+def insert_klv(
+    src: str | os.PathLike[str] | BinaryIO,
+    dst: str | os.PathLike[str] | BinaryIO,
+    packet_for_frame: PacketForFrame,
+    *,
+    mode: Mode = "sync",
+    rate: float | None = None,
+    klv_pid: int | None = None,
+    replace_existing: bool = True,
+    psi_interval: float = 0.1,
+    program_number: int | None = None,
+    chunk_packets: int = 8192,
+    probe_bytes: int = 4 * 1024 * 1024,
+    progress: Callable[[int], None] | None = None,
+) -> InsertReport:
+    """Insert KLV into the transport stream ``src``, writing ``dst``; see :class:`KlvInserter`.
+
+    ``packet_for_frame(frame_index, pts_90k)`` returns the KLV bytes for a frame (or None for
+    none). ``progress`` is called with the number of input bytes read since the last call.
+    """
+    t0 = time.perf_counter()
+    own_in = not hasattr(src, "read")
+    own_out = not hasattr(dst, "write")
+    fin: BinaryIO = open(os.fspath(src), "rb") if own_in else src  # type: ignore[arg-type]  # noqa: SIM115
+    name = os.fspath(src) if own_in else getattr(src, "name", None)
+    try:
+        head = fin.read(probe_bytes)
+        perrs = ErrorLog()
+        _dem, guessed, seen = probe_layout(head, errors=perrs)
+        ins = KlvInserter(
+            packet_for_frame,
+            mode=mode,
+            rate=rate,
+            klv_pid=klv_pid,
+            replace_existing=replace_existing,
+            psi_interval=psi_interval,
+            program_number=program_number,
+            source=str(name) if name is not None else None,
+            layout=guessed,
+            used_pids=seen,
+        )
+        fout: BinaryIO = open(os.fspath(dst), "wb") if own_out else dst  # type: ignore[arg-type]  # noqa: SIM115
+        try:
+            total_in = 0
+            total_out = 0
+
+            class _Chain:
+                def __init__(self) -> None:
+                    self.first: bytes | None = head
+
+                def read(self, n: int) -> bytes:
+                    if self.first is not None:
+                        b, self.first = self.first, None
+                        if b:
+                            return b
+                    return fin.read(n)
+
+            for block in iter_blocks(_Chain(), chunk_packets=chunk_packets, errors=ins.errors):
+                pieces = ins.process(block)
+                buf = b"".join(pieces)
+                fout.write(buf)
+                total_out += len(buf)
+                consumed = int(block.offsets[-1]) + TS_PACKET_SIZE - total_in if block.count else 0
+                total_in += consumed
+                if progress is not None:
+                    progress(consumed)
+        finally:
+            if own_out:
+                fout.close()
+        report = ins.finish()
+        try:
+            report.input_bytes = os.fstat(fin.fileno()).st_size if own_in else total_in
+        except (OSError, AttributeError):
+            report.input_bytes = total_in
+        report.output_bytes = total_out
+        report.output = os.fspath(dst) if own_out else getattr(dst, "name", None)
+        report.elapsed_s = time.perf_counter() - t0
+        if ins.video_pid is None:
+            raise ValidationError(
+                "no video stream found: KLV cannot be attached",
+                source=str(name) if name else None,
+                field="PMT",
+                rule="ST 1402: KLV metadata describes the frames of a video stream",
+                expected=f"a program with video ({', '.join(f'0x{t:02X}' for t in sorted(VIDEO_STREAM_TYPES))})",
+                got="none (no PMT with video, and no video PES recognised)",
+            )
+        return report
+    finally:
+        if own_in:
+            fin.close()
+
+
+# ----------------------------------------------------------------------------- packet sources
+
+
+def cycle_packets(packets: list[bytes], *, per_frame: bool = True) -> PacketForFrame:
+    """A ``packet_for_frame`` that hands out ``packets`` in turn (cycling when they run out)."""
+    if not packets:
+        raise ValidationError("no KLV packets to insert", field="packets", expected=">= 1", got=0)
+    state = {"i": 0}
+
+    def for_frame(index: int, pts: int) -> bytes:
+        i = state["i"]
+        state["i"] = i + 1
+        return packets[i % len(packets)]
+
+    return for_frame
+
+
+def split_klv_buffer(buf: bytes, *, source: str | None = None) -> Iterator[bytes]:
+    """Whole KLV packets of a concatenation of packets (a ``.bin`` file)."""
+    pos = 0
+    n = len(buf)
+    while pos < n:
+        if buf[pos : pos + 4] != KLV_KEY_PREFIX:
+            raise ParseError(
+                "not a SMPTE ST 336 KLV key",
+                source=source,
+                offset=pos,
+                field="key",
+                rule="SMPTE ST 336: keys start 06 0E 2B 34",
+                expected="06 0e 2b 34",
+                got=buf[pos : pos + 4].hex(" "),
+            )
+        ln = klv_packet_length(buf, pos)
+        if ln is None or pos + ln > n:
+            raise ParseError(
+                "KLV packet cut short",
+                source=source,
+                offset=pos,
+                field="length",
+                rule="SMPTE ST 336 BER length",
+                expected=f"{ln} bytes" if ln else "a BER length",
+                got=f"{n - pos} bytes",
+            )
+        yield buf[pos : pos + ln]
+        pos += ln
+
+
+__all__ = [
+    "KLVA_REGISTRATION",
+    "METADATA_STD",
+    "AuCell",
+    "InsertReport",
+    "KlvAssembler",
+    "KlvInserter",
+    "KlvReading",
+    "KlvUnit",
+    "PacketForFrame",
+    "au_cell",
+    "cycle_packets",
+    "insert_klv",
+    "klv_packet_length",
+    "klv_stream",
+    "metadata_descriptor",
+    "parse_au_cells",
+    "probe_layout",
+    "read_klv",
+    "split_klv_buffer",
+]
