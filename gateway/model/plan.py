@@ -181,6 +181,9 @@ class Waypoint:
     airframe_actions: list[AirframeAction] = field(default_factory=list)
     vehicle_specific: list[VehicleSpecific] = field(default_factory=list)
     extensions: list[tuple[str, str]] = field(default_factory=list)
+    # UAS custom intents at this waypoint that map to no DLI action (IFF_INTENT, COMMS_INTENT,
+    # DISSEMINATION_INTENT, EMERGENCY_INTENT ...; see gateway.crd). DLI upload: #13006.
+    intents: list[Intent] = field(default_factory=list)
 
 
 @dataclass(slots=True, kw_only=True)
@@ -202,6 +205,7 @@ class TargetData:
     positions: list[GeoPoint] = field(default_factory=list)
     elevation_m: float | None = None
     properties: dict[str, Any] = field(default_factory=dict)
+    sector_blanking: str | None = None  # ACTM SectorBlanking/SectorName (seed L20248)
 
 
 @dataclass(slots=True, kw_only=True)
@@ -219,6 +223,7 @@ class CollectionRequirement:
     priority: int | None = None
     requestor_id: str | None = None
     tasks: list[CollectionTask] = field(default_factory=list)
+    control_date: datetime | None = None  # ACTM ControlDate_UTCDateTime (seed L19264)
 
 
 @dataclass(slots=True, kw_only=True)
@@ -232,6 +237,12 @@ class TaskingTrace:
     dissemination_controls: list[str] = field(default_factory=list)
     requirements: list[CollectionRequirement] = field(default_factory=list)
     source_message_id: int | None = None  # gateway database id of the ATO it came from
+    # ACTMMetadata (seed L19200): CreationTimestamp, Originator, DeclassificationInformation,
+    # SCIControlSystemsCodewords.
+    created: datetime | None = None
+    originator: str | None = None
+    declassification: str | None = None
+    sci_controls: str | None = None
 
 
 @dataclass(slots=True, kw_only=True)
