@@ -10,6 +10,8 @@ the grammar itself is not in the seed and follows /work/shared/notes/adatp3.md s
 
 from __future__ import annotations
 
+import dataclasses
+import gc
 from bisect import bisect_right
 
 from gateway.errors import LimitError, ParseError
@@ -90,6 +92,63 @@ def _field(text: str, line: int, column: int) -> Field:
                 text=text, value=text[c + 1 :].strip(), descriptor=key, line=line, column=column
             )
     return Field(text=text, value=text.strip(), line=line, column=column)
+
+
+_fields_slot = Set.fields  # the slot descriptor of Set.fields
+_get_fields = _fields_slot.__get__  # type: ignore[attr-defined]
+_set_fields = _fields_slot.__set__  # type: ignore[attr-defined]
+
+
+def _split_line(line: str, k: int, lineno: int) -> list[Field]:
+    """Fields of the one-line linear set ``line`` whose identifier ends at ``k`` (the first
+    ``/``)."""
+    end = len(line) - 2 if line[-1] == "/" else len(line.rstrip()) - 2
+    fields: list[Field] = []
+    if end > k + 1:
+        col = k + 2
+        add = fields.append
+        for p in line[k + 1 : end].split("/"):
+            if ":" in p:
+                add(_field(p, lineno, col))
+            else:
+                add(Field(text=p, value=p.strip(), line=lineno, column=col))
+            col += len(p) + 1
+    return fields
+
+
+class _LineSet(Set):
+    """A linear set that sat on one source line. It is a :class:`Set` in every respect; its
+    fields are split from :attr:`Set.text` the first time they are read (the hot path of
+    ``parse`` allocates one object per set instead of one per field)."""
+
+    __slots__ = ("_closed", "_k")
+
+    @property  # type: ignore[override]
+    def fields(self) -> list[Field]:
+        try:
+            return _get_fields(self)  # type: ignore[no-any-return]
+        except AttributeError:
+            if self.end_line == self.line and self._closed:
+                f = _split_line(self.text, self._k, self.line)
+            else:
+                ls = self.text.split("\n")
+                f = _join_fields(ls, 0, len(ls) - 1, self.line, self._k, 0, self._closed)
+            _set_fields(self, f)
+            return f
+
+    @fields.setter
+    def fields(self, value: list[Field]) -> None:
+        _set_fields(self, value)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Set):
+            return NotImplemented
+        return all(getattr(self, n) == getattr(other, n) for n in _SET_FIELD_NAMES)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+_SET_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Set))
 
 
 def _to_text(data: str | bytes, source: str | None) -> str:
@@ -173,6 +232,18 @@ def parse(
     """
     text = _to_text(text, source)
     _check_size(text, max_bytes, source)
+    # The parse allocates many small objects and frees none of them: the cyclic collector
+    # would only rescan them (it more than halves the speed on a large ATO).
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _parse(text, source, strict)
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _parse(text: str, source: str | None, strict: bool) -> Message:
     lines = _lines(text)
     warn = _Sink(source, strict)
     env_end = _envelope_end(lines)
@@ -185,6 +256,8 @@ def parse(
     stray: list[int] = []
     msgid_seen = False
     free_sets = FREE_TEXT_SETS
+    new = object.__new__
+    linear = SetKind.LINEAR
     for kind, a, b in chunks:
         if kind == SET and a == b:
             line = lines[a]
@@ -205,20 +278,18 @@ def parse(
             if first in (" ", "\t") or first.isdigit() or sid in free_sets:
                 s = _build(lines, a, b, True, warn)
             else:
-                # hot path: one linear set on one line
-                end = len(line) - 2 if line[-1] == "/" else len(line.rstrip()) - 2
-                lineno = a + 1
-                fields: list[Field] = []
-                if end > k + 1:
-                    col = k + 2
-                    add = fields.append
-                    for p in line[k + 1 : end].split("/"):
-                        if ":" in p:
-                            add(_field(p, lineno, col))
-                        else:
-                            add(Field(text=p, value=p.strip(), line=lineno, column=col))
-                        col += len(p) + 1
-                s = Set(set_id=sid, fields=fields, line=lineno, end_line=lineno, text=line)
+                # hot path: one linear set on one line; its fields are split on first use
+                s = new(_LineSet)
+                s.set_id = sid
+                s.kind = linear
+                s.heading = []
+                s.rows = []
+                s.free_text = None
+                s.line = s.end_line = a + 1
+                s.column = 1
+                s.text = line
+                s._k = k
+                s._closed = True
         elif kind in (SET, SET_OPEN):
             if blanks or stray:
                 _flush_gap(warn, lines, blanks, stray)
@@ -233,7 +304,26 @@ def parse(
                     )
                 if not (ln.isascii() and ln.isprintable()):
                     _charset(warn, ln, idx + 1)
-            s = _build(lines, a, b, kind == SET, warn)
+            first_line = lines[a]
+            k = first_line.find("/")
+            sid = first_line[:k] if k > 0 else ""
+            if sid and sid[0].isalpha() and sid not in free_sets and set_start(first_line):
+                # a linear set over several lines: checked now, fields split on first use
+                _linear_checks(sid, lines, a, b, kind == SET, warn)
+                s = new(_LineSet)
+                s.set_id = sid
+                s.kind = linear
+                s.heading = []
+                s.rows = []
+                s.free_text = None
+                s.line = a + 1
+                s.end_line = b + 1
+                s.column = 1
+                s.text = "\n".join(lines[a : b + 1])
+                s._k = k
+                s._closed = kind == SET
+            else:
+                s = _build(lines, a, b, kind == SET, warn)
         elif kind == BLANK:
             blanks.append(a)
             continue
@@ -345,6 +435,82 @@ def _build(lines: list[str], a: int, b: int, closed: bool, warn: _Sink) -> Set:
     return _linear(sid, lines, a, b, indent, closed, raw, warn)
 
 
+def _linear_checks(sid: str, lines: list[str], a: int, b: int, closed: bool, warn: _Sink) -> None:
+    """The grammar warnings of a linear set on ``lines[a..b]`` (its fields are split later)."""
+    prev = lines[a]
+    for idx in range(a + 1, b + 1):
+        ln = lines[idx]
+        if not ln or ln.isspace():
+            warn("blank line inside a set", R_BLANK_LINE, idx + 1, 1, sid)
+            continue
+        if not prev.rstrip().endswith("/"):
+            warn(
+                "set wrapped inside a field (a linear set should break after '/')",
+                R_WRAP,
+                idx + 1,
+                len(ln) - len(ln.lstrip()) + 1,
+                sid,
+            )
+        prev = ln
+    if not closed:
+        warn("set has no end-of-set marker '//'", R_SET_END, b + 1, len(lines[b]) + 1, sid)
+
+
+def _join_fields(
+    lines: list[str], a: int, b: int, line0: int, sid_len: int, indent: int, closed: bool
+) -> list[Field]:
+    """Fields of the linear set on ``lines[a..b]``; ``line0`` is the source line number of
+    ``lines[a]``.
+
+    The lines are joined first: each line break is deleted together with the indentation
+    that follows it (notes/adatp3.md 1.3). A break that falls inside a field (the line does
+    not end in ``/``) is joined with one space when either side had blanks there, else with
+    nothing, so ``POWER \nPLANT`` reads ``POWER PLANT`` and ``LATS:3831\n15N`` reads
+    ``LATS:383115N``.
+    """
+    pieces: list[str] = []
+    offs: list[int] = []  # offset in the joined text where each piece starts
+    locs: list[tuple[int, int]] = []  # (line, column) of each piece start
+    pos = 0
+    for idx in range(a, b + 1):
+        ln = lines[idx]
+        lineno = line0 + idx - a
+        if idx == a:
+            piece = ln[indent:].rstrip()
+            col0 = indent + 1
+        else:
+            if not ln or ln.isspace():
+                continue
+            stripped = ln.lstrip()
+            col0 = len(ln) - len(stripped) + 1
+            piece = stripped.rstrip()
+            if (
+                pieces
+                and not pieces[-1].endswith("/")
+                and (col0 > 1 or lines[idx - 1][-1:].isspace())
+            ):
+                pieces.append(" ")
+                offs.append(pos)
+                locs.append((lineno, max(col0 - 1, 1)))
+                pos += 1
+        pieces.append(piece)
+        offs.append(pos)
+        locs.append((lineno, col0))
+        pos += len(piece)
+    joined = "".join(pieces)
+    body_end = len(joined) - 2 if closed else len(joined)
+    start = sid_len + 1
+    fields: list[Field] = []
+    if body_end > start:
+        p0 = start
+        for part in joined[start:body_end].split("/"):
+            k = bisect_right(offs, p0) - 1
+            ln_no, c0 = locs[k]
+            fields.append(_field(part, ln_no, c0 + (p0 - offs[k])))
+            p0 += len(part) + 1
+    return fields
+
+
 def _linear(
     sid: str,
     lines: list[str],
@@ -355,73 +521,11 @@ def _linear(
     raw: str,
     warn: _Sink,
 ) -> Set:
-    # Join the lines: each line break is deleted together with the indentation that follows
-    # it (notes/adatp3.md 1.3). A break that falls inside a field (the line does not end in
-    # "/") is joined with one space when either side had blanks there, else with nothing.
-    pieces: list[str] = []
-    offs: list[int] = []  # offset in the joined text where each piece starts
-    locs: list[tuple[int, int]] = []  # (line, column) of each piece start
-    pos = 0
-    for idx in range(a, b + 1):
-        ln = lines[idx]
-        if idx == a:
-            piece = ln[indent:].rstrip()
-            col0 = indent + 1
-        else:
-            if not ln or ln.isspace():
-                warn("blank line inside a set", R_BLANK_LINE, idx + 1, 1, sid)
-                continue
-            stripped = ln.lstrip()
-            col0 = len(ln) - len(stripped) + 1
-            piece = stripped.rstrip()
-            prev = pieces[-1] if pieces else ""
-            if prev and not prev.endswith("/"):
-                warn(
-                    "set wrapped inside a field (a linear set should break after '/')",
-                    R_WRAP,
-                    idx + 1,
-                    col0,
-                    sid,
-                )
-                if col0 > 1 or lines[idx - 1][-1:].isspace():
-                    pieces.append(" ")
-                    offs.append(pos)
-                    locs.append((idx + 1, max(col0 - 1, 1)))
-                    pos += 1
-        pieces.append(piece)
-        offs.append(pos)
-        locs.append((idx + 1, col0))
-        pos += len(piece)
-    joined = "".join(pieces)
-    if closed:
-        body_end = len(joined) - 2
-    else:
-        warn(
-            "set has no end-of-set marker '//'",
-            R_SET_END,
-            b + 1,
-            len(lines[b]) + 1,
-            sid,
-        )
-        body_end = len(joined)
-    start = len(sid) + 1
-    fields: list[Field] = []
-    if body_end > start:
-        single = len(pieces) == 1
-        p0 = start
-        for part in joined[start:body_end].split("/"):
-            if single:
-                ln_no, col = a + 1, indent + 1 + p0
-            else:
-                k = bisect_right(offs, p0) - 1
-                ln_no, c0 = locs[k]
-                col = c0 + (p0 - offs[k])
-            fields.append(_field(part, ln_no, col))
-            p0 += len(part) + 1
+    _linear_checks(sid, lines, a, b, closed, warn)
     return Set(
         set_id=sid,
         kind=SetKind.LINEAR,
-        fields=fields,
+        fields=_join_fields(lines, a, b, a + 1, len(sid), indent, closed),
         line=a + 1,
         column=indent + 1,
         end_line=b + 1,
