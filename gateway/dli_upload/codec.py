@@ -145,7 +145,16 @@ def _cstr(b: bytes) -> str:
 class MessageCodec:
     """Encoder/decoder of one message definition, compiled per presence-vector pattern."""
 
-    __slots__ = ("_dec", "_enc", "_key_bits", "_pv_struct", "all_bits", "defn", "pv_bytes")
+    __slots__ = (
+        "_by_len",
+        "_dec",
+        "_enc",
+        "_key_bits",
+        "_pv_struct",
+        "all_bits",
+        "defn",
+        "pv_bytes",
+    )
 
     def __init__(self, defn: MessageDef) -> None:
         self.defn = defn
@@ -153,6 +162,7 @@ class MessageCodec:
         self._key_bits = {f.key: f.bit for f in defn.fields}
         self.all_bits = (1 << len(defn.fields)) - 1
         self._enc: dict[int, Any] = {}
+        self._by_len: dict[int, Any] = {}
         self._dec: dict[int, tuple[Any, int]] = {}
         self._pv_struct = struct.Struct(">" + _pv_parts(defn.pv_bytes))
 
@@ -175,6 +185,15 @@ class MessageCodec:
         return pv
 
     def encode(self, values: Mapping[str, Any]) -> bytes:
+        # Fast path: the encoder last used for a mapping of this many keys. It reads exactly
+        # the keys of its PV, so equal length + no KeyError means the same key set; a None
+        # value fails its conversion and falls back to the full path below.
+        fn = self._by_len.get(len(values))
+        if fn is not None:
+            try:
+                return fn(values)  # type: ignore[no-any-return]
+            except (KeyError, TypeError, ValueError, OverflowError, struct.error, AttributeError):
+                pass
         pv = 0
         bits = self._key_bits
         try:
@@ -187,11 +206,14 @@ class MessageCodec:
         if fn is None:
             fn = self._compile_encoder(pv)
         try:
-            return fn(values)  # type: ignore[no-any-return]
+            out = fn(values)
         except EncodeError:
             raise
         except (TypeError, ValueError, OverflowError, struct.error, AttributeError):
             return self._encode_slow(values, pv, fn)
+        if len(values) == pv.bit_count():
+            self._by_len[len(values)] = fn
+        return out  # type: ignore[no-any-return]
 
     def decode(self, payload: bytes | bytearray | memoryview, base: int = 0) -> dict[str, Any]:
         n = self.pv_bytes
@@ -223,6 +245,7 @@ class MessageCodec:
     def _compile_encoder(self, pv: int) -> Any:
         if len(self._enc) >= _CACHE_LIMIT:
             self._enc.clear()
+            self._by_len.clear()
         fields = self._present(pv)
         fmt = ">" + _pv_parts(self.pv_bytes) + "".join(_wire_parts(f) for f in fields)
         ns: dict[str, Any] = {
@@ -230,7 +253,7 @@ class MessageCodec:
             "_bad": self._range_error,
             "round": round,
         }
-        lines = ["def _enc(v):"]
+        lines = ["def _enc(v, _pack=_pack, _bad=_bad, round=round):"]
         args: list[str] = []
         if self.pv_bytes == 3:
             args += [str(pv >> 16), str(pv & 0xFFFF)]
@@ -337,7 +360,7 @@ class MessageCodec:
             else:
                 val = raw
             items.append(f"{f.key!r}: {val}")
-        lines = ["def _dec(b):"]
+        lines = ["def _dec(b, _unpack_from=_unpack_from, _cstr=_cstr):"]
         if names:
             tgt = ", ".join(names) + ("," if len(names) == 1 else "")
             lines.append(f"    {tgt} = _unpack_from(b, {self.pv_bytes})")
@@ -493,22 +516,37 @@ class DliMessage:
     error: str | None = None
 
 
+_DEFAULT_DB: MessageDatabase | None = None
+
+
 def _db(db: MessageDatabase | None) -> MessageDatabase:
+    global _DEFAULT_DB
     if db is not None:
         return db
-    from .table import load_database
+    if _DEFAULT_DB is None:
+        from .table import load_database
 
-    return load_database()
+        _DEFAULT_DB = load_database()
+    return _DEFAULT_DB
+
+
+def _codecs(db: MessageDatabase | None) -> dict[int, MessageCodec]:
+    d = _db(db)
+    codecs = d.codecs
+    if not codecs:
+        codecs.update((m.type, m.codec) for m in d)
+    return codecs
 
 
 def encode_message(
     msg: DliMessage, *, checksum: int | None = None, db: MessageDatabase | None = None
 ) -> bytes:
     """One wrapped message: 16-byte header, payload, optional checksum."""
-    database = _db(db)
-    defn = database.get(msg.type)
-    if defn is not None:
-        payload = defn.encode(msg.fields)
+    codec = (_codecs(db) if db is not None or _DEFAULT_DB is None else _DEFAULT_DB.codecs).get(
+        msg.type
+    )
+    if codec is not None:
+        payload = codec.encode(msg.fields)
     elif msg.raw and not msg.fields:
         payload = msg.raw  # e.g. a private message (50000-65000) passed through
     else:
@@ -517,11 +555,37 @@ def encode_message(
             set_id=f"#{msg.type}",
             rule="message table",
         )
-    return _wrap(msg, payload, msg.checksum if checksum is None else checksum)
-
-
-def _wrap(msg: DliMessage, payload: bytes, cs: int) -> bytes:
+    cs = msg.checksum if checksum is None else checksum
     n = len(payload)
+    try:
+        head = _pack_header(
+            msg.sequence,
+            n,
+            msg.source_id,
+            msg.dest_id,
+            msg.type,
+            (ACK_BIT if msg.ack_requested else 0)
+            | ((msg.version & 0x7F) << 8)
+            | (_CHECKSUM_CODE_OF[cs] << 6),
+        )
+    except (struct.error, KeyError, TypeError):
+        _wrapper_error(msg, n, cs)
+        raise  # pragma: no cover - _wrapper_error always raises
+    if n > MAX_MESSAGE_LENGTH:
+        _wrapper_error(msg, n, cs)
+    if cs == 0:
+        return head + payload
+    body = head + payload
+    if cs == 2:
+        return body + (sum(body) & 0xFFFF).to_bytes(2, "big")
+    return body + (sum(body) & 0xFFFFFFFF).to_bytes(4, "big")
+
+
+_pack_header = HEADER.pack
+_unpack_header = HEADER.unpack_from
+
+
+def _wrapper_error(msg: DliMessage, n: int, cs: Any) -> None:
     if not 1 <= n <= MAX_MESSAGE_LENGTH:
         raise EncodeError(
             f"message #{msg.type}: payload of {n} bytes",
@@ -530,36 +594,32 @@ def _wrap(msg: DliMessage, payload: bytes, cs: int) -> bytes:
             expected="1..528",
             got=n,
         )
-    code = _CHECKSUM_CODE_OF.get(cs)
-    if code is None:
+    if cs not in _CHECKSUM_CODE_OF:
         raise EncodeError(
             f"checksum length must be 0, 2 or 4, not {cs!r}",
             field="checksum",
             rule="Table B1-5",
             got=cs,
         )
-    try:
-        head = HEADER.pack(
-            msg.sequence,
-            n,
-            msg.source_id,
-            msg.dest_id,
-            msg.type,
-            (ACK_BIT if msg.ack_requested else 0) | ((msg.version & 0x7F) << 8) | (code << 6),
-        )
-    except struct.error as exc:
-        raise EncodeError(
-            f"message #{msg.type}: bad wrapper value ({exc})",
-            set_id=f"#{msg.type}",
-            rule="wrapper (Table B1-3)",
-        ) from None
-    if cs == 0:
-        return head + payload
-    body = head + payload
-    s = sum(body)
-    if cs == 2:
-        return body + (s & 0xFFFF).to_bytes(2, "big")
-    return body + (s & 0xFFFFFFFF).to_bytes(4, "big")
+    for name, val, hi in (
+        ("sequence", msg.sequence, 0xFFFF),
+        ("source_id", msg.source_id, 0xFFFFFFFF),
+        ("dest_id", msg.dest_id, 0xFFFFFFFF),
+        ("type", msg.type, 0xFFFF),
+        ("version", msg.version, 0x7F),
+    ):
+        if isinstance(val, bool) or not isinstance(val, int) or not 0 <= val <= hi:
+            raise EncodeError(
+                f"message #{msg.type}: wrapper {name} = {val!r}",
+                set_id=f"#{msg.type}",
+                field=name,
+                rule="wrapper (Table B1-3, Figure B1-8)",
+                expected=f"0..{hi}",
+                got=val,
+            )
+    raise EncodeError(  # pragma: no cover
+        f"message #{msg.type}: bad wrapper", set_id=f"#{msg.type}", rule="Table B1-3"
+    )
 
 
 def encode_datagram(
@@ -626,7 +686,14 @@ def decode_message(
     does not decode yields a DliMessage with empty ``fields``, the ``raw`` payload and
     ``error`` set, so that a caller can count it and go on with the next message.
     """
-    total = len(data)
+    if not isinstance(data, bytes):
+        data = bytes(data)
+    return _decode_at(data, offset, len(data), strict, _codecs(db))
+
+
+def _decode_at(
+    data: bytes, offset: int, total: int, strict: bool, codecs: dict[int, MessageCodec]
+) -> tuple[DliMessage, int]:
     if total - offset < HEADER_SIZE:
         raise DecodeError(
             f"{total - offset} byte(s) left, a message wrapper needs {HEADER_SIZE}",
@@ -634,9 +701,17 @@ def decode_message(
             field="wrapper",
             rule="16-byte wrapper (Table B1-3)",
         )
-    seq, n, src, dst, mtype, props = HEADER.unpack_from(data, offset)
-    code = (props >> 6) & 3
-    if code == 3:
+    seq, n, src, dst, mtype, props = _unpack_header(data, offset)
+    start = offset + HEADER_SIZE
+    end = start + n
+    code = props & 0xC0
+    if code == 0:
+        cs = 0
+    elif code == 0x40:
+        cs = 2
+    elif code == 0x80:
+        cs = 4
+    else:
         raise DecodeError(
             "checksum length code 11 is undefined",
             offset=offset + 14,
@@ -644,18 +719,16 @@ def decode_message(
             rule="Table B1-5",
             got=f"0x{props:04X}",
         )
-    cs = CHECKSUM_CODES[code]
     if n == 0 or n > MAX_MESSAGE_LENGTH:
         raise DecodeError(
             f"message length {n}",
             offset=offset + 2,
+            set_id=f"#{mtype}",
             field="message_length",
             rule="Message Length 1..528 (seed L4265-4266)",
             expected="1..528",
             got=n,
         )
-    start = offset + HEADER_SIZE
-    end = start + n
     if end + cs > total:
         raise DecodeError(
             f"message #{mtype} says {n} payload bytes"
@@ -681,20 +754,10 @@ def decode_message(
                 expected=f"0x{got_sum:0{2 * cs}X}",
                 got=f"0x{want:0{2 * cs}X}",
             )
-    payload = bytes(data[start:end])
-    msg = DliMessage(
-        mtype,
-        {},
-        bool(props & ACK_BIT),
-        src,
-        dst,
-        seq,
-        (props >> 8) & 0x7F,
-        cs,
-        payload,
-    )
-    defn = _db(db).get(mtype)
-    if defn is None:
+    payload = data[start:end]
+    codec = codecs.get(mtype)
+    error = None
+    if codec is None:
         if strict:
             raise DecodeError(
                 f"unknown message type {mtype}",
@@ -704,15 +767,31 @@ def decode_message(
                 rule="message table",
                 got=mtype,
             )
-        msg.error = f"unknown message type {mtype}"
-        return msg, end + cs
-    try:
-        msg.fields = defn.codec.decode(payload, start)
-    except DecodeError as exc:
-        if strict:
-            raise
-        msg.error = str(exc)
-    return msg, end + cs
+        fields: dict[str, Any] = {}
+        error = f"unknown message type {mtype}"
+    else:
+        try:
+            fields = codec.decode(payload, start)
+        except DecodeError as exc:
+            if strict:
+                raise
+            fields = {}
+            error = str(exc)
+    return (
+        DliMessage(
+            mtype,
+            fields,
+            props >= ACK_BIT,
+            src,
+            dst,
+            seq,
+            (props >> 8) & 0x7F,
+            cs,
+            payload,
+            error,
+        ),
+        end + cs,
+    )
 
 
 def decode_datagram(
@@ -725,6 +804,8 @@ def decode_datagram(
 
     In strict mode a datagram over 548 bytes (seed L4268-4275) is refused too.
     """
+    if not isinstance(data, bytes):
+        data = bytes(data)
     total = len(data)
     if total == 0:
         raise DecodeError("empty datagram", offset=0, field="wrapper", rule="Table B1-3")
@@ -736,11 +817,13 @@ def decode_datagram(
             expected=f"<= {MAX_DATAGRAM}",
             got=total,
         )
-    database = _db(db)
-    out: list[DliMessage] = []
-    off = 0
+    codecs = _DEFAULT_DB.codecs if db is None and _DEFAULT_DB is not None else _codecs(db)
+    msg, off = _decode_at(data, 0, total, strict, codecs)
+    if off == total:
+        return [msg]
+    out = [msg]
     while off < total:
-        msg, off = decode_message(data, off, strict=strict, db=database)
+        msg, off = _decode_at(data, off, total, strict, codecs)
         out.append(msg)
     return out
 

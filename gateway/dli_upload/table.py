@@ -218,14 +218,14 @@ class MessageDef:
         A key that is absent or None leaves its PV bit clear and the field off the wire.
         Raises :class:`gateway.errors.EncodeError` naming message, field and range.
         """
-        return self.codec.encode(values)
+        return (self._codec or self.codec).encode(values)
 
     def decode(self, payload: bytes | bytearray | memoryview) -> dict[str, Any]:
         """Engineering values of the present fields of a payload (PV first).
 
         Raises :class:`gateway.errors.DecodeError` with byte offset and field.
         """
-        return self.codec.decode(payload)
+        return (self._codec or self.codec).decode(payload)
 
     def field(self, key_or_number: str | int) -> FieldDef:
         if isinstance(key_or_number, int):
@@ -269,6 +269,8 @@ class MessageDatabase:
 
     def __init__(self, messages: list[MessageDef], *, meta: Mapping[str, Any] | None = None):
         self.meta: dict[str, Any] = dict(meta or {})
+        #: message type -> compiled codec, filled by the codec on first use
+        self.codecs: dict[int, MessageCodec] = {}
         self._by_type: dict[int, MessageDef] = {}
         self._by_name: dict[str, MessageDef] = {}
         for m in messages:
