@@ -1,0 +1,344 @@
+"""Tables of mission plans and their versions, and the rules that guard them.
+
+A *plan* is one mission plan as it evolves; each change is a new *version* whose content is the
+CRD XML text (the format STANAG 4586 uses for every transfer of a mission plan, seed
+L16944-L16954) with its SHA-256. A version's status moves
+
+    draft -> submitted -> approved | rejected
+
+and never back. Once a version is submitted its content is frozen: the ORM refuses any change
+to ``content``/``content_sha256`` of a version that is not a draft, and every read of a
+submitted or approved version re-checks the hash (:func:`verify_content`). Rows are never
+deleted by the gateway: the database keeps every version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    CheckConstraint,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+    event,
+    inspect,
+    select,
+)
+from sqlalchemy.orm import Mapped, Session, mapped_column, relationship
+
+from gateway.errors import StoreError
+
+from .base import Base, UtcDateTime
+
+PLAN_STATUSES = ("draft", "submitted", "approved", "rejected")
+_STATUS_SQL = ", ".join(f"'{s}'" for s in PLAN_STATUSES)
+
+
+def content_hash(content: str) -> str:
+    """SHA-256 (hex) of the UTF-8 bytes of a version's content."""
+    return hashlib.sha256(content.encode("utf-8")).hexdigest()
+
+
+class PlanRow(Base):
+    """One mission plan: its identity and where it came from."""
+
+    __tablename__ = "plan"
+    __table_args__ = (
+        Index("ix_plan_mission_number", "mission_number"),
+        {"comment": "Mission plans; their content lives in plan_version."},
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, comment="database id")
+    plan_key: Mapped[str] = mapped_column(String, comment="the plan's own id (CRD plan id)")
+    name: Mapped[str | None] = mapped_column(String, comment="plan name")
+    mission_number: Mapped[str | None] = mapped_column(
+        String, comment="ATO mission number the plan answers, when built from tasking"
+    )
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, comment="when the plan was created")
+    created_by: Mapped[str] = mapped_column(String, comment="who created the plan")
+
+    versions: Mapped[list[PlanVersionRow]] = relationship(
+        back_populates="plan", order_by="PlanVersionRow.version", cascade="all, delete-orphan"
+    )
+
+
+class PlanVersionRow(Base):
+    """One version of a plan: CRD content, its hash, and the approval trail."""
+
+    __tablename__ = "plan_version"
+    __table_args__ = (
+        UniqueConstraint("plan_id", "version", name="uq_plan_version_plan_id"),
+        CheckConstraint(f"status IN ({_STATUS_SQL})", name="status"),
+        Index("ix_plan_version_status", "status"),
+        {"comment": "Versions of mission plans (CRD text), with their approval trail."},
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, comment="database id")
+    plan_id: Mapped[int] = mapped_column(
+        ForeignKey("plan.id", ondelete="CASCADE"), index=True, comment="owning plan"
+    )
+    version: Mapped[int] = mapped_column(Integer, comment="1, 2, ... within the plan")
+    status: Mapped[str] = mapped_column(
+        String(16), comment="draft, submitted, approved or rejected"
+    )
+    content: Mapped[str] = mapped_column(Text, comment="the plan as CRD XML text")
+    content_sha256: Mapped[str] = mapped_column(
+        String(64), comment="SHA-256 (hex) of content's UTF-8 bytes"
+    )
+    source_format: Mapped[str] = mapped_column(
+        String, comment="where the content came from: crd, qgc-plan, mp-waypoints, tasking"
+    )
+    notes: Mapped[list[str] | None] = mapped_column(
+        JSON, comment="planner's notes (assumptions, items left out)"
+    )
+    check_result: Mapped[dict[str, Any] | None] = mapped_column(
+        JSON, comment="summary of the last deconfliction check of this version"
+    )
+    checked_at: Mapped[datetime | None] = mapped_column(
+        UtcDateTime, comment="when this version was last checked"
+    )
+    author: Mapped[str] = mapped_column(String, comment="who made this version")
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, comment="when it was made")
+    submitted_by: Mapped[str | None] = mapped_column(String, comment="who submitted it")
+    submitted_at: Mapped[datetime | None] = mapped_column(UtcDateTime, comment="when")
+    approved_by: Mapped[str | None] = mapped_column(String, comment="who approved it")
+    approved_at: Mapped[datetime | None] = mapped_column(UtcDateTime, comment="when")
+    rejected_by: Mapped[str | None] = mapped_column(String, comment="who rejected it")
+    rejected_at: Mapped[datetime | None] = mapped_column(UtcDateTime, comment="when")
+    reason: Mapped[str | None] = mapped_column(Text, comment="reason given on approval/rejection")
+
+    plan: Mapped[PlanRow] = relationship(back_populates="versions")
+
+
+@event.listens_for(PlanVersionRow, "before_update")
+def _frozen_content(mapper: Any, connection: Any, target: PlanVersionRow) -> None:
+    """A version that is not a draft keeps its content: refuse any change to it."""
+    state = inspect(target)
+    changed = [
+        name for name in ("content", "content_sha256") if state.attrs[name].history.has_changes()
+    ]
+    if not changed:
+        return
+    status_hist = state.attrs["status"].history
+    old_status = status_hist.deleted[0] if status_hist.deleted else target.status
+    if old_status != "draft" or target.status != "draft":
+        raise StoreError(
+            f"plan {target.plan_id} version {target.version} is {old_status}: its content is "
+            "immutable",
+            field=changed[0],
+            rule="a submitted version is immutable",
+        )
+    if content_hash(target.content) != target.content_sha256:
+        raise StoreError(
+            "content and content_sha256 disagree",
+            field="content_sha256",
+            rule="content hash",
+        )
+
+
+def now_utc() -> datetime:
+    return datetime.now(UTC)
+
+
+# --------------------------------------------------------------------------- repositories
+
+
+def create_plan(
+    session: Session,
+    *,
+    plan_key: str,
+    author: str,
+    name: str | None = None,
+    mission_number: str | None = None,
+    now: datetime | None = None,
+) -> PlanRow:
+    row = PlanRow(
+        plan_key=plan_key,
+        name=name,
+        mission_number=mission_number,
+        created_at=now or now_utc(),
+        created_by=author,
+    )
+    session.add(row)
+    session.flush()
+    return row
+
+
+def add_version(
+    session: Session,
+    plan: PlanRow,
+    *,
+    content: str,
+    author: str,
+    source_format: str,
+    notes: list[str] | None = None,
+    now: datetime | None = None,
+) -> PlanVersionRow:
+    """A new draft version of ``plan`` (number = highest + 1)."""
+    last = session.scalar(
+        select(PlanVersionRow.version)
+        .where(PlanVersionRow.plan_id == plan.id)
+        .order_by(PlanVersionRow.version.desc())
+        .limit(1)
+    )
+    row = PlanVersionRow(
+        plan_id=plan.id,
+        version=(last or 0) + 1,
+        status="draft",
+        content=content,
+        content_sha256=content_hash(content),
+        source_format=source_format,
+        notes=list(notes) if notes else None,
+        author=author,
+        created_at=now or now_utc(),
+    )
+    session.add(row)
+    session.flush()
+    return row
+
+
+def get_plan(session: Session, plan_id: int) -> PlanRow | None:
+    return session.get(PlanRow, plan_id)
+
+
+def require_plan(session: Session, plan_id: int) -> PlanRow:
+    row = get_plan(session, plan_id)
+    if row is None:
+        raise StoreError(f"no plan {plan_id}", field="plan_id", rule="plan exists", got=plan_id)
+    return row
+
+
+def list_plans(session: Session) -> list[PlanRow]:
+    return list(session.scalars(select(PlanRow).order_by(PlanRow.id)))
+
+
+def get_version(
+    session: Session, plan_id: int, version: int | None = None, *, status: str | None = None
+) -> PlanVersionRow:
+    """Version ``version`` of a plan, or its newest (with ``status``, when given)."""
+    require_plan(session, plan_id)
+    q = select(PlanVersionRow).where(PlanVersionRow.plan_id == plan_id)
+    if version is not None:
+        q = q.where(PlanVersionRow.version == version)
+    if status is not None:
+        q = q.where(PlanVersionRow.status == status)
+    row = session.scalars(q.order_by(PlanVersionRow.version.desc()).limit(1)).first()
+    if row is None:
+        what = f"version {version}" if version is not None else "any version"
+        if status:
+            what += f" with status {status}"
+        raise StoreError(
+            f"plan {plan_id} has no {what}", field="version", rule="version exists", got=version
+        )
+    return row
+
+
+def verify_content(row: PlanVersionRow) -> None:
+    """Refuse a version whose content no longer matches its recorded hash."""
+    got = content_hash(row.content)
+    if got != row.content_sha256:
+        raise StoreError(
+            f"plan {row.plan_id} version {row.version}: content does not match its recorded "
+            "SHA-256 (changed outside the gateway?)",
+            field="content_sha256",
+            rule="a submitted version is immutable",
+            expected=row.content_sha256,
+            got=got,
+        )
+
+
+def _transition(row: PlanVersionRow, allowed: tuple[str, ...], to: str) -> None:
+    if row.status not in allowed:
+        raise StoreError(
+            f"plan {row.plan_id} version {row.version} is {row.status}: cannot become {to}",
+            field="status",
+            rule="draft -> submitted -> approved | rejected",
+            expected=" or ".join(allowed),
+            got=row.status,
+        )
+
+
+def submit_version(
+    session: Session, row: PlanVersionRow, *, user: str, now: datetime | None = None
+) -> PlanVersionRow:
+    _transition(row, ("draft",), "submitted")
+    verify_content(row)
+    row.status = "submitted"
+    row.submitted_by = user
+    row.submitted_at = now or now_utc()
+    session.flush()
+    return row
+
+
+def approve_version(
+    session: Session,
+    row: PlanVersionRow,
+    *,
+    user: str,
+    allow_self_approval: bool = False,
+    reason: str | None = None,
+    now: datetime | None = None,
+) -> PlanVersionRow:
+    _transition(row, ("submitted",), "approved")
+    verify_content(row)
+    if not allow_self_approval and user == row.author:
+        raise StoreError(
+            f"{user} made plan {row.plan_id} version {row.version} and cannot approve it",
+            field="approved_by",
+            rule="the approver must not be the author",
+            expected=f"someone other than {row.author}",
+            got=user,
+        )
+    row.status = "approved"
+    row.approved_by = user
+    row.approved_at = now or now_utc()
+    row.reason = reason
+    session.flush()
+    return row
+
+
+def reject_version(
+    session: Session,
+    row: PlanVersionRow,
+    *,
+    user: str,
+    reason: str | None = None,
+    now: datetime | None = None,
+) -> PlanVersionRow:
+    _transition(row, ("submitted",), "rejected")
+    verify_content(row)
+    row.status = "rejected"
+    row.rejected_by = user
+    row.rejected_at = now or now_utc()
+    row.reason = reason
+    session.flush()
+    return row
+
+
+def version_summary(row: PlanVersionRow) -> dict[str, Any]:
+    """A version as plain JSON-able values (content left out)."""
+    return {
+        "version": row.version,
+        "status": row.status,
+        "content_sha256": row.content_sha256,
+        "source_format": row.source_format,
+        "author": row.author,
+        "created_at": row.created_at,
+        "submitted_by": row.submitted_by,
+        "submitted_at": row.submitted_at,
+        "approved_by": row.approved_by,
+        "approved_at": row.approved_at,
+        "rejected_by": row.rejected_by,
+        "rejected_at": row.rejected_at,
+        "reason": row.reason,
+        "notes": row.notes or [],
+        "check": row.check_result,
+        "checked_at": row.checked_at,
+    }
