@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import enum
 import math
+import struct
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -43,6 +44,7 @@ from typing import Any, NamedTuple
 
 from gateway.errors import DecodeError, EncodeError
 
+from . import _fast
 from ._ber import UAS_LS_KEY, decode_ber_length, decode_ber_oid, encode_ber_length, encode_ber_oid
 from ._checksum import packet_checksum
 from .st1201 import ImapSpecial, imapb
@@ -892,8 +894,10 @@ class Packet:
 
     __slots__ = (
         "_cache",
+        "_conv",
         "_index",
         "_items",
+        "_tuple",
         "checksum",
         "checksum_computed",
         "data",
@@ -920,7 +924,9 @@ class Packet:
         self.problems = problems
         self.strict = strict
         self._index: dict[int, tuple[int, int, int, int]] | None = None
-        self._cache: dict[int, Any] = {}
+        self._cache: dict[int, Any] | None = None
+        self._tuple: tuple[Any, ...] | None = None
+        self._conv: Callable[[tuple[Any, ...]], dict[int, Any]] | None = None
 
     # -- mapping-like access -------------------------------------------------------------
     def _idx(self) -> dict[int, tuple[int, int, int, int]]:
@@ -951,8 +957,20 @@ class Packet:
             self.problems.append(Problem("ST 0601 value", exc.message, self.offset + voff, tag))
             return None
 
+    def _fill(self) -> dict[int, Any]:
+        c: dict[int, Any] = {}
+        if self._conv is not None and self._tuple is not None:
+            try:
+                c = self._conv(self._tuple)
+            except Exception:  # e.g. invalid UTF-8: convert item by item (strict raises there)
+                c = {}
+        self._cache = c
+        return c
+
     def __getitem__(self, tag: int) -> Any:
         c = self._cache
+        if c is None:
+            c = self._fill()
         if tag in c:
             return c[tag]
         it = self._idx()[tag]
@@ -994,7 +1012,11 @@ class Packet:
     @property
     def values(self) -> dict[int, Any]:
         """Every tag's physical value (first occurrence of repeated tags)."""
-        return {t: self[t] for t in self._idx()}
+        c = self._cache if self._cache is not None else self._fill()
+        idx = self._idx()
+        if len(c) == len(idx):
+            return dict(c)
+        return {t: self[t] for t in idx}
 
     @property
     def items(self) -> list[Item]:
@@ -1120,6 +1142,16 @@ def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
         data = data[start:end]
         body -= start
         end -= start
+    lkey = (end, data[16])
+    layouts = _LAYOUTS.get(lkey)
+    if layouts is not None:
+        for lay in layouts:
+            try:
+                t = lay.st.unpack_from(data, lay.body_off)
+            except struct.error:
+                continue
+            if t[0::2] == lay.prefixes:
+                return _from_layout(data, start, lay, t, strict)
     problems: list[Problem] = []
     items: list[tuple[int, int, int, int]] = []
     app = items.append
@@ -1207,7 +1239,55 @@ def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
             start,
             65,
         )
-    return Packet(data, start, items, checksum, computed, problems, strict)
+    pkt = Packet(data, start, items, checksum, computed, problems, strict)
+    if not problems:
+        _learn(lkey, data, items)
+    return pkt
+
+
+_LAYOUTS: dict[tuple[int, int], list[_fast.Layout]] = {}
+_SEEN: dict[tuple[int, int], int] = {}
+_FAST_ENV: dict[str, Any] = {}
+
+
+def _learn(lkey: tuple[int, int], data: bytes, items: list[tuple[int, int, int, int]]) -> None:
+    """Compile the layout of a clean packet once packets of its size have been seen twice."""
+    seen = _SEEN.get(lkey, 0) + 1
+    if len(_SEEN) > 4096:
+        _SEEN.clear()
+        _LAYOUTS.clear()
+    _SEEN[lkey] = seen
+    if seen < 2:
+        return
+    lays = _LAYOUTS.setdefault(lkey, [])
+    if len(lays) >= 4:
+        return
+    lay = _fast.build_layout(data, items, _FAST_ENV)
+    if lay is not None:
+        lays.append(lay)
+
+
+def _from_layout(
+    data: bytes, start: int, lay: _fast.Layout, t: tuple[Any, ...], strict: bool
+) -> Packet:
+    checksum = t[-1]
+    n = len(data) - 2
+    computed = ((sum(data[0:n:2]) << 8) + sum(data[1:n:2])) & 0xFFFF
+    problems: list[Problem] = []
+    if checksum != computed:
+        _fail(
+            strict,
+            problems,
+            "ST 0601 checksum",
+            f"checksum mismatch: stored 0x{checksum:04X}, computed 0x{computed:04X}",
+            start + n,
+            1,
+        )
+    pkt = Packet(data, start, lay.items, checksum, computed, problems, strict)
+    pkt._tuple = t
+    pkt._conv = lay.conv
+    pkt._index = lay.index
+    return pkt
 
 
 def decode_packet(data: bytes | bytearray | memoryview, *, strict: bool = True) -> Packet:
@@ -1377,6 +1457,21 @@ def encode_packet(
         raise EncodeError(
             "tag 2 must be microseconds 0..2**64-1", field=2, rule="ST 0601 tag 2", got=ts
         )
+    if not 0 <= version <= 255:
+        raise EncodeError("version must be 0..255", field=65, got=version)
+    ck = tuple(items)
+    fn = _ENC_PLANS.get(ck)
+    if fn is None and ck not in _ENC_PLANS:
+        if len(_ENC_PLANS) > 1024:
+            _ENC_PLANS.clear()
+        fn = _ENC_PLANS[ck] = _fast.build_encoder(
+            tuple(k for k in ck if k != 1 and k != 2), _FAST_ENV
+        )
+    if fn is not None:
+        try:
+            return fn(items, ts, version)
+        except Exception:
+            pass  # the general path below gives the proper error or applies the policy
     parts = [_TAG2, ts.to_bytes(8, "big")]
     app = parts.append
     fixed, prefix, encs = _FIXED, _PREFIX, _ENCODERS
@@ -1412,6 +1507,20 @@ def encode_packet(
     n = len(head)
     ck = ((sum(head[0:n:2]) << 8) + sum(head[1:n:2])) & 0xFFFF
     return head + ck.to_bytes(2, "big")
+
+
+_ENC_PLANS: dict[tuple[Any, ...], Callable[..., bytes] | None] = {}
+_FAST_ENV.update(
+    TAGS=TAGS,
+    Family=Family,
+    SHORT=tuple(bytes((i,)) for i in range(128)),
+    KEY=UAS_LS_KEY,
+    ber_length=encode_ber_length,
+    encode_item=encode_item,
+    PREFIX=_PREFIX,
+    ERROR=ERROR,
+    DECODERS=_DECODERS,
+)
 
 
 def _reencode(pkt: Packet, timestamp: int | datetime | None, version: int) -> bytes:

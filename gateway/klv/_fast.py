@@ -1,0 +1,235 @@
+"""Generated fast paths for the single-packet codec (used by st0601.py; not public).
+
+A telemetry stream repeats the same packet layout frame after frame: the same tags, in the same
+order, with the same lengths. Both directions exploit that:
+
+* encode: for a given tuple of tags, one Python function is generated (and cached) that range-
+  checks the values, maps them with inline arithmetic and packs every fixed-length item with a
+  single ``struct.Struct.pack``; anything unusual (a non-float, None, a value out of range, an
+  exotic type) raises inside it and the caller falls back to the general encoder, which then
+  gives the proper :class:`~gateway.errors.EncodeError` or applies the out-of-range policy.
+* decode: after a packet was split the slow way, its layout (the sequence of tag/length bytes) is
+  compiled into a ``struct.Struct`` plus a generated converter; the next packet of the same size
+  is unpacked in one call and accepted when its tag/length bytes equal the layout's.
+
+Results are identical to the general path (tests/klv/test_st0601_fast.py checks this).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from operator import itemgetter
+from typing import Any
+
+_INT_FMT = {1: "B", 2: "H", 4: "I", 8: "Q"}
+_SINT_FMT = {1: "b", 2: "h", 4: "i", 8: "q"}
+
+
+class Slow(Exception):
+    """Raised by generated code: take the general path."""
+
+
+def _lit(x: float) -> str:
+    return repr(float(x))
+
+
+def build_encoder(keys: tuple[Any, ...], env: dict[str, Any]) -> Callable[..., bytes] | None:
+    """Generate ``f(d, ts, version) -> packet bytes`` for dicts whose keys are exactly ``keys``
+    (tags, in order, 1 and 2 excluded). ``env`` carries the codec's tables (from st0601)."""
+    tags = env["TAGS"]
+    fam = env["Family"]
+    ns: dict[str, Any] = {
+        "_Slow": Slow,
+        "_L": env["SHORT"],
+        "_KEY": env["KEY"],
+        "_ber": env["ber_length"],
+        "_item": env["encode_item"],
+        "_V": tuple(bytes((i,)) for i in range(256)),
+        "round": round,
+        "len": len,
+        "sum": sum,
+    }
+    if not keys or any(type(k) is not int or k < 1 for k in keys):
+        return None
+    checks: list[str] = []
+    pre: list[str] = []
+    segs: list[str] = []  # expressions joined into the body
+    fmt = [">"]
+    args: list[str] = []
+
+    def flush() -> None:
+        if len(fmt) > 1:
+            name = f"_S{len(ns)}"
+            ns[name] = struct.Struct("".join(fmt))
+            segs.append(f"{name}.pack({', '.join(args)})")
+            fmt[1:] = []
+            args.clear()
+
+    fmt.append("2sQ")
+    args.extend(["b'\\x02\\x08'", "ts"])
+    has65 = 65 in keys
+    for i, tag in enumerate(keys):
+        v = f"v{i}"
+        spec = tags.get(tag)
+        if spec is None:
+            flush()
+            segs.append(f"_item({tag}, {v})")
+            continue
+        f = spec.family
+        pname = f"_P{tag}"
+        fl = spec.fixed_len
+        if fl:
+            ns[pname] = env["PREFIX"][tag]
+        if f is fam.UMAP:
+            # no explicit range check: below lo the code word is negative, above hi (by more
+            # than half a step) it overflows the field -- struct.error either way -> Slow
+            k = ((1 << (8 * fl)) - 1) / (spec.hi - spec.lo)
+            expr = (
+                f"round({v} * {k!r})" if spec.lo == 0 else f"round(({v} - {_lit(spec.lo)}) * {k!r})"
+            )
+            fmt.append(f"{len(ns[pname])}s{_INT_FMT[fl]}")
+            args.extend([pname, expr])
+        elif f is fam.SMAP:
+            # above +hi the code word overflows (struct.error); below -hi it could land on the
+            # error indicator, so the lower bound is checked
+            checks.append(f"{v} >= {_lit(-spec.hi)}")
+            k = ((1 << (8 * fl - 1)) - 1) / spec.hi
+            fmt.append(f"{len(ns[pname])}s{_SINT_FMT[fl]}")
+            args.extend([pname, f"round({v} * {k!r})"])
+        elif fl in _INT_FMT and f in (fam.UINT, fam.ENUM, fam.FLAGS, fam.TIME):
+            pre.append(f"if type({v}) is bool or {v}.__class__ is float: raise _Slow")
+            fmt.append(f"{len(ns[pname])}s{_INT_FMT[fl]}")
+            args.extend([pname, v])
+        elif fl in _SINT_FMT and f is fam.INT:
+            pre.append(f"if type({v}) is bool or {v}.__class__ is float: raise _Slow")
+            fmt.append(f"{len(ns[pname])}s{_SINT_FMT[fl]}")
+            args.extend([pname, v])
+        elif f is fam.UTF8 and tag < 128:
+            flush()
+            pre.append(f"s{i} = {v}.encode()")
+            pre.append(f"if len(s{i}) > {spec.max_len}: raise _Slow")
+            segs.append(f"b'\\x{tag:02x}'")
+            segs.append(f"_L[len(s{i})]")
+            segs.append(f"s{i}")
+        else:
+            flush()
+            segs.append(f"_item({tag}, {v})")
+    if not has65:
+        fmt.append("3s")
+        args.append("b'\\x41\\x01' + _V[version]")
+    fmt.append("2s")
+    args.append("b'\\x01\\x02'")
+    flush()
+    ns["_get"] = itemgetter(*keys)
+    names = ", ".join(f"v{i}" for i in range(len(keys)))
+    lines = ["def _enc(d, ts, version):"]
+    lines.append(f"    {names}{',' if len(keys) == 1 else ''} = _get(d)")
+    if checks:
+        lines.append(f"    if not ({' and '.join(checks)}): raise _Slow")
+    lines.extend("    " + p for p in pre)
+    lines.append(f"    body = b''.join(({', '.join(segs)},))")
+    lines.append("    n = len(body) + 2")
+    lines.append("    head = _KEY + (_L[n] if n < 128 else _ber(n)) + body")
+    lines.append("    m = len(head)")
+    lines.append(
+        "    return head + (((sum(head[0:m:2]) << 8) + sum(head[1:m:2])) & 0xFFFF).to_bytes(2, 'big')"
+    )
+    src = "\n".join(lines)
+    exec(compile(src, f"<klv-encoder {keys[:6]}...>", "exec"), ns)
+    fn: Callable[..., bytes] = ns["_enc"]
+    return fn
+
+
+class Layout:
+    """A compiled packet layout: one struct over the body, the tag/length bytes it must show,
+    the item table for :class:`~gateway.klv.st0601.Packet`, and a generated value converter."""
+
+    __slots__ = ("body_off", "conv", "index", "items", "prefixes", "st")
+
+    def __init__(
+        self,
+        st: struct.Struct,
+        body_off: int,
+        prefixes: tuple[bytes, ...],
+        items: list[tuple[int, int, int, int]],
+        conv: Callable[[tuple[Any, ...]], dict[int, Any]],
+    ) -> None:
+        self.st = st
+        self.body_off = body_off
+        self.prefixes = prefixes
+        self.items = items
+        self.conv = conv
+        self.index: dict[int, tuple[int, int, int, int]] = {}
+        for it in items:
+            self.index.setdefault(it[0], it)
+
+
+def build_layout(
+    data: bytes, items: list[tuple[int, int, int, int]], env: dict[str, Any]
+) -> Layout | None:
+    """Compile the layout of a packet that was split without problems."""
+    tags = env["TAGS"]
+    fam = env["Family"]
+    if not items:
+        return None
+    body_off = items[0][1]
+    fmt = [">"]
+    prefixes: list[bytes] = []
+    ns: dict[str, Any] = {"ERROR": env["ERROR"], "_DEC": env["DECODERS"]}
+    exprs: list[str] = []
+    seen: set[int] = set()
+    for j, (tag, toff, voff, n) in enumerate(items):
+        prefixes.append(data[toff:voff])
+        fmt.append(f"{voff - toff}s")
+        spec = tags.get(tag)
+        f = spec.family if spec is not None else None
+        r = f"t[{2 * j + 1}]"
+        if (
+            spec is not None
+            and spec.fixed_len == n
+            and n in _INT_FMT
+            and f in (fam.UMAP, fam.UINT, fam.TIME, fam.CHECKSUM, fam.ENUM, fam.FLAGS)
+        ):
+            fmt.append(_INT_FMT[n])
+            if f is fam.UMAP:
+                span, den = spec.hi - spec.lo, (1 << (8 * n)) - 1
+                e = f"{r} * {span!r} / {den}"
+                expr = e if spec.lo == 0 else f"{spec.lo!r} + {e}"
+            elif f is fam.ENUM:
+                ns[f"_E{tag}"] = {int(m): m for m in spec.enum}
+                expr = f"_E{tag}.get({r}, {r})"
+            elif f is fam.FLAGS:
+                ns[f"_F{tag}"] = spec.enum
+                expr = f"_F{tag}({r})"
+            else:
+                expr = r
+        elif (
+            spec is not None and spec.fixed_len == n and n in _SINT_FMT and f in (fam.SMAP, fam.INT)
+        ):
+            fmt.append(_SINT_FMT[n])
+            if f is fam.SMAP:
+                den = (1 << (8 * n - 1)) - 1
+                expr = f"(ERROR if {r} == {-(den + 1)} else {r} * {spec.hi!r} / {den})"
+            else:
+                expr = r
+        else:
+            fmt.append(f"{n}s")
+            if f is fam.UTF8:
+                expr = f"{r}.decode()"
+            elif tag < len(env["DECODERS"]):
+                expr = f"_DEC[{tag}]({r})"
+            else:
+                expr = r
+        if tag not in seen:
+            seen.add(tag)
+            exprs.append(f"{tag}: {expr}")
+    src = "def _conv(t):\n    return {" + ", ".join(exprs) + "}"
+    exec(compile(src, "<klv-layout>", "exec"), ns)
+    st = struct.Struct("".join(fmt))
+    if st.size != len(data) - body_off:
+        return None
+    return Layout(st, body_off, tuple(prefixes), items, ns["_conv"])
+
+
+__all__ = ["Layout", "Slow", "build_encoder", "build_layout"]

@@ -1,0 +1,102 @@
+"""The generated fast paths give exactly what the general codec gives."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gateway.errors import EncodeError
+from gateway.klv import st0601
+from gateway.klv.st0601 import ERROR, decode_packet, encode_packet
+
+TAGS_26 = [
+    3,
+    5,
+    6,
+    7,
+    8,
+    10,
+    11,
+    12,
+    13,
+    14,
+    15,
+    16,
+    17,
+    18,
+    19,
+    20,
+    21,
+    22,
+    23,
+    24,
+    25,
+    56,
+    64,
+    65,
+]
+
+
+def _general(items: dict[int, object], ts: int) -> bytes:
+    st0601._ENC_PLANS.clear()
+    saved = st0601._fast.build_encoder
+    st0601._fast.build_encoder = lambda keys, env: None  # type: ignore[assignment]
+    try:
+        return encode_packet(items, timestamp=ts)
+    finally:
+        st0601._fast.build_encoder = saved  # type: ignore[assignment]
+        st0601._ENC_PLANS.clear()
+
+
+def _values(draw: st.DrawFn) -> dict[int, object]:
+    out: dict[int, object] = {}
+    for tag in TAGS_26:
+        spec = st0601.TAGS[tag]
+        if spec.family is st0601.Family.UTF8:
+            out[tag] = draw(st.text(max_size=20))
+        elif spec.family in (st0601.Family.UMAP, st0601.Family.SMAP):
+            out[tag] = draw(st.floats(spec.lo, spec.hi))
+        else:
+            out[tag] = draw(st.integers(0, 255))
+    return out
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_fast_encoder_equals_general(data: st.DataObject) -> None:
+    items = _values(data.draw)
+    ts = data.draw(st.integers(0, 2**64 - 1))
+    fast = encode_packet(items, timestamp=ts)
+    assert fast == _general(items, ts)
+
+
+def test_fast_encoder_falls_back_for_errors_and_specials() -> None:
+    base = {5: 10.0, 6: 1.0, 13: 45.0}
+    encode_packet(base, timestamp=1)  # plan compiled
+    with pytest.raises(EncodeError):
+        encode_packet({5: 400.0, 6: 1.0, 13: 45.0}, timestamp=1)
+    with pytest.raises(EncodeError):
+        encode_packet({5: 10.0, 6: -25.0, 13: 45.0}, timestamp=1)
+    with pytest.raises(EncodeError):
+        encode_packet({5: math.nan, 6: 1.0, 13: 45.0}, timestamp=1)
+    p = decode_packet(encode_packet({5: 10.0, 6: ERROR, 13: None}, timestamp=1))
+    assert p[6] is ERROR and 13 not in p
+
+
+def test_layout_decode_equals_general() -> None:
+    items = {
+        t: v for t, v in {3: "M1", 5: 12.5, 6: -3.0, 13: 60.1, 34: 2, 47: 3, 96: 100.0}.items()
+    }
+    pkts = [encode_packet(items | {5: float(i)}, timestamp=i) for i in range(4)]
+    first = [decode_packet(p).values for p in pkts]  # later ones go through the compiled layout
+    assert any(decode_packet(pkts[-1])._tuple is not None for _ in range(1))
+    for p, v in zip(pkts, first, strict=True):
+        q = decode_packet(p)
+        assert q.values == v
+        assert [it.value for it in q.items] == list(v.values())
+    bad = bytearray(pkts[1])
+    bad[-1] ^= 1
+    assert not decode_packet(bytes(bad), strict=False).checksum_ok
