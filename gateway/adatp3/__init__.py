@@ -4,7 +4,8 @@ Public names are re-exported here; implementations live in the modules beside th
 """
 
 from ._syntax import Field, Message, Set, SetKind, Warning_
+from .generator import format_message, message_key
 from .parser import parse, split_messages
 
 __all__ = ["Field", "Message", "Set", "SetKind", "Warning_"]
-__all__ += ["parse", "split_messages"]
+__all__ += ["format_message", "message_key", "parse", "split_messages"]
