@@ -125,7 +125,6 @@ def window_spans(
     if hi is None and until is None:
         ov = _overlap(start, None, lo, hi)
         return ([ov] if ov else []), "open-ended repeating APERIOD over an untimed plan"
-    stop = until if hi is None else (hi if until is None else min(hi, until))
     spans: list[Span] = []
     k = 0
     if step is not None and lo is not None and lo - length > start:
@@ -140,7 +139,7 @@ def window_spans(
             assert step is not None
             occ = start + step * k
             k += 1
-        if stop is not None and occ > stop:
+        if (hi is not None and occ > hi) or (until is not None and occ >= until):
             break
         if days is not None and occ.weekday() not in days:
             continue
