@@ -174,7 +174,7 @@ def _fmt(v: float) -> str:
     return f"{v:.10g}"
 
 
-@dataclass(slots=True, eq=False)
+@dataclass(slots=True, eq=False, repr=False)
 class MessageDef:
     """One DLI message: its number, name, presence-vector size and fields in wire order."""
 
@@ -201,6 +201,9 @@ class MessageDef:
     def __post_init__(self) -> None:
         self.by_key = {f.key: f for f in self.fields}
         self.max_payload = self.pv_bytes + sum(f.size for f in self.fields)
+
+    def __repr__(self) -> str:
+        return f"MessageDef(#{self.type} {self.name!r}, {len(self.fields)} fields)"
 
     # -- encode / decode (delegated to the compiled codec) ------------------------------
     @property
