@@ -1,0 +1,900 @@
+"""The ATO (F058, seed L17385) and AIRTASK/FRAGO: the tasking tree flattened onto missions.
+
+Segments (notes/adatp3.md §2.1, [INF] scoping rule): a mission is opened by AMSNDAT and holds
+every set up to the next AMSNDAT, tasking-tree set (TSKCNTRY, SVCTASK, TASKUNIT, TSKGRPG),
+HEADING, GENTEXT, RMKS or DECL. The tree sets set the country / service / unit / task grouping
+of the missions after them. Both generations are read: TSKCNTRY/SVCTASK/TASKUNIT(unit,
+location) and TSKGRPG/TASKUNIT(country, service, UIC:unit, location).
+
+Set layouts (notes §2.3): AMSNDAT in its 9-, 12- and 14-field shapes (detected by where the
+DEPLOC:/ARRLOC: descriptors sit, else by the field count), MSNACFT (IFF/SIF tokens read from the
+end), AMSNLOC, GTGTLOC (TOT/NET/NLT/ID/DMPI by descriptor), ROUTE and columnar 6ROUTE,
+AMPN/NARR remarks. Every set of a mission is also kept verbatim in ``Mission.raw_sets``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+
+from gateway.errors import ValidationError
+from gateway.model import (
+    Aircraft,
+    AirTask,
+    AirTaskingOrder,
+    IffCodes,
+    MessageHeader,
+    Mission,
+    MissionLocation,
+    Place,
+    RawSet,
+    RoutePointRef,
+    Target,
+)
+from gateway.model.geo import FT, LengthUnit
+
+from . import fields as F
+from ._syntax import Field, Message, Set, SetKind
+from .decode import (
+    R_MANDATORY,
+    Ctx,
+    field_pos,
+    free_text,
+    gentext_heading,
+    is_remark_set,
+    raw_set,
+    value,
+)
+from .encode import (
+    classification_set,
+    fld,
+    free,
+    from_raw,
+    has_template,
+    header_sets,
+    linear,
+    period_set,
+)
+
+TREE_SETS = frozenset({"TSKCNTRY", "TASKCNTRY", "SVCTASK", "TASKUNIT", "TSKGRPG"})
+MISSION_CLOSERS = TREE_SETS | {"AMSNDAT", "HEADING", "GENTEXT", "RMKS", "DECL"}
+
+#: AMSNDAT field positions per shape (notes §2.3 (a), (b), (c)).
+AMSNDAT_SHAPES: dict[int, dict[str, int]] = {
+    9: {"msn": 1, "amc": 2, "pkg": 3, "mc": 4, "prim": 5, "sec": 6, "alert": 7, "dep": 8, "arr": 9},
+    12: {
+        "res": 1, "msn": 2, "amc": 3, "pkg": 4, "mc": 5, "prim": 6, "sec": 7, "alert": 8,
+        "dep": 9, "dept": 10, "arr": 11, "arrt": 12,
+    },
+    14: {
+        "res": 1, "msn": 2, "amc": 3, "pkg": 4, "mc": 5, "comao": 6, "prim": 7, "sec": 8,
+        "alert": 9, "role": 10, "dep": 11, "dept": 12, "arr": 13, "arrt": 14,
+    },
+}  # fmt: skip
+
+#: Location types of AMSNLOC (USMTF distA 629/1, notes §2.3).
+LOCATION_TYPES = frozenset(
+    [
+        "CAPPT",
+        "CENTER",
+        "CSP",
+        "DATUM",
+        "EP",
+        "HOLDPT",
+        "IP",
+        "SHIP",
+        "ORBIT",
+        "ANCHOR",
+        "RDZPT",
+        "SRCHAR",
+        "STRIP",
+        "PUPNT",
+        "TGTAR",
+        "TGTPT",
+    ]
+)
+
+#: GTGTLOC positional fields (Esri/ICC 17-field form; notes §2.3).
+GTGTLOC_POS = {"desig": 1, "name": 5, "dmpi_id": 8, "dmpi_desc": 9, "datum": 11, "elev": 12,
+               "prio": 15, "obj": 16}  # fmt: skip
+_POINT_DESCRIPTORS = (
+    frozenset({"ICAO", "NAME"}) | frozenset(F.POSITION_DESCRIPTORS) | {"MGRS", "UTM"}
+)
+_DMPI_DESCRIPTORS = frozenset(F.POSITION_DESCRIPTORS) | {"MGRS", "UTM"}
+_ICAO_RE = re.compile(r"^[A-Z]{4}$")
+
+
+# --------------------------------------------------------------------------------------------
+# Decoding
+# --------------------------------------------------------------------------------------------
+
+
+class _Tree:
+    __slots__ = ("country", "service", "task_grouping", "unit", "unit_location")
+
+    def __init__(self) -> None:
+        self.country: str | None = None
+        self.service: str | None = None
+        self.unit: str | None = None
+        self.unit_location: str | None = None
+        self.task_grouping: tuple[str, str] | None = None
+
+
+def _tree_set(ctx: Ctx, s: Set, t: _Tree) -> None:
+    sid = s.set_id
+    if sid in ("TSKCNTRY", "TASKCNTRY"):
+        if sid == "TASKCNTRY":
+            ctx.warn("TASKCNTRY is not a set name; read as TSKCNTRY", "ADATP3-SEM-SETNAME", s)
+        t.country, t.service, t.unit, t.unit_location = value(s, 1), None, None, None
+    elif sid == "SVCTASK":
+        t.service, t.unit, t.unit_location = value(s, 1), None, None
+    elif sid == "TSKGRPG":
+        cat, val = value(s, 1), value(s, 2)
+        t.task_grouping = (cat or "", val or "") if (cat or val) else None
+        t.country, t.service, t.unit, t.unit_location = None, None, None, None
+    elif sid == "TASKUNIT":
+        uic = s.first("UIC")
+        if uic is not None or (len(s.fields) >= 3 and t.task_grouping is not None):
+            # newer form: nationality / service / UIC:unit / location / comments
+            t.country = value(s, 1)
+            t.service = value(s, 2)
+            t.unit = uic.value if uic is not None and not uic.empty else value(s, 3)
+            t.unit_location = _loc_text(s, 4)
+        else:
+            t.unit = value(s, 1)
+            t.unit_location = _loc_text(s, 2)
+
+
+def _loc_text(s: Set, pos: int) -> str | None:
+    f = s.get(pos)
+    if f is None or f.empty:
+        return None
+    return f.text.strip()
+
+
+def _new_mission(t: _Tree, number: str) -> Mission:
+    return Mission(
+        mission_number=number,
+        country=t.country,
+        service=t.service,
+        unit=t.unit,
+        unit_location=t.unit_location,
+        task_grouping=t.task_grouping,
+    )
+
+
+def amsndat_shape(ctx: Ctx, s: Set) -> int:
+    """9, 12 or 14: by the DEPLOC:/ARRLOC: positions, else the field count, else f1."""
+    dep, arr = s.first("DEPLOC"), s.first("ARRLOC")
+    dpos = field_pos(s, dep) if dep is not None else None
+    apos = field_pos(s, arr) if arr is not None else None
+    for shape, pos in AMSNDAT_SHAPES.items():
+        if (dpos is not None and dpos == pos["dep"]) or (apos is not None and apos == pos["arr"]):
+            return shape
+    n = len(s.fields)
+    if dpos is None and apos is None and n in AMSNDAT_SHAPES:
+        return n
+    f1 = (value(s, 1) or "").upper()
+    shape = (14 if n > 12 else 12) if f1 in ("F", "N", "R") else 9
+    ctx.warn(
+        f"AMSNDAT layout not recognised ({n} fields); read as the {shape}-field form",
+        "ADATP3-SEM-AMSNDAT-SHAPE",
+        s,
+    )
+    return shape
+
+
+def _place(ctx: Ctx, s: Set, f: Field | None, tf: Field | None) -> Place:
+    p = Place()
+    if f is not None and not f.empty:
+        v = f.value
+        p.name = v
+        if F.is_position_field(None, v):
+            p.kind = "POSITION"
+            p.position = ctx.position(
+                s, field_pos(s, f), Field(text=v, value=v, line=f.line, column=f.column)
+            )
+        elif _ICAO_RE.match(v):
+            p.kind = "ICAO"
+        else:
+            p.kind = "NAME"
+    if tf is not None and not tf.empty:
+        p.time = ctx.dtg(s, field_pos(s, tf), tf)
+    return p
+
+
+def _amsndat(ctx: Ctx, s: Set, t: _Tree) -> Mission:
+    shape = AMSNDAT_SHAPES[amsndat_shape(ctx, s)]
+
+    def v(key: str) -> str | None:
+        return value(s, shape[key]) if key in shape else None
+
+    number = v("msn")
+    if number is None:
+        raise ctx.fail(
+            "AMSNDAT has no mission number",
+            R_MANDATORY,
+            s,
+            shape["msn"],
+            s.get(shape["msn"]),
+            cls=ValidationError,
+        )
+    m = _new_mission(t, number)
+    m.residual_indicator = v("res")
+    if m.residual_indicator is not None and m.residual_indicator.upper() not in ("F", "N", "R"):
+        ctx.warn(f"residual mission indicator {m.residual_indicator!r} is not F, N or R",
+                 "ADATP3-SEM-RESIDUAL", s, shape["res"], s.get(shape["res"]))  # fmt: skip
+    m.amc_mission_number = v("amc")
+    m.package_id = v("pkg")
+    m.mission_commander = v("mc")
+    m.comao_id = v("comao")
+    m.primary_mission_type = v("prim")
+    m.secondary_mission_type = v("sec")
+    m.alert_status = v("alert")
+    m.mission_role = v("role")
+    dep = s.first("DEPLOC") or (
+        s.get(shape["dep"]) if s.get(shape["dep"]) and not s.get(shape["dep"]).descriptor else None
+    )  # type: ignore[union-attr]
+    arr = s.first("ARRLOC") or (
+        s.get(shape["arr"]) if s.get(shape["arr"]) and not s.get(shape["arr"]).descriptor else None
+    )  # type: ignore[union-attr]
+    m.departure = _place(ctx, s, dep, s.get(shape["dept"]) if "dept" in shape else None)
+    m.recovery = _place(ctx, s, arr, s.get(shape["arrt"]) if "arrt" in shape else None)
+    return m
+
+
+def _msnacft(ctx: Ctx, s: Set) -> Aircraft:
+    f1 = s.get(1)
+    if f1 is None or f1.empty:
+        raise ctx.fail(
+            "MSNACFT has no number of aircraft", R_MANDATORY, s, 1, f1, cls=ValidationError
+        )
+    count = ctx.typed(s, 1, f1, F.parse_int, rule="ADATP3-SEM-COUNT", lo=1, hi=999)
+    f2 = s.get(2)
+    if f2 is None or f2.empty:
+        raise ctx.fail("MSNACFT has no aircraft type", R_MANDATORY, s, 2, f2, cls=ValidationError)
+    desc = f2.descriptor or "ACTYP"
+    if f2.descriptor not in ("ACTYP", "OTHAC"):
+        ctx.warn("MSNACFT aircraft type without ACTYP:/OTHAC:", "ADATP3-SEM-ACTYP", s, 2, f2)
+        desc = "ACTYP"
+    ac = Aircraft(count=count, type=f2.value, type_descriptor=desc)
+    f3 = s.get(3)
+    if f3 is not None and not f3.empty:
+        ac.callsign = ctx.typed(s, 3, f3, F.parse_callsign, warn=None)
+    ac.primary_config = value(s, 4)
+    ac.secondary_config = value(s, 5)
+    tail = s.fields[5:]
+    # IFF/SIF tokens are read from the end; '-' placeholders between them are skipped.
+    k = len(tail)
+    iff: list[tuple[int, str]] = []
+    while k > 0:
+        g = tail[k - 1]
+        if g.empty:
+            k -= 1
+            continue
+        tok = F.parse_iff_token(g.value)
+        if tok is None:
+            break
+        iff.append(tok)
+        k -= 1
+    # leading '-' of the IFF run stay with the datalink fields only when a datalink field precedes
+    dl = [g.text.strip() or "-" for g in tail[:k]]
+    ac.datalink = dl
+    codes = IffCodes()
+    for mode, code in reversed(iff):
+        if getattr(codes, f"mode{mode}") is not None:
+            ctx.warn(f"IFF mode {mode} given twice", "ADATP3-SEM-IFF-REPEAT", s)
+        setattr(codes, f"mode{mode}", code)
+    ac.iff = codes
+    return ac
+
+
+def _altitude_ft(ctx: Ctx, s: Set, pos: int, f: Field) -> tuple[float | None, float | None]:
+    txt = f.value.strip().upper()
+    parts = [txt]
+    if "-" in txt[1:] and not txt.startswith("-"):
+        parts = txt.split("-", 1)
+    out: list[float | None] = []
+    for p in parts:
+        fake = Field(text=p, value=p, line=f.line, column=f.column)
+        v = ctx.typed(s, pos, fake, F.parse_altitude)
+        if v.value is None:
+            out.append(None)
+        elif v.unit is LengthUnit.FL:
+            out.append(v.value * 100.0)
+        elif v.unit is LengthUnit.M:
+            out.append(v.value / FT)
+        else:
+            out.append(v.value)
+    return out[0], (out[1] if len(out) > 1 else None)
+
+
+def _amsnloc(ctx: Ctx, s: Set) -> MissionLocation:
+    loc = MissionLocation()
+    loc.start = ctx.dtg(s, 1, s.get(1))
+    loc.stop = ctx.dtg(s, 2, s.get(2))
+    if loc.start and loc.stop and loc.stop < loc.start:
+        ctx.warn("AMSNLOC stop time before start time", "ADATP3-SEM-TIME-ORDER", s, 2, s.get(2))
+    loc.name = value(s, 3)
+    f4 = s.get(4)
+    if f4 is not None and not f4.empty:
+        loc.altitude_ft, loc.upper_altitude_ft = _altitude_ft(ctx, s, 4, f4)
+    f5 = s.get(5)
+    if f5 is not None and not f5.empty:
+        loc.priority = ctx.typed(s, 5, f5, F.parse_int, rule="ADATP3-SEM-PRIORITY", lo=0, hi=99)
+    for i, g in enumerate(s.fields[5:], start=6):
+        if g.empty:
+            continue
+        if F.is_position_field(g.descriptor, g.value):
+            p = ctx.position(s, i, g)
+            if p is not None:
+                loc.points.append(p)
+        elif g.descriptor in ("RAD", "RADIUS") or (g.descriptor is None and _is_distance(g.value)):
+            loc.radius_m = ctx.typed(s, i, g, F.parse_distance)
+        elif g.descriptor is None and g.value.upper() in LOCATION_TYPES and loc.kind is None:
+            loc.kind = g.value.upper()
+        else:
+            ctx.warn(f"AMSNLOC field {g.text!r} not understood; kept in the raw set",
+                     "ADATP3-SEM-AMSNLOC-FIELD", s, i, g)  # fmt: skip
+    return loc
+
+
+def _is_distance(v: str) -> bool:
+    try:
+        F.parse_distance(v)
+    except Exception:
+        return False
+    return True
+
+
+def _gtgtloc(ctx: Ctx, s: Set) -> Target:
+    t = Target()
+    P = GTGTLOC_POS
+
+    def plain(key: str) -> str | None:
+        f = s.get(P[key])
+        if f is None or f.empty or f.descriptor is not None:
+            return None
+        return f.value
+
+    t.designator = plain("desig")
+    if t.designator is not None and t.designator.upper() not in ("P", "A"):
+        ctx.warn(f"target designator {t.designator!r} is not P or A", "ADATP3-SEM-TGT-DESIG",
+                 s, 1, s.get(1))  # fmt: skip
+    for key in ("TOT", "NET", "NLT"):
+        f = s.first(key)
+        if f is not None:
+            setattr(t, key.lower(), ctx.dtg(s, field_pos(s, f), f))
+    t.name = plain("name")
+    idf = s.first("ID")
+    t.id = idf.value if idf is not None and not idf.empty else None
+    cat = s.get(7)
+    if cat is not None and not cat.empty:
+        t.category = (
+            cat.value if cat.descriptor in (None, "NONSHIP") else f"{cat.descriptor}:{cat.value}"
+        )
+    t.dmpi_id = plain("dmpi_id")
+    t.dmpi_description = plain("dmpi_desc")
+    for i, g in enumerate(s.fields, start=1):
+        if t.dmpi is None and g.descriptor in _DMPI_DESCRIPTORS:
+            t.dmpi = ctx.position(s, i, g)
+    t.datum = plain("datum")
+    ef = s.get(P["elev"])
+    if ef is not None and not ef.empty:
+        ev = ctx.typed(s, P["elev"], ef, F.parse_altitude, bare="feet")
+        if ev.value is not None:
+            t.elevation_ft = ev.value if ev.unit is LengthUnit.FT else ev.value / FT
+    pf = s.get(P["prio"])
+    if pf is not None and not pf.empty:
+        t.priority = ctx.typed(
+            s, P["prio"], pf, F.parse_int, rule="ADATP3-SEM-PRIORITY", lo=0, hi=99
+        )
+    t.objective = plain("obj")
+    if t.net and t.nlt and t.nlt < t.net:
+        f = s.first("NLT")
+        ctx.warn(
+            "target NLT is before its NET",
+            "ADATP3-SEM-TGT-WINDOW",
+            s,
+            field_pos(s, f) if f else None,
+            f,
+        )
+    return t
+
+
+def _is_point(g: Field) -> bool:
+    if g.descriptor in _POINT_DESCRIPTORS:
+        return True
+    return g.descriptor is None and F.is_position_field(None, g.value)
+
+
+def _route(ctx: Ctx, s: Set) -> list[RoutePointRef]:
+    pts: list[RoutePointRef] = []
+    cur: RoutePointRef | None = None
+    for i, g in enumerate(s.fields[1:], start=2):
+        if _is_point(g):
+            cur = RoutePointRef()
+            if g.descriptor in ("ICAO", "NAME"):
+                cur.kind, cur.name = g.descriptor, (None if g.empty else g.value)
+            else:
+                cur.kind = "POSITION"
+                cur.position = ctx.position(s, i, g)
+            pts.append(cur)
+            continue
+        if g.empty:
+            continue
+        if cur is None:
+            ctx.warn(f"ROUTE field {g.text!r} before any route point", "ADATP3-SEM-ROUTE", s, i, g)
+            continue
+        if F.looks_like_dtg(g.value):
+            cur.time = ctx.dtg(s, i, g)
+        else:
+            cur.altitude_ft = _altitude_ft(ctx, s, i, g)[0]
+    return pts
+
+
+def _route_columnar(ctx: Ctx, s: Set) -> list[RoutePointRef]:
+    heads = [h.strip().upper() for h in s.heading]
+    pts: list[RoutePointRef] = []
+    for row in s.rows:
+        cells = {heads[j]: c for j, c in enumerate(row) if j < len(heads)}
+        p = RoutePointRef()
+        rp = cells.get("ROUTEPT")
+        if rp is not None and not rp.empty:
+            if F.is_position_field(rp.descriptor, rp.value):
+                p.kind = "POSITION"
+                p.position = ctx.position(s, None, rp)
+            else:
+                p.kind, p.name = rp.descriptor or "NAME", rp.value
+        typ = cells.get("TYP")
+        if typ is not None and not typ.empty and p.kind != "POSITION":
+            p.kind = typ.value
+        at = cells.get("ATIME")
+        if at is not None and not at.empty:
+            p.time = ctx.dtg(s, None, at)
+        alt = cells.get("ALT")
+        if alt is not None and not alt.empty:
+            p.altitude_ft = _altitude_ft(ctx, s, 0, alt)[0]
+        pts.append(p)
+    return pts
+
+
+def _mission_set(ctx: Ctx, s: Set, m: Mission) -> None:
+    sid = s.set_id
+    if sid == "MSNACFT":
+        m.aircraft.append(_msnacft(ctx, s))
+    elif sid == "AMSNLOC":
+        m.locations.append(_amsnloc(ctx, s))
+    elif sid == "GTGTLOC":
+        m.targets.append(_gtgtloc(ctx, s))
+    elif sid == "ROUTE":
+        m.route.extend(_route(ctx, s))
+    elif sid == "6ROUTE" and s.kind is SetKind.COLUMNAR:
+        m.route.extend(_route_columnar(ctx, s))
+    elif is_remark_set(s):
+        m.remarks.append(free_text(s))
+
+
+def decode_missions(
+    ctx: Ctx, sets: list[Set]
+) -> tuple[list[Mission], list[RawSet], list[tuple[str, str]]]:
+    """Missions, the sets outside any mission (raw), and the GENTEXT (heading, text) pairs."""
+    t = _Tree()
+    missions: list[Mission] = []
+    outside: list[RawSet] = []
+    gentext: list[tuple[str, str]] = []
+    cur: Mission | None = None
+    for s in sets:
+        sid = s.set_id
+        if sid in MISSION_CLOSERS:
+            cur = None
+        if sid == "AMSNDAT":
+            cur = _amsndat(ctx, s, t)
+            cur.raw_sets.append(raw_set(s))
+            missions.append(cur)
+            continue
+        if cur is not None:
+            _mission_set(ctx, s, cur)
+            cur.raw_sets.append(raw_set(s))
+            continue
+        if sid in TREE_SETS:
+            _tree_set(ctx, s, t)
+        elif sid == "GENTEXT":
+            gentext.append((gentext_heading(s), free_text(s)))
+        elif sid in ("MSNACFT", "AMSNLOC", "GTGTLOC"):
+            ctx.warn(f"{sid} outside any mission (no AMSNDAT before it)", "ADATP3-SEM-SEGMENT", s)
+        outside.append(raw_set(s))
+    return missions, outside, gentext
+
+
+def decode_ato(msg: Message, header: MessageHeader, *, strict: bool = False) -> AirTaskingOrder:
+    ctx = Ctx(msg, strict, header.period_start)
+    missions, outside, gentext = decode_missions(ctx, msg.sets)
+    if strict and not missions:
+        raise ValidationError(
+            "ATO has no mission (AMSNDAT)", source=msg.source, rule=R_MANDATORY, set_id="AMSNDAT"
+        )
+    return AirTaskingOrder(header=header, missions=missions, general_text=gentext, raw_sets=outside)
+
+
+def decode_airtask(msg: Message, header: MessageHeader, *, strict: bool = False) -> AirTask:
+    """AIRTASK (F004) / FRAGO (A080): their NATO layouts are not public (notes §4); the
+    mission segments they hold (AMSNDAT ...) are read as in the ATO, the rest kept raw."""
+    ctx = Ctx(msg, strict, header.period_start)
+    missions, outside, _ = decode_missions(ctx, msg.sets)
+    return AirTask(header=header, missions=missions, raw_sets=outside)
+
+
+# --------------------------------------------------------------------------------------------
+# Encoding
+# --------------------------------------------------------------------------------------------
+
+
+def _dtg(dt, ref):  # type: ignore[no-untyped-def]
+    return None if dt is None else F.format_dtg_near(dt, ref)
+
+
+def _place_text(p: Place) -> str | None:
+    if p.name:
+        return p.name
+    if p.position is not None:
+        return F.format_position(p.position)[1]
+    return None
+
+
+def amsndat_set(m: Mission, ref) -> Set:  # type: ignore[no-untyped-def]
+    """AMSNDAT in the smallest shape that carries the mission's values (all fields written)."""
+    if m.comao_id is not None or m.mission_role is not None:
+        shape = 14
+    elif m.residual_indicator is not None or m.departure.time or m.recovery.time:
+        shape = 12
+    else:
+        shape = 9
+    pos = AMSNDAT_SHAPES[shape]
+    vals: dict[str, Field] = {
+        "res": fld(m.residual_indicator),
+        "msn": fld(m.mission_number),
+        "amc": fld(m.amc_mission_number),
+        "pkg": fld(m.package_id),
+        "mc": fld(m.mission_commander),
+        "comao": fld(m.comao_id),
+        "prim": fld(m.primary_mission_type),
+        "sec": fld(m.secondary_mission_type),
+        "alert": fld(m.alert_status),
+        "role": fld(m.mission_role),
+        "dep": fld(_place_text(m.departure), "DEPLOC"),
+        "dept": fld(_dtg(m.departure.time, ref)),
+        "arr": fld(_place_text(m.recovery), "ARRLOC"),
+        "arrt": fld(_dtg(m.recovery.time, ref)),
+    }
+    out = [fld()] * shape
+    for key, p in pos.items():
+        out[p - 1] = vals[key]
+    return linear("AMSNDAT", out, trim=False)
+
+
+def msnacft_set(a: Aircraft) -> Set:
+    flds = [
+        fld(a.count),
+        fld(a.type, a.type_descriptor or "ACTYP"),
+        fld(F.format_callsign(a.callsign) if a.callsign else None),
+        fld(a.primary_config),
+        fld(a.secondary_config),
+    ]
+    flds += [fld(None if d == "-" else d) for d in a.datalink]
+    for mode in (1, 2, 3):
+        code = getattr(a.iff, f"mode{mode}")
+        if code is not None:
+            flds.append(fld(F.format_iff_token(mode, code)))
+    return linear("MSNACFT", flds)
+
+
+def _alt_text(ft: float | None) -> str | None:
+    if ft is None:
+        return None
+    from gateway.model.geo import AltitudeReference, VerticalLimit
+
+    return F.format_altitude(
+        VerticalLimit(value=ft, unit=LengthUnit.FT, reference=AltitudeReference.MSL),
+        with_reference=False,
+    )
+
+
+def amsnloc_set(loc: MissionLocation, ref) -> Set:  # type: ignore[no-untyped-def]
+    alt = _alt_text(loc.altitude_ft)
+    if loc.upper_altitude_ft is not None:
+        alt = f"{alt or '000'}-{_alt_text(loc.upper_altitude_ft)}"
+    flds = [
+        fld(_dtg(loc.start, ref)),
+        fld(_dtg(loc.stop, ref)),
+        fld(loc.name),
+        fld(alt),
+        fld(loc.priority),
+    ]
+    if loc.kind:
+        flds.append(fld(loc.kind))
+    for p in loc.points:
+        d, v = F.format_position(p)
+        flds.append(fld(v, d))
+    if loc.radius_m is not None:
+        flds.append(fld(F.format_distance(loc.radius_m)))
+    return linear("AMSNLOC", flds)
+
+
+def _dmpi_field(p) -> Field:  # type: ignore[no-untyped-def]
+    for d in ("DMPIK", "DMPIT"):
+        _, unit_dec = d, F.POSITION_DESCRIPTORS[d]
+        txt = F.format_latlon(p, unit="minutes", decimals=unit_dec[1] or 0)
+        if txt is not None:
+            return fld(txt, d)
+    d, v = F.format_position(p, descriptor="DMPIS")
+    return fld(v, d)
+
+
+def gtgtloc_set(t: Target, ref) -> Set:  # type: ignore[no-untyped-def]
+    cat: Field
+    if t.category is None:
+        cat = fld()
+    elif ":" in t.category:
+        k, v = t.category.split(":", 1)
+        cat = fld(v, k)
+    else:
+        cat = fld(t.category, "NONSHIP")
+    elev = _feet(t.elevation_ft) if t.elevation_ft is not None else None
+    flds = [
+        fld(t.designator),
+        fld(_dtg(t.tot, ref), "TOT"),
+        fld(_dtg(t.net, ref), "NET"),
+        fld(_dtg(t.nlt, ref), "NLT"),
+        fld(t.name),
+        fld(t.id, "ID"),
+        cat,
+        fld(t.dmpi_id),
+        fld(t.dmpi_description),
+        _dmpi_field(t.dmpi) if t.dmpi is not None else fld(),
+        fld(t.datum),
+        fld(elev),
+        fld(),
+        fld(),
+        fld(t.priority),
+        fld(t.objective),
+    ]
+    return linear("GTGTLOC", flds)
+
+
+def _feet(ft: float) -> str:
+    from decimal import Decimal
+
+    return F._plain(Decimal(repr(float(ft)))) + "FT"
+
+
+def route_set(points: list[RoutePointRef], ref) -> Set:  # type: ignore[no-untyped-def]
+    flds = [fld()]
+    for p in points:
+        if p.kind == "POSITION" and p.position is not None:
+            d, v = F.format_position(p.position)
+            flds.append(fld(v, d))
+        else:
+            flds.append(fld(p.name, p.kind if p.kind in ("ICAO", "NAME") else "NAME"))
+        flds.append(fld(_dtg(p.time, ref)))
+        flds.append(fld(_alt_text(p.altitude_ft)))
+    return linear("ROUTE", flds)
+
+
+def _remark_maker(text: str) -> Callable[[str], Set]:
+    return lambda set_id: free(set_id or "AMPN", text)
+
+
+def mission_sets(m: Mission, ref) -> list[Set]:  # type: ignore[no-untyped-def]
+    """The sets of one mission: the template walk over its raw sets, or the canonical order."""
+    gen: dict[str, list[SetMaker]] = {
+        "AMSNDAT": [amsndat_set(m, ref)],
+        "MSNACFT": [msnacft_set(a) for a in m.aircraft],
+        "AMSNLOC": [amsnloc_set(loc, ref) for loc in m.locations],
+        "GTGTLOC": [gtgtloc_set(t, ref) for t in m.targets],
+        "ROUTE": [route_set(m.route, ref)] if m.route else [],
+        "REMARK": [_remark_maker(r) for r in m.remarks],
+    }
+    order = ("AMSNDAT", "MSNACFT", "AMSNLOC", "GTGTLOC", "ROUTE", "REMARK")
+    if not m.raw_sets:
+        return template([], gen, order, lambda rs: None)
+    has_columnar_route = any(rs.set_id == "6ROUTE" for rs in m.raw_sets)
+    if has_columnar_route:
+        gen["ROUTE"] = []  # the columnar route is kept verbatim [decision: docs]
+
+    def kind(rs: RawSet) -> str | None:
+        if rs.set_id in ("AMSNDAT", "MSNACFT", "AMSNLOC", "GTGTLOC", "ROUTE"):
+            return rs.set_id
+        if (
+            rs.set_id in ("AMPN", "NARR", "RMKS")
+            and (rs.fields[0] if rs.fields else "").strip().strip("-").strip()
+        ):
+            return "REMARK"
+        return None
+
+    return template(m.raw_sets, gen, order, kind)
+
+
+SetMaker = Set | Callable[[str], Set]
+
+
+def template(
+    raw_sets: list[RawSet],
+    gen: dict[str, list[SetMaker]],
+    order: tuple[str, ...],
+    kind: Callable[[RawSet], str | None],
+) -> list[Set]:
+    """Walk ``raw_sets``: a modelled kind takes the next generated set of that kind (a maker
+    called with the raw set's identifier, so that NARR stays NARR and CMID stays CMID), other
+    sets are kept verbatim; generated sets left over go after the last set of their kind, else
+    after the sets of the kinds before it in ``order``."""
+
+    def make(g: SetMaker, set_id: str | None) -> Set:
+        if isinstance(g, Set):
+            return g
+        return g(set_id) if set_id is not None else g("")
+
+    out: list[Set] = []
+    used = dict.fromkeys(gen, 0)
+    last_at: dict[str, int] = {}
+    for rs in raw_sets:
+        k = kind(rs)
+        if k is None or k not in gen:
+            out.append(from_raw(rs))
+            continue
+        i = used[k]
+        if i < len(gen[k]):
+            out.append(make(gen[k][i], rs.set_id))
+            used[k] = i + 1
+            last_at[k] = len(out)
+    for k in order:
+        rest = [make(g, None) for g in gen[k][used[k] :]]
+        if not rest:
+            continue
+        at = last_at.get(k)
+        if at is None:
+            prev = [last_at[o] for o in order[: order.index(k)] if o in last_at]
+            at = max(prev) if prev else len(out)
+        out[at:at] = rest
+        for o in last_at:
+            if last_at[o] >= at:
+                last_at[o] += len(rest)
+        last_at[k] = at + len(rest)
+    return out
+
+
+def _tree_sets(m: Mission, prev: Mission | None) -> list[Set]:
+    """Tasking-tree sets needed before ``m`` when its path differs from ``prev``'s."""
+    path = (m.task_grouping, m.country, m.service, m.unit, m.unit_location)
+    if prev is not None and path == (
+        prev.task_grouping,
+        prev.country,
+        prev.service,
+        prev.unit,
+        prev.unit_location,
+    ):
+        return []
+    out: list[Set] = []
+    if m.task_grouping is not None:
+        out.append(
+            linear("TSKGRPG", [fld(m.task_grouping[0] or None), fld(m.task_grouping[1] or None)])
+        )
+        out.append(
+            linear(
+                "TASKUNIT",
+                [fld(m.country), fld(m.service), fld(m.unit, "UIC"), fld(m.unit_location)],
+            )
+        )
+        return out
+    if m.country is not None and (prev is None or prev.country != m.country or prev.task_grouping):
+        out.append(linear("TSKCNTRY", [fld(m.country)]))
+    if m.service is not None and (prev is None or out or prev.service != m.service):
+        out.append(linear("SVCTASK", [fld(m.service)]))
+    if m.unit is not None:
+        out.append(linear("TASKUNIT", [fld(m.unit), fld(m.unit_location)]))
+    return out
+
+
+def _outside_sets(
+    header: MessageHeader, general_text: list[tuple[str, str]]
+) -> dict[str, list[Set]]:
+    hs = header_sets(header)
+    per = period_set(header, "TIMEFRAM")
+    hs["PERIOD"] = [per] if per is not None else []
+    hs["GENTEXT"] = [free("GENTEXT", text, heading) for heading, text in general_text]
+    return hs
+
+
+def _encode_tasking(
+    header: MessageHeader,
+    missions: list[Mission],
+    raw_sets: list[RawSet],
+    general_text: list[tuple[str, str]],
+    *,
+    aknldg: bool,
+) -> Message:
+    ref = header.period_start
+    hs = _outside_sets(header, general_text)
+    if not aknldg and not header.acknowledge:
+        hs["AKNLDG"] = []
+    lines_ok = has_template(raw_sets) and all(
+        m.raw_sets and m.raw_sets[0].line is not None for m in missions
+    )
+    if lines_ok:
+        items: list[tuple[int, int, object]] = [(rs.line or 0, 0, rs) for rs in raw_sets]
+        items += [(m.raw_sets[0].line or 0, 1, m) for m in missions]
+        items.sort(key=lambda x: (x[0], x[1]))
+        sets: list[Set] = []
+        used: dict[str, int] = {}
+        period_done = False
+        for _, _, it in items:
+            if isinstance(it, Mission):
+                sets.extend(mission_sets(it, ref))
+                continue
+            assert isinstance(it, RawSet)
+            k = it.set_id
+            if k == "TIMEFRAM" or (k == "PERIOD" and not period_done):
+                k = "PERIOD"
+                period_done = True
+                gen = hs["PERIOD"]
+                if gen:
+                    s = gen[0]
+                    if it.set_id == "PERIOD":
+                        s = period_set(header, "PERIOD") or s
+                    sets.append(s)
+                continue
+            if k in ("EXER", "OPER", "MSGID", "REF", "AKNLDG", "GENTEXT"):
+                i = used.get(k, 0)
+                used[k] = i + 1
+                gen = hs.get(k, [])
+                if i < len(gen):
+                    sets.append(gen[i])
+                if k == "REF" and i == len([r for r in raw_sets if r.set_id == "REF"]) - 1:
+                    sets.extend(gen[i + 1 :])
+                continue
+            sets.append(from_raw(it))
+        # header sets the template had no place for (e.g. REF added to a decoded model)
+        return Message(sets=sets)
+    sets = []
+    for k in ("EXER", "OPER", "MSGID"):
+        sets.extend(hs.get(k, []))
+    cls = classification_set(header)
+    if cls is not None:
+        sets.append(cls)
+    sets.extend(hs["REF"])
+    sets.extend(hs["AKNLDG"])
+    sets.extend(hs["PERIOD"])
+    skip = ("EXER", "OPER", "MSGID", "REF", "AKNLDG", "TIMEFRAM", "PERIOD", "GENTEXT")
+    sets.extend(from_raw(rs) for rs in raw_sets if rs.set_id not in skip)
+    prev: Mission | None = None
+    for m in missions:
+        sets.extend(_tree_sets(m, prev))
+        sets.extend(mission_sets(m, ref))
+        prev = m
+    sets.extend(hs["GENTEXT"])
+    return Message(sets=sets)
+
+
+def encode_ato(ato: AirTaskingOrder) -> Message:
+    return _encode_tasking(ato.header, ato.missions, ato.raw_sets, ato.general_text, aknldg=True)
+
+
+def encode_airtask(task: AirTask) -> Message:
+    return _encode_tasking(task.header, task.missions, task.raw_sets, [], aknldg=False)
+
+
+__all__ = [
+    "AMSNDAT_SHAPES",
+    "amsndat_set",
+    "amsndat_shape",
+    "amsnloc_set",
+    "decode_airtask",
+    "decode_ato",
+    "decode_missions",
+    "encode_airtask",
+    "encode_ato",
+    "gtgtloc_set",
+    "mission_sets",
+    "msnacft_set",
+    "route_set",
+]
