@@ -460,14 +460,19 @@ def check_stream(
         )
     if stamps:
         ts = np.array([t for t, _ in stamps], dtype=np.int64)
-        back = int((np.diff(ts) < 0).sum()) if ts.size > 1 else 0
-        if back:
-            rep.add(
-                "error",
-                "ST 0601 tag 2: Precision Time Stamps increase",
-                f"timestamp goes back {back} times",
-                count=back,
-            )
+        for pid, st in stamps_by_pid.items():
+            back = int((np.diff(np.array(st, dtype=np.int64)) < 0).sum())
+            if back:
+                rep.add(
+                    "error",
+                    "ST 0601 tag 2: Precision Time Stamps increase",
+                    f"timestamp goes back {back} times",
+                    pid=pid,
+                    count=back,
+                )
+            for info in streams_summary:
+                if info["pid"] == pid and fps and frames:
+                    info["rate_hz"] = round(len(st) / (len(frames) / fps), 3)
         span = (int(ts.max()) - int(ts.min())) / 1e6
         rep.summary["klv_time_span_s"] = round(span, 3)
         # ST 0902 minimum set per window

@@ -1,0 +1,367 @@
+"""``gateway klv``: insert EG0601 KLV into STANAG 4609 streams, dump it, check it, look at it.
+
+* ``klv insert VIDEO.ts --klv-from FILE -o OUT.ts [--sync|--async] [--rate HZ]``: FILE is a
+  ``.bin`` of concatenated KLV packets (one per frame, cycled) or a telemetry ``.csv``
+  (columns in docs/ts.md); every video packet is copied through byte for byte.
+* ``klv dump FILE.ts|FILE.bin [--json]``: every KLV packet, decoded, with its PID, PTS, frame.
+* ``klv check FILE.ts [--json]``: ST 1402 / ST 0601 / ST 0902 conformance; exit 1 on errors.
+* ``klv quicklook FILE.ts -o OUT.png``: sampled frames with their telemetry, and the track.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+from gateway.errors import ValidationError
+
+from ._util import add_json_flag, print_json, progress
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "klv",
+        help="EG0601 KLV in MPEG-TS: insert, dump, check, quicklook",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="klv_command", metavar="SUBCOMMAND")
+
+    ins = sub.add_parser("insert", help="insert KLV into a transport stream (video untouched)")
+    ins.add_argument("video", help="input MPEG-TS file")
+    src = ins.add_mutually_exclusive_group(required=True)
+    src.add_argument("--klv-from", metavar="FILE", help="KLV packets (.bin) or telemetry (.csv)")
+    src.add_argument("--telemetry", metavar="FILE", help="telemetry: .csv (or .mcap once wired)")
+    ins.add_argument("-o", "--output", required=True, help="output MPEG-TS file")
+    mode = ins.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--sync",
+        dest="mode",
+        action="store_const",
+        const="sync",
+        help="synchronous carriage (default): 0x15, PES 0xFC, PTS of the frame",
+    )
+    mode.add_argument(
+        "--async",
+        dest="mode",
+        action="store_const",
+        const="async",
+        help="asynchronous carriage: 0x06 + KLVA, PES 0xBD",
+    )
+    ins.set_defaults(mode="sync")
+    ins.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="KLV packets per second (default: one per frame)",
+    )
+    ins.add_argument(
+        "--pid",
+        type=lambda s: int(s, 0),
+        default=None,
+        help="KLV PID (default: the replaced KLV PID, else the next free one)",
+    )
+    ins.add_argument(
+        "--keep-existing",
+        action="store_true",
+        help="keep the input's KLV streams (default: replace them)",
+    )
+    ins.add_argument(
+        "--psi-interval",
+        type=float,
+        default=0.1,
+        metavar="S",
+        help="PAT/PMT repetition, seconds (default 0.1)",
+    )
+    ins.add_argument(
+        "--start",
+        default=None,
+        metavar="TIME",
+        help="CSV: telemetry time of the first frame (ISO-8601 or POSIX s)",
+    )
+    add_json_flag(ins)
+    ins.set_defaults(func=run_insert)
+
+    dump = sub.add_parser("dump", help="decode every KLV packet of a TS (or a .bin of packets)")
+    dump.add_argument("file", help="MPEG-TS file or .bin of concatenated KLV packets")
+    dump.add_argument("--pid", type=lambda s: int(s, 0), default=None, help="only this KLV PID")
+    dump.add_argument("--limit", type=int, default=None, help="at most N packets")
+    dump.add_argument("--items", action="store_true", help="text output: every item of each packet")
+    add_json_flag(dump)
+    dump.set_defaults(func=run_dump)
+
+    chk = sub.add_parser("check", help="ST 1402 / ST 0601 / ST 0902 conformance (exit 1 on errors)")
+    chk.add_argument("file", help="MPEG-TS file")
+    chk.add_argument(
+        "--window",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="ST 0902 refresh window (default 30 s)",
+    )
+    add_json_flag(chk)
+    chk.set_defaults(func=run_check)
+
+    ql = sub.add_parser(
+        "quicklook", help="PNG of sampled frames with their telemetry and the track"
+    )
+    ql.add_argument("file", help="MPEG-TS file")
+    ql.add_argument("-o", "--output", required=True, help="PNG to write")
+    ql.add_argument("--frames", type=int, default=6, help="frames to sample (default 6)")
+    add_json_flag(ql)
+    ql.set_defaults(func=run_quicklook)
+
+    def _help(args: argparse.Namespace) -> int:
+        p.print_help()
+        return 2
+
+    p.set_defaults(func=_help)
+
+
+# --------------------------------------------------------------------------- insert
+
+
+def packet_source(path: str, *, start: str | None = None) -> tuple[Any, str]:
+    """The ``packet_for_frame`` for a ``--klv-from`` / ``--telemetry`` file, and its kind."""
+    from gateway.klv.st1402 import cycle_packets, split_klv_buffer
+
+    ext = os.path.splitext(path)[1].lower()
+    if not os.path.isfile(path):
+        raise ValidationError(
+            "no such file", source=path, field="--klv-from", expected="a file", got=path
+        )
+    if ext == ".csv":
+        from gateway.klv.csv_source import csv_packet_source, parse_time, read_telemetry_csv
+
+        table = read_telemetry_csv(path)
+        t0 = parse_time(start) if start else None
+        return csv_packet_source(table, start=t0), "csv"
+    if ext == ".mcap":
+        raise ValidationError(
+            "MCAP telemetry is not wired into 'klv insert' yet; use a CSV (docs/ts.md)",
+            source=path,
+            field="--telemetry",
+            expected=".csv or .bin",
+            got=".mcap",
+        )
+    with open(path, "rb") as f:
+        buf = f.read()
+    packets = list(split_klv_buffer(buf, source=path))
+    return cycle_packets(packets), "bin"
+
+
+def run_insert(args: argparse.Namespace) -> int:
+    from gateway.klv.st1402 import insert_klv
+
+    path = args.klv_from or args.telemetry
+    source, _kind = packet_source(path, start=args.start)
+    size = os.path.getsize(args.video) if os.path.isfile(args.video) else None
+    if size is None:
+        raise ValidationError(
+            "no such file",
+            source=args.video,
+            field="VIDEO",
+            expected="an MPEG-TS file",
+            got=args.video,
+        )
+    with progress(size, "klv insert", unit="B") as bar:
+        report = insert_klv(
+            args.video,
+            args.output,
+            source,
+            mode=args.mode,
+            rate=args.rate,
+            klv_pid=args.pid,
+            replace_existing=not args.keep_existing,
+            psi_interval=args.psi_interval,
+            progress=bar.update,
+        )
+    if args.json:
+        print_json(report.to_dict())
+    else:
+        r = report
+        print(
+            f"{r.output}: {r.frames} frames, {r.klv_packets} KLV packets ({r.mode}) on PID 0x{r.klv_pid:04X}, "
+            f"video PID 0x{r.video_pid:04X} ({r.video_codec}) copied through: {r.video_packets} packets"
+        )
+        if r.replaced_pids:
+            print("replaced KLV PIDs: " + ", ".join(f"0x{p:04X}" for p in r.replaced_pids))
+        print(
+            f"{r.input_bytes} -> {r.output_bytes} bytes in {r.elapsed_s:.3f} s ({r.mb_per_s:.1f} MB/s), {r.duration_s:.2f} s of video"
+        )
+        for w in r.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        if r.error_count:
+            counts = ", ".join(f"{k} {v}" for k, v in r.errors["counts"].items())
+            print(f"input faults (counted, video preserved): {counts}", file=sys.stderr)
+    return 0
+
+
+# --------------------------------------------------------------------------- dump
+
+
+def _decoded(data: bytes) -> tuple[Any, str | None]:
+    from gateway.errors import GatewayError
+    from gateway.klv.st0601 import decode_packet
+
+    try:
+        return decode_packet(data, strict=False), None
+    except GatewayError as exc:
+        return None, str(exc)
+
+
+def run_dump(args: argparse.Namespace) -> int:
+    from gateway.klv.st1402 import read_klv, split_klv_buffer
+
+    path = args.file
+    if not os.path.isfile(path):
+        raise ValidationError(
+            "no such file", source=path, field="FILE", expected="a file", got=path
+        )
+    with open(path, "rb") as f:
+        head = f.read(1)
+    rows: list[dict[str, Any]] = []
+    errors: dict[str, Any] | None = None
+    if head == b"\x06":  # a .bin of KLV packets
+        with open(path, "rb") as f:
+            buf = f.read()
+        units = [
+            (None, None, None, None, None, i, pkt)
+            for i, pkt in enumerate(split_klv_buffer(buf, source=path))
+        ]
+    else:
+        r = read_klv(path)
+        errors = r.errors.to_dict()
+        units = [
+            (u.pid, u.carriage, u.stream_id, u.pts, u.frame_index, u.offset, u.data)
+            for u in r.units
+        ]
+    n = 0
+    for pid, carriage, sid, pts, frame, off, data in units:
+        if args.pid is not None and pid != args.pid:
+            continue
+        if args.limit is not None and n >= args.limit:
+            break
+        pkt, err = _decoded(data)
+        row: dict[str, Any] = {
+            "index": n,
+            "pid": pid,
+            "carriage": carriage,
+            "stream_id": sid,
+            "pts": pts,
+            "frame": frame,
+            "offset": off,
+            "size": len(data),
+            "key": data[:16].hex(),
+        }
+        if pkt is not None:
+            row["packet"] = pkt.to_dict()
+        else:
+            row["error"] = err
+        rows.append(row)
+        n += 1
+    if args.json:
+        print_json({"source": path, "packets": rows, "errors": errors})
+        return 0
+    for row in rows:
+        where = (
+            f"pid 0x{row['pid']:04X} {row['carriage']} pts {row['pts']} frame {row['frame']}"
+            if row["pid"] is not None
+            else f"packet at byte {row['offset']}"
+        )
+        if "packet" in row:
+            p = row["packet"]
+            vals = {it["tag"]: it["value"] for it in p["items"]}
+            brief = ", ".join(
+                f"{k}={vals[t]:.6f}" if isinstance(vals.get(t), float) else f"{k}={vals[t]}"
+                for t, k in (
+                    (13, "lat"),
+                    (14, "lon"),
+                    (15, "alt"),
+                    (5, "hdg"),
+                    (23, "fc_lat"),
+                    (24, "fc_lon"),
+                )
+                if t in vals
+            )
+            ck = "ok" if p["checksum_ok"] else "BAD"
+            print(
+                f"#{row['index']} {where}: {row['size']} B, {len(p['items'])} items, time {p['time']}, checksum {ck}; {brief}"
+            )
+            if args.items:
+                for it in p["items"]:
+                    print(f"    {it['tag']:>3} {it['name']}: {it['value']} {it['units']}".rstrip())
+        else:
+            print(f"#{row['index']} {where}: {row['size']} B, key {row['key']}: {row['error']}")
+    if errors and errors["total"]:
+        print(
+            "stream faults: " + ", ".join(f"{k} {v}" for k, v in errors["counts"].items()),
+            file=sys.stderr,
+        )
+    print(f"{len(rows)} KLV packets", file=sys.stderr)
+    return 0
+
+
+# --------------------------------------------------------------------------- check
+
+
+def run_check(args: argparse.Namespace) -> int:
+    from gateway.klv.conformance import check_stream
+
+    if not os.path.isfile(args.file):
+        raise ValidationError(
+            "no such file",
+            source=args.file,
+            field="FILE",
+            expected="an MPEG-TS file",
+            got=args.file,
+        )
+    rep = check_stream(args.file, window_s=args.window)
+    if args.json:
+        print_json(rep.to_dict())
+    else:
+        for f in rep.findings:
+            where = []
+            if f.pid is not None:
+                where.append(f"pid 0x{f.pid:04X}")
+            if f.offset is not None:
+                where.append(f"byte {f.offset}")
+            loc = f" ({', '.join(where)})" if where else ""
+            print(f"{f.level}: {f.message}{loc} [{f.rule}]")
+        s = rep.summary
+        streams = ", ".join(
+            f"0x{k['pid']:04X} {k['carriage']} {k['klv_packets']} pkts"
+            for k in s.get("klv_streams", [])
+        )
+        print(
+            f"{rep.source}: {'OK' if rep.ok else 'FAILED'}: {len(rep.errors)} errors, "
+            f"{sum(1 for f in rep.findings if f.level == 'warning')} warnings; {s.get('video_frames', 0)} frames; KLV: {streams or 'none'}"
+        )
+    return 0 if rep.ok else 1
+
+
+# --------------------------------------------------------------------------- quicklook
+
+
+def run_quicklook(args: argparse.Namespace) -> int:
+    from gateway.klv.quicklook import quicklook
+
+    if not os.path.isfile(args.file):
+        raise ValidationError(
+            "no such file",
+            source=args.file,
+            field="FILE",
+            expected="an MPEG-TS file",
+            got=args.file,
+        )
+    info = quicklook(args.file, args.output, frames=args.frames)
+    if args.json:
+        print_json(info)
+    else:
+        print(
+            f"{args.output}: {info['width']}x{info['height']} PNG, {len(info['sampled_frames'])} frames, track of {info['track_points']} points"
+        )
+    return 0
