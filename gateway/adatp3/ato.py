@@ -176,6 +176,8 @@ def amsndat_shape(ctx: Ctx, s: Set) -> int:
         return n
     f1 = (value(s, 1) or "").upper()
     shape = (14 if n > 12 else 12) if f1 in ("F", "N", "R") else 9
+    if shape == 9 and n < 9:
+        return 9  # a 9-field AMSNDAT with its trailing empty fields left out
     ctx.warn(
         f"AMSNDAT layout not recognised ({n} fields); read as the {shape}-field form",
         "ADATP3-SEM-AMSNDAT-SHAPE",
@@ -567,6 +569,9 @@ def amsndat_set(m: Mission, ref) -> Set:  # type: ignore[no-untyped-def]
         "arr": fld(_place_text(m.recovery), "ARRLOC"),
         "arrt": fld(_dtg(m.recovery.time, ref)),
     }
+    if shape != 9 and _place_text(m.departure) is None and _place_text(m.recovery) is None:
+        # the generator drops trailing empty fields: keep the shape readable by its DEPLOC:
+        vals["dep"] = Field(text="DEPLOC:-", value="-", descriptor="DEPLOC")
     out = [fld()] * shape
     for key, p in pos.items():
         out[p - 1] = vals[key]

@@ -94,6 +94,10 @@ def free(set_id: str, text: str, heading: str | None = None) -> Set:
                 f"GENTEXT heading {heading!r} holds '/'", set_id=set_id, rule="ADATP3-GEN-SEPARATOR"
             )
         flds.append(Field(text=heading, value=heading.strip()))
+        first = text.split("\n", 1)[0]
+        if text and len(set_id) + len(heading) + len(first) + 4 > 69:
+            # start the text on its own line so that a wrap never falls inside the heading
+            text = "\n" + text
     if text:
         flds.append(Field(text=text, value=text.strip()))
     return Set(set_id=set_id, kind=SetKind.FREE_TEXT, fields=flds, free_text=text)
