@@ -1,0 +1,36 @@
+"""Application services shared by the command line and the HTTP service.
+
+The verbs in ``gateway/commands`` and the routes in ``gateway/service`` stay thin: they parse
+their arguments or requests and call these services, which assemble the format packages
+(``gateway.adatp3`` ...) with the mission database (``gateway.store``). Each service opens its
+own transactions.
+
+* :mod:`gateway.app.intake` -- ADatP-3 ingest: text, bytes, files or folders in, one
+  :class:`~gateway.app.intake.IngestResult` per message out, one transaction per message.
+"""
+
+from __future__ import annotations
+
+from .intake import (
+    DEFAULT_MAX_BYTES,
+    IngestResult,
+    expand_paths,
+    format_error,
+    ingest_bytes,
+    ingest_file,
+    ingest_message,
+    ingest_text,
+    iter_ingest_text,
+)
+
+__all__ = [
+    "DEFAULT_MAX_BYTES",
+    "IngestResult",
+    "expand_paths",
+    "format_error",
+    "ingest_bytes",
+    "ingest_file",
+    "ingest_message",
+    "ingest_text",
+    "iter_ingest_text",
+]

@@ -1,0 +1,617 @@
+"""Tasking intake: ADatP-3 text in, mission database rows out, one transaction per message.
+
+This is the one ingest pipeline of the gateway, used by ``gateway ingest`` and by the HTTP
+service alike. For each message of an input text:
+
+1. cut the text into messages (:func:`gateway.adatp3.parser.split_messages`);
+2. a message whose SHA-256 is already stored is a no-op reported as ``duplicate``;
+3. parse it, validate it (``strict``) and decode it to the domain model;
+4. store it in one transaction with everything decoded from it, apply its MSGID qualifier
+   (CHG / UPD / AMP supersede the earlier version, MSGCORRCANX corrects or cancels what its
+   REF names) and link its REF sets;
+5. any failure in 3 or 4 rolls the whole message back and leaves a rejection record holding
+   the raw text and the errors instead, so nothing received is dropped.
+
+Concurrent ingest (several processes into one PostgreSQL database) stores each message once:
+the unique constraint on ``message.sha256`` makes the loser's INSERT fail, and that failure is
+reported as ``duplicate``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from gateway.errors import GatewayError, LimitError, ParseError, StoreError
+from gateway.model import MessageHeader
+from gateway.store import repository as repo
+from gateway.store.messages import MessageRow
+
+#: Default size limit of one input (a file, an upload) and of one message, in bytes.
+#: ``GATEWAY_MAX_MESSAGE_BYTES`` overrides it; ``--max-bytes`` on the command line too.
+DEFAULT_MAX_BYTES = 64 * 1024 * 1024
+#: How much of an over-limit input the rejection record keeps.
+REJECTED_HEAD_BYTES = 64 * 1024
+
+#: Ingest outcomes. ``stored``, ``duplicate``, ``amended`` and ``cancelled`` mean the message
+#: was taken; ``rejected`` that it was not (its text and errors are in message_rejection).
+STATUSES: tuple[str, ...] = ("stored", "duplicate", "amended", "cancelled", "rejected")
+
+#: A decoder turns message text into ``(decoded model object, warnings)``; raises
+#: :class:`GatewayError` on bad input. The default is :func:`adatp3_decoder`.
+Decoder = Callable[[str, str | None, bool, int], tuple[Any, list[dict[str, Any]]]]
+
+
+def max_bytes_default() -> int:
+    env = os.environ.get("GATEWAY_MAX_MESSAGE_BYTES")
+    if env:
+        try:
+            return int(env)
+        except ValueError:
+            raise LimitError(
+                f"GATEWAY_MAX_MESSAGE_BYTES is not a number: {env!r}", rule="size limit"
+            ) from None
+    return DEFAULT_MAX_BYTES
+
+
+@dataclass(slots=True, kw_only=True)
+class IngestResult:
+    """What happened to one message."""
+
+    status: str
+    source: str | None = None
+    line: int | None = None  # 1-based first line of the message in its source
+    identifier: str | None = None
+    originator: str | None = None
+    serial: str | None = None
+    qualifier: str | None = None
+    message_id: int | None = None  # database id (of the earlier copy for a duplicate)
+    rejection_id: int | None = None
+    affected_message_id: int | None = None  # the version superseded / message cancelled
+    sha256: str | None = None
+    missions: int = 0
+    airspaces: int = 0
+    errors: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def taken(self) -> bool:
+        """True unless the message was rejected."""
+        return self.status != "rejected"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "status": self.status,
+            "source": self.source,
+            "line": self.line,
+            "identifier": self.identifier,
+            "originator": self.originator,
+            "serial": self.serial,
+            "qualifier": self.qualifier,
+            "message_id": self.message_id,
+            "rejection_id": self.rejection_id,
+            "affected_message_id": self.affected_message_id,
+            "sha256": self.sha256,
+            "missions": self.missions,
+            "airspaces": self.airspaces,
+            "errors": self.errors,
+            "warnings": self.warnings,
+        }
+
+
+# --------------------------------------------------------------------------- decoding
+
+
+def adatp3_decoder(
+    text: str, source: str | None, strict: bool, max_bytes: int
+) -> tuple[Any, list[dict[str, Any]]]:
+    """The ADatP-3 engine: parse, validate (strict mode) and decode one message."""
+    from gateway.adatp3.decode import decode
+    from gateway.adatp3.parser import parse
+
+    msg = parse(text, source=source, strict=strict, max_bytes=max_bytes)
+    warnings = [w.to_dict() for w in msg.warnings]
+    if strict:
+        try:
+            from gateway.adatp3.validate import validate
+        except ImportError:  # pragma: no cover - validation not installed
+            validate = None  # type: ignore[assignment]
+        if validate is not None:
+            found = validate(msg, strict=True)
+            warnings += [w.to_dict() for w in (found or []) if hasattr(w, "to_dict")]
+    decoded = decode(msg, strict=strict)
+    warnings += [
+        w.to_dict() if hasattr(w, "to_dict") else dict(w)
+        for w in getattr(decoded, "warnings", None) or []
+    ]
+    return decoded, warnings
+
+
+def _header_of(text: str, source: str | None) -> MessageHeader | None:
+    """Best-effort MSGID of a message that could not be decoded (for the rejection record)."""
+    try:
+        from gateway.adatp3.decode import decode_header
+        from gateway.adatp3.parser import parse
+
+        return decode_header(parse(text, source=source))
+    except Exception:
+        return None
+
+
+def _split(text: str, source: str | None) -> list[tuple[int, str]]:
+    from gateway.adatp3.parser import split_messages
+
+    return split_messages(text, source=source)
+
+
+# --------------------------------------------------------------------------- ingest
+
+
+def _shift(d: dict[str, Any], start_line: int) -> dict[str, Any]:
+    """Make a message-relative line number file-relative."""
+    if start_line > 1 and isinstance(d.get("line"), int):
+        d = dict(d)
+        d["line"] = d["line"] + start_line - 1
+    return d
+
+
+def _error_dict(exc: BaseException, source: str | None, start_line: int) -> dict[str, Any]:
+    if isinstance(exc, GatewayError):
+        d = exc.to_dict()
+        if source and "source" not in d:
+            d["source"] = source
+        return _shift(d, start_line)
+    return {
+        "error": "InternalError",
+        "message": f"{type(exc).__name__}: {exc}",
+        "source": source,
+        "rule": "the gateway failed on this message; it is kept as a rejection",
+    }
+
+
+def format_error(d: dict[str, Any]) -> str:
+    """``file:line:col: [set/field] message (rule R)`` for one error or warning object."""
+    loc = [str(d[k]) for k in ("source", "line", "column") if d.get(k) is not None]
+    if not loc and d.get("offset") is not None:
+        loc = [f"byte {d['offset']}"]
+    where = "/".join(str(d[k]) for k in ("set_id", "field") if d.get(k) is not None)
+    text = str(d.get("message", ""))
+    if where:
+        text = f"[{where}] {text}"
+    extra = []
+    if d.get("rule"):
+        extra.append(f"rule {d['rule']}")
+    if d.get("expected") is not None or d.get("got") is not None:
+        extra.append(f"expected {d.get('expected')}, got {d.get('got')}")
+    if extra:
+        text = f"{text} ({'; '.join(extra)})"
+    return f"{':'.join(loc)}: {text}" if loc else text
+
+
+def _reject(
+    engine: Engine,
+    text: str,
+    errors: list[dict[str, Any]],
+    *,
+    source: str | None,
+    start_line: int,
+    sha: str,
+    header: MessageHeader | None,
+    truncated: bool = False,
+    size_bytes: int | None = None,
+) -> IngestResult:
+    try:
+        with Session(engine) as s, s.begin():
+            rej = repo.record_rejection(
+                s,
+                raw_text=text,
+                errors=errors,
+                source=source,
+                start_line=start_line,
+                sha256=sha,
+                size_bytes=size_bytes,
+                truncated=truncated,
+                header=header,
+            )
+            rid = rej.id
+    except Exception as exc:
+        raise StoreError(
+            f"could not keep the rejected message: {exc}",
+            source=source,
+            line=start_line,
+            rule="every received message is stored or kept as a rejection",
+        ) from exc
+    return IngestResult(
+        status="rejected",
+        source=source,
+        line=start_line,
+        identifier=header.identifier if header else None,
+        originator=header.originator if header else None,
+        serial=header.serial if header else None,
+        qualifier=header.qualifier.value if header and header.qualifier else None,
+        rejection_id=rid,
+        sha256=sha,
+        errors=errors,
+    )
+
+
+def _duplicate(row_id: int, header: MessageHeader | None, **kw: Any) -> IngestResult:
+    return IngestResult(
+        status="duplicate",
+        message_id=row_id,
+        identifier=header.identifier if header else None,
+        originator=header.originator if header else None,
+        serial=header.serial if header else None,
+        **kw,
+    )
+
+
+def _apply_qualifier(s: Session, row: MessageRow, decoded: Any) -> tuple[str, int | None]:
+    """CHG / UPD / AMP and MSGCORRCANX semantics; returns (ingest status, affected id)."""
+    header: MessageHeader = decoded.header
+    if row.identifier == "MSGCORRCANX":
+        return _apply_corrcanx(s, row, header, decoded)
+    if row.qualifier in repo.AMENDING_QUALIFIERS:
+        prev = repo.supersede_previous(s, row)
+        if prev is None:
+            row.warnings = [
+                *row.warnings,
+                {
+                    "message": f"{row.qualifier} message: no earlier {row.identifier} from "
+                    f"{row.originator} serial {row.serial or '-'} to amend; stored as new",
+                    "rule": "MSGID qualifier",
+                },
+            ]
+            return "stored", None
+        if row.status == "superseded":
+            return "stored", prev.id
+        return "amended", prev.id
+    return "stored", None
+
+
+def _apply_corrcanx(
+    s: Session, row: MessageRow, header: MessageHeader, decoded: Any
+) -> tuple[str, int | None]:
+    """MSGCORRCANX (seed L18498-L18500) cancels or corrects the message its REF names; a
+    MSGCANX set or the CAN qualifier means cancel, otherwise it is a correction."""
+    set_ids = {r.set_id for r in getattr(decoded, "raw_sets", None) or []}
+    cancel = "MSGCANX" in set_ids or row.qualifier == "CAN"
+    target: MessageRow | None = None
+    for ref in header.references:
+        if ref.message_type and ref.message_type.upper() != "MSGCORRCANX":
+            target = repo.find_referenced(s, ref)
+            if target is not None:
+                break
+    if target is None:
+        row.warnings = [
+            *row.warnings,
+            {
+                "message": "MSGCORRCANX: the referenced message is not in the database",
+                "rule": "MSGCORRCANX REF",
+            },
+        ]
+        return "stored", None
+    if cancel:
+        repo.cancel_message(s, target, row)
+        return "cancelled", target.id
+    repo.correct_message(s, target, row)
+    return "amended", target.id
+
+
+def ingest_message(
+    engine: Engine,
+    text: str,
+    *,
+    source: str | None = None,
+    start_line: int = 1,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    decoder: Decoder | None = None,
+) -> IngestResult:
+    """Ingest the text of one message (see the module docstring)."""
+    limit = max_bytes if max_bytes is not None else max_bytes_default()
+    decoder = decoder or adatp3_decoder
+    sha = repo.sha256_text(text)
+    with Session(engine) as s:
+        dup = repo.find_by_sha256(s, sha)
+        if dup is not None:
+            return _duplicate(
+                dup.id,
+                MessageHeader(
+                    identifier=dup.identifier, originator=dup.originator, serial=dup.serial
+                ),
+                source=source,
+                line=start_line,
+                sha256=sha,
+            )
+    try:
+        decoded, warnings = decoder(text, source, strict, limit)
+    except Exception as exc:
+        return _reject(
+            engine,
+            text,
+            [_error_dict(exc, source, start_line)],
+            source=source,
+            start_line=start_line,
+            sha=sha,
+            header=_header_of(text, source),
+        )
+    header: MessageHeader = decoded.header
+    warnings = [_shift(w, start_line) for w in warnings]
+    try:
+        with Session(engine) as s, s.begin():
+            row = repo.save_message(
+                s,
+                decoded,
+                raw_text=text,
+                sha256=sha,
+                source=source,
+                start_line=start_line,
+                warnings=warnings,
+            )
+            status, affected = _apply_qualifier(s, row, decoded)
+            repo.resolve_references(s, row)
+            result = IngestResult(
+                status=status,
+                source=source,
+                line=start_line,
+                identifier=row.identifier,
+                originator=row.originator,
+                serial=row.serial,
+                qualifier=row.qualifier,
+                message_id=row.id,
+                affected_message_id=affected,
+                sha256=sha,
+                missions=len(getattr(decoded, "missions", None) or []),
+                airspaces=len(getattr(decoded, "airspaces", None) or []),
+                warnings=list(row.warnings),
+            )
+        return result
+    except IntegrityError as exc:
+        with Session(engine) as s:
+            dup = repo.find_by_sha256(s, sha)
+            if dup is not None:  # another process stored the same text first
+                return _duplicate(dup.id, header, source=source, line=start_line, sha256=sha)
+        err = StoreError(f"the database refused the message: {exc.orig}", rule="integrity")
+        return _reject(
+            engine,
+            text,
+            [_error_dict(err, source, start_line)],
+            source=source,
+            start_line=start_line,
+            sha=sha,
+            header=header,
+        )
+    except Exception as exc:
+        return _reject(
+            engine,
+            text,
+            [_error_dict(exc, source, start_line)],
+            source=source,
+            start_line=start_line,
+            sha=sha,
+            header=header,
+        )
+
+
+def _limit_rejection(
+    engine: Engine, text: str, size: int, limit: int, source: str | None
+) -> IngestResult:
+    err = LimitError(
+        f"input of {size} bytes is over the limit of {limit} bytes",
+        source=source,
+        rule="size limit (--max-bytes / GATEWAY_MAX_MESSAGE_BYTES)",
+        expected=f"<= {limit} bytes",
+        got=size,
+    )
+    head = text.encode("utf-8", "surrogatepass")[:REJECTED_HEAD_BYTES]
+    return _reject(
+        engine,
+        head.decode("utf-8", "replace"),
+        [err.to_dict()],
+        source=source,
+        start_line=1,
+        sha=repo.sha256_text(text),
+        header=None,
+        truncated=True,
+        size_bytes=size,
+    )
+
+
+def ingest_text(
+    engine: Engine,
+    text: str,
+    *,
+    source: str | None = None,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    decoder: Decoder | None = None,
+    splitter: Callable[[str, str | None], list[tuple[int, str]]] | None = None,
+) -> list[IngestResult]:
+    """Ingest every message of ``text``; one :class:`IngestResult` per message, in order.
+
+    ``max_bytes`` (default :data:`DEFAULT_MAX_BYTES` or ``GATEWAY_MAX_MESSAGE_BYTES``) limits
+    the whole text; over it, nothing is parsed and one ``rejected`` result carries a
+    :class:`~gateway.errors.LimitError` (the rejection record keeps the text's head).
+    """
+    return list(
+        iter_ingest_text(
+            engine,
+            text,
+            source=source,
+            strict=strict,
+            max_bytes=max_bytes,
+            decoder=decoder,
+            splitter=splitter,
+        )
+    )
+
+
+def iter_ingest_text(
+    engine: Engine,
+    text: str,
+    *,
+    source: str | None = None,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    decoder: Decoder | None = None,
+    splitter: Callable[[str, str | None], list[tuple[int, str]]] | None = None,
+) -> Iterator[IngestResult]:
+    """As :func:`ingest_text`, yielding each result as soon as its message is done."""
+    limit = max_bytes if max_bytes is not None else max_bytes_default()
+    size = len(text) if text.isascii() else len(text.encode("utf-8", "surrogatepass"))
+    if size > limit:
+        yield _limit_rejection(engine, text, size, limit, source)
+        return
+    try:
+        parts = (splitter or _split)(text, source)
+    except GatewayError as exc:
+        yield _reject(
+            engine,
+            text,
+            [_error_dict(exc, source, 1)],
+            source=source,
+            start_line=1,
+            sha=repo.sha256_text(text),
+            header=None,
+        )
+        return
+    if not parts:
+        err = ParseError("no message in the input", source=source, rule="ADATP3-EMPTY")
+        yield _reject(
+            engine,
+            text,
+            [err.to_dict()],
+            source=source,
+            start_line=1,
+            sha=repo.sha256_text(text),
+            header=None,
+        )
+        return
+    for start_line, part in parts:
+        yield ingest_message(
+            engine,
+            part,
+            source=source,
+            start_line=start_line,
+            strict=strict,
+            max_bytes=limit,
+            decoder=decoder,
+        )
+
+
+def ingest_bytes(
+    engine: Engine,
+    data: bytes,
+    *,
+    source: str | None = None,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    decoder: Decoder | None = None,
+) -> list[IngestResult]:
+    """Ingest raw bytes (a file, an upload): UTF-8 text, or one rejection naming the byte
+    offset of the first byte that is not."""
+    limit = max_bytes if max_bytes is not None else max_bytes_default()
+    if len(data) > limit:
+        return [_limit_rejection(engine, data.decode("utf-8", "replace"), len(data), limit, source)]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        err = ParseError(
+            "input is not UTF-8 text",
+            source=source,
+            offset=exc.start,
+            rule="ADATP3-ENCODING",
+            got=data[exc.start : exc.start + 1].hex(),
+        )
+        return [
+            _reject(
+                engine,
+                data.decode("utf-8", "replace"),
+                [err.to_dict()],
+                source=source,
+                start_line=1,
+                sha=hashlib.sha256(data).hexdigest(),
+                header=None,
+                size_bytes=len(data),
+            )
+        ]
+    return ingest_text(engine, text, source=source, strict=strict, max_bytes=limit, decoder=decoder)
+
+
+def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
+    """Files named, and the files under folders named (recursively, sorted, hidden ones
+    skipped). A path that does not exist raises a :class:`~gateway.errors.GatewayError`
+    naming it."""
+    out: list[Path] = []
+    for p in paths:
+        path = Path(p)
+        if path.is_dir():
+            out += sorted(
+                f
+                for f in path.rglob("*")
+                if f.is_file()
+                and not any(part.startswith(".") for part in f.relative_to(path).parts)
+            )
+        elif path.is_file():
+            out.append(path)
+        else:
+            raise GatewayError(f"no such file or folder: {path}", source=str(path), rule="PATH")
+    return out
+
+
+def ingest_file(
+    engine: Engine,
+    path: str | Path,
+    *,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    decoder: Decoder | None = None,
+) -> list[IngestResult]:
+    """Ingest one file. An over-limit file is not read beyond the head kept for the record."""
+    path = Path(path)
+    limit = max_bytes if max_bytes is not None else max_bytes_default()
+    size = path.stat().st_size
+    if size > limit:
+        digest = hashlib.sha256()
+        with open(path, "rb") as fh:
+            head = fh.read(REJECTED_HEAD_BYTES)
+            digest.update(head)
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(chunk)
+        err = LimitError(
+            f"file of {size} bytes is over the limit of {limit} bytes",
+            source=str(path),
+            rule="size limit (--max-bytes / GATEWAY_MAX_MESSAGE_BYTES)",
+            expected=f"<= {limit} bytes",
+            got=size,
+        )
+        return [
+            _reject(
+                engine,
+                head.decode("utf-8", "replace"),
+                [err.to_dict()],
+                source=str(path),
+                start_line=1,
+                sha=digest.hexdigest(),
+                header=None,
+                truncated=True,
+                size_bytes=size,
+            )
+        ]
+    return ingest_bytes(
+        engine,
+        path.read_bytes(),
+        source=str(path),
+        strict=strict,
+        max_bytes=limit,
+        decoder=decoder,
+    )

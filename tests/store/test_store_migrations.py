@@ -1,0 +1,125 @@
+"""Alembic migrations: they produce exactly the ORM metadata, on SQLite and PostgreSQL; the
+SQLite default is created and migrated on first use; `gateway db upgrade` works from any cwd."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.runtime.migration import MigrationContext
+from sqlalchemy import inspect
+
+from gateway.cli import main
+from gateway.errors import StoreError
+from gateway.store import metadata, open_database
+from gateway.store.database import (
+    create_db_engine,
+    current_revision,
+    downgrade,
+    head_revision,
+    migrations_dir,
+    upgrade,
+)
+
+TASKING_TABLES = {
+    "message",
+    "message_rejection",
+    "message_reference",
+    "raw_set",
+    "tasking_unit",
+    "mission",
+    "mission_aircraft",
+    "mission_location",
+    "mission_target",
+    "mission_route_point",
+    "airspace",
+    "airspace_period",
+    "airspace_control_point",
+}
+
+
+def test_migrations_match_the_orm_metadata(db_url: str) -> None:
+    engine = create_db_engine(db_url)
+    try:
+        assert current_revision(engine) is None
+        assert upgrade(engine) == head_revision()
+        with engine.connect() as conn:
+            ctx = MigrationContext.configure(conn, opts={"compare_type": True})
+            diff = compare_metadata(ctx, metadata())
+        assert diff == []
+        assert set(inspect(engine).get_table_names()) >= TASKING_TABLES
+    finally:
+        engine.dispose()
+
+
+def test_downgrade_to_nothing_and_back(db_url: str) -> None:
+    engine = create_db_engine(db_url)
+    try:
+        upgrade(engine)
+        assert downgrade(engine, "base") is None
+        left = set(inspect(engine).get_table_names()) - {"alembic_version"}
+        assert left == set()
+        assert upgrade(engine, "0001_tasking") == "0001_tasking"
+        assert set(inspect(engine).get_table_names()) >= TASKING_TABLES
+    finally:
+        engine.dispose()
+
+
+def test_sqlite_default_is_created_and_migrated_on_first_use(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    home = tmp_path / "deep" / "home"
+    monkeypatch.setenv("GATEWAY_HOME", str(home))
+    monkeypatch.delenv("GATEWAY_DB_URL", raising=False)
+    engine = open_database()
+    try:
+        assert (home / "gateway.db").is_file()
+        assert current_revision(engine) == head_revision()
+    finally:
+        engine.dispose()
+    # a second open is a no-op
+    engine = open_database()
+    assert current_revision(engine) == head_revision()
+    engine.dispose()
+
+
+def test_an_old_revision_is_refused_unless_migrating(db_url: str) -> None:
+    engine = create_db_engine(db_url)
+    upgrade(engine, "0001_tasking")
+    engine.dispose()
+    if head_revision() == "0001_tasking":
+        pytest.skip("only one revision")
+    with pytest.raises(StoreError) as exc:
+        open_database(db_url, migrate=False)
+    assert "gateway db upgrade" in str(exc.value)
+    engine = open_database(db_url, migrate=True)
+    assert current_revision(engine) == head_revision()
+    engine.dispose()
+
+
+def test_cli_db_upgrade_from_another_cwd(
+    db_url: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["--db", db_url, "db", "upgrade", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["from"] is None and out["to"] == head_revision()
+    assert main(["--db", db_url, "db", "current", "--json"]) == 0
+    cur = json.loads(capsys.readouterr().out)
+    assert cur["up_to_date"] is True and cur["current"] == head_revision()
+    # again: nothing to do, still success
+    assert main(["--db", db_url, "db", "upgrade"]) == 0
+    assert head_revision() in capsys.readouterr().out
+
+
+def test_bad_url_is_a_store_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--db", "nonsense://", "db", "upgrade"]) == 1
+    assert "error:" in capsys.readouterr().err
+
+
+def test_migrations_dir_is_in_the_source_tree() -> None:
+    d = migrations_dir()
+    assert (d / "env.py").is_file()
+    assert (d / "versions" / "0001_tasking.py").is_file()

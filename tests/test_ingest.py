@@ -1,0 +1,374 @@
+"""The ingest pipeline (gateway.app.intake) on SQLite and PostgreSQL: one transaction per
+message, duplicates, MSGID qualifiers, MSGCORRCANX, rejections, size limits, atomicity and
+concurrent ingest by several processes.
+
+Most tests use a small stand-in decoder (so they test the pipeline, not the ADatP-3 engine);
+the tests at the end run the real engine on the bundled examples and the corpora.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pytest
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from gateway.app.intake import format_error, ingest_bytes, ingest_file, ingest_text
+from gateway.errors import ParseError
+from gateway.model import (
+    AirTaskingOrder,
+    GenericMessage,
+    MessageHeader,
+    MessageReference,
+    Mission,
+    Qualifier,
+    RawSet,
+    Target,
+)
+from gateway.store import (
+    MessageRow,
+    MissionRow,
+    RejectionRow,
+    TargetRow,
+    get_mission,
+    get_mission_record,
+    list_rejections,
+    open_database,
+)
+from gateway.store import repository as repo
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def engine(db_url: str):  # type: ignore[no-untyped-def]
+    eng = open_database(db_url, migrate=True)
+    yield eng
+    eng.dispose()
+
+
+# ----------------------------------------------------------------------------- stand-in decoder
+
+
+def fake_decoder(
+    text: str, source: str | None, strict: bool, max_bytes: int
+) -> tuple[Any, list[dict[str, Any]]]:
+    """MSGID/ID/ORIG/SERIAL/MON/QUAL/QSER//, REF/A/TYPE/ORIG/-/SERIAL//, AMSNDAT/MSN/TOT//,
+    any other set kept raw; a set BAD// raises a ParseError at its (message-relative) line."""
+    header: MessageHeader | None = None
+    missions: list[Mission] = []
+    raw: list[RawSet] = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        f = line.rstrip("/").split("/")
+        if f[0] == "BAD":
+            raise ParseError("bad set", source=source, line=n, column=1, set_id="BAD", rule="T1")
+        if f[0] == "MSGID":
+            f += ["-"] * 7
+            q = f[5] if f[5] != "-" else None
+            header = MessageHeader(
+                identifier=f[1],
+                originator=f[2],
+                serial=f[3] if f[3] != "-" else None,
+                month=f[4] if f[4] != "-" else None,
+                qualifier=Qualifier(q) if q else None,
+                qualifier_serial=int(f[6]) if f[6] != "-" else None,
+            )
+        elif f[0] == "REF" and header is not None:
+            f += [""] * 6
+            header.references.append(
+                MessageReference(
+                    serial_letter=f[1], message_type=f[2], originator=f[3], serial=f[5]
+                )
+            )
+        elif f[0] == "AMSNDAT":
+            tot = datetime(2016, 7, 28, int(f[2][:2]), int(f[2][2:]), tzinfo=UTC)
+            missions.append(
+                Mission(
+                    mission_number=f[1],
+                    targets=[Target(name="T", tot=tot)],
+                    raw_sets=[RawSet(set_id="AMSNDAT", fields=f[1:], text=line, line=n)],
+                )
+            )
+        else:
+            raw.append(RawSet(set_id=f[0], fields=f[1:], text=line, line=n))
+    if header is None:
+        raise ParseError("no MSGID", source=source, rule="T2")
+    if header.identifier == "ATO":
+        return AirTaskingOrder(header=header, missions=missions, raw_sets=raw), [
+            {"message": "a warning", "rule": "W1", "line": 1}
+        ]
+    return GenericMessage(header=header, raw_sets=raw), []
+
+
+def ingest(engine, text: str, **kw: Any):  # type: ignore[no-untyped-def]
+    kw.setdefault("decoder", fake_decoder)
+    kw.setdefault("source", "test.txt")
+    return ingest_text(engine, text, **kw)
+
+
+def count(engine, table) -> int:  # type: ignore[no-untyped-def]
+    with Session(engine) as s:
+        return int(s.execute(select(func.count()).select_from(table)).scalar_one())
+
+
+ATO1 = "MSGID/ATO/CAOC/1/JUL/INI//\nAMSNDAT/M1/0950//\nAMSNDAT/M2/1100//\n"
+ATO1_CHG = "MSGID/ATO/CAOC/1/JUL/CHG/1//\nAMSNDAT/M1/1015//\n"
+
+
+# ----------------------------------------------------------------------------- outcomes
+
+
+def test_stored_then_duplicate(engine) -> None:  # type: ignore[no-untyped-def]
+    [r] = ingest(engine, ATO1)
+    assert r.status == "stored" and r.taken and r.missions == 2
+    assert r.identifier == "ATO" and r.originator == "CAOC" and r.serial == "1"
+    assert r.warnings == [{"message": "a warning", "rule": "W1", "line": 1}]
+    [d] = ingest(engine, ATO1)
+    assert d.status == "duplicate" and d.message_id == r.message_id and d.taken
+    assert count(engine, MessageRow) == 1 and count(engine, MissionRow) == 2
+    with Session(engine) as s:
+        row = s.get(MessageRow, r.message_id)
+        assert row is not None and row.raw_text == ATO1 and row.sha256 == repo.sha256_text(ATO1)
+        assert row.source == "test.txt" and row.start_line == 1
+
+
+def test_chg_amends_and_keeps_history(engine) -> None:  # type: ignore[no-untyped-def]
+    [first] = ingest(engine, ATO1)
+    [chg] = ingest(engine, ATO1_CHG)
+    assert chg.status == "amended" and chg.affected_message_id == first.message_id
+    with Session(engine) as s:
+        cur = get_mission_record(s, "M1")
+        assert cur is not None and cur.message_id == chg.message_id
+        assert cur.mission.targets[0].tot == datetime(2016, 7, 28, 10, 15, tzinfo=UTC)
+        # M2 was only in the replaced version: the CHG replaces the whole message
+        assert get_mission(s, "M2") is None
+        old = s.get(MessageRow, first.message_id)
+        assert old is not None and old.status == "superseded"
+
+
+def test_chg_without_original_is_stored_with_a_warning(engine) -> None:  # type: ignore[no-untyped-def]
+    [r] = ingest(engine, ATO1_CHG)
+    assert r.status == "stored"
+    assert any("no earlier ATO" in w["message"] for w in r.warnings)
+
+
+def test_msgcorrcanx_cancels(engine) -> None:  # type: ignore[no-untyped-def]
+    [ato] = ingest(engine, ATO1)
+    canx = "MSGID/MSGCORRCANX/CAOC/9//\nREF/A/ATO/CAOC/-/1//\nMSGCANX/ALL//\n"
+    [r] = ingest(engine, canx)
+    assert r.status == "cancelled" and r.affected_message_id == ato.message_id
+    with Session(engine) as s:
+        assert get_mission(s, "M1") is None
+        row = s.get(MessageRow, ato.message_id)
+        assert row is not None and row.status == "cancelled"
+        me = s.get(MessageRow, r.message_id)
+        assert me is not None and me.corrects_id == ato.message_id and me.kind == "generic"
+
+
+def test_msgcorrcanx_corrects(engine) -> None:  # type: ignore[no-untyped-def]
+    [ato] = ingest(engine, ATO1)
+    corr = "MSGID/MSGCORRCANX/CAOC/10//\nREF/A/ATO/CAOC/-/1//\nAMENDNO/1//\nSETAMEND/X//\n"
+    [r] = ingest(engine, corr)
+    assert r.status == "amended" and r.affected_message_id == ato.message_id
+    with Session(engine) as s:
+        row = s.get(MessageRow, ato.message_id)
+        assert row is not None and row.status == "amended"
+        assert get_mission(s, "M1") is not None  # still in force
+
+
+def test_msgcorrcanx_without_target_is_stored_with_warning(engine) -> None:  # type: ignore[no-untyped-def]
+    [r] = ingest(engine, "MSGID/MSGCORRCANX/CAOC/11//\nREF/A/ATO/NOBODY//\nMSGCANX/ALL//\n")
+    assert r.status == "stored"
+    assert any("not in the database" in w["message"] for w in r.warnings)
+
+
+def test_rejection_keeps_text_and_errors_with_file_lines(engine) -> None:  # type: ignore[no-untyped-def]
+    text = ATO1 + "MSGID/ATO/CAOC/2//\nAMSNDAT/M9/0900//\nBAD//\n"
+    good, bad = ingest(engine, text)
+    assert good.status == "stored"
+    assert bad.status == "rejected" and not bad.taken and bad.line == 4
+    [err] = bad.errors
+    # the error's line is the line in the file, not in the message
+    assert err["line"] == 6 and err["source"] == "test.txt" and err["rule"] == "T1"
+    assert format_error(err).startswith("test.txt:6:1: [BAD] bad set")
+    with Session(engine) as s:
+        [rej] = list_rejections(s)
+        assert rej.id == bad.rejection_id
+        assert rej.raw_text == "MSGID/ATO/CAOC/2//\nAMSNDAT/M9/0900//\nBAD//\n"
+        assert rej.errors == [err] and rej.start_line == 4
+        assert get_mission(s, "M9") is None
+
+
+def test_failure_mid_message_stores_nothing_of_it(engine, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    """Inject a failure after the message row and its missions are written but before its
+    targets: the whole message is rolled back, and a rejection is kept instead."""
+    real = repo._bulk
+
+    def failing(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+        if table is TargetRow:
+            raise RuntimeError("disk on fire")
+        real(session, table, rows)
+
+    monkeypatch.setattr(repo, "_bulk", failing)
+    [r] = ingest(engine, ATO1)
+    assert r.status == "rejected"
+    assert "disk on fire" in r.errors[0]["message"]
+    assert count(engine, MessageRow) == 0
+    assert count(engine, MissionRow) == 0
+    assert count(engine, TargetRow) == 0
+    assert count(engine, RejectionRow) == 1
+    monkeypatch.setattr(repo, "_bulk", real)
+    # the same message goes in cleanly afterwards
+    [again] = ingest(engine, ATO1)
+    assert again.status == "stored" and count(engine, MissionRow) == 2
+
+
+def test_size_limit(engine, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    [r] = ingest(engine, ATO1, max_bytes=10)
+    assert r.status == "rejected"
+    assert (
+        r.errors[0]["error"] == "LimitError"
+        and "over the limit of 10 bytes" in r.errors[0]["message"]
+    )
+    big = tmp_path / "big.txt"
+    big.write_text(ATO1 * 10)
+    [f] = ingest_file(engine, big, max_bytes=100, decoder=fake_decoder)
+    assert f.status == "rejected" and f.errors[0]["error"] == "LimitError"
+    assert f.errors[0]["got"] == str(len(ATO1) * 10)
+    with Session(engine) as s:
+        rej = list_rejections(s)
+        assert len(rej) == 2 and all(x.truncated for x in rej)
+        assert rej[1].size_bytes == len(ATO1) * 10
+    assert count(engine, MessageRow) == 0
+
+
+def test_size_limit_from_environment(engine, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setenv("GATEWAY_MAX_MESSAGE_BYTES", "20")
+    [r] = ingest(engine, ATO1)
+    assert r.status == "rejected" and r.errors[0]["error"] == "LimitError"
+
+
+def test_bytes_that_are_not_utf8(engine) -> None:  # type: ignore[no-untyped-def]
+    data = ATO1.encode() + b"AMPN/\xff\xfe//\n"
+    [r] = ingest_bytes(engine, data, source="bin.txt", decoder=fake_decoder)
+    assert r.status == "rejected"
+    assert r.errors[0]["offset"] == len(ATO1) + 5 and r.errors[0]["rule"] == "ADATP3-ENCODING"
+
+
+def test_empty_input_is_rejected(engine) -> None:  # type: ignore[no-untyped-def]
+    [r] = ingest(engine, "\n\n")
+    assert r.status == "rejected" and count(engine, RejectionRow) == 1
+
+
+# ----------------------------------------------------------------------------- concurrency
+
+
+def test_losing_a_race_is_reported_as_duplicate(engine, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    """Another writer stores the same text between our duplicate check and our INSERT: the
+    unique constraint on sha256 refuses ours and the result is ``duplicate``, not an error."""
+    [first] = ingest(engine, ATO1)
+    real = repo.find_by_sha256
+    calls = []
+
+    def blind_first(session: Session, sha256: str):  # type: ignore[no-untyped-def]
+        calls.append(sha256)
+        return None if len(calls) == 1 else real(session, sha256)
+
+    monkeypatch.setattr(repo, "find_by_sha256", blind_first)
+    [r] = ingest(engine, ATO1)
+    assert len(calls) == 2
+    assert r.status == "duplicate" and r.message_id == first.message_id
+    assert count(engine, MessageRow) == 1 and count(engine, RejectionRow) == 0
+
+
+def _worker(url: str, text: str, out: Any, barrier: Any) -> None:  # runs in a child process
+    eng = open_database(url, migrate=False)
+    try:
+        barrier.wait(timeout=60)  # every process starts ingesting at the same moment
+        res = ingest_text(eng, text, source="conc", decoder=fake_decoder)
+        out.put([(r.status, r.message_id) for r in res])
+    finally:
+        eng.dispose()
+
+
+def test_concurrent_processes_store_each_message_once(db_url: str) -> None:
+    if not db_url.startswith("postgresql"):
+        pytest.skip("the concurrency test runs against PostgreSQL (GATEWAY_TEST_PG_URL)")
+    eng = open_database(db_url, migrate=True)
+    eng.dispose()
+    n_msgs = 20
+    text = "".join(
+        f"MSGID/ATO/CAOC/{i}/JUL/INI//\nAMSNDAT/C{i}/0900//\nAMSNDAT/D{i}/0930//\n"
+        for i in range(n_msgs)
+    )
+    ctx = multiprocessing.get_context("spawn")
+    q = ctx.Queue()
+    barrier = ctx.Barrier(4)
+    procs = [ctx.Process(target=_worker, args=(db_url, text, q, barrier)) for _ in range(4)]
+    for p in procs:
+        p.start()
+    results = [q.get(timeout=120) for _ in procs]
+    for p in procs:
+        p.join(timeout=60)
+        assert p.exitcode == 0
+    stored = [mid for res in results for status, mid in res if status == "stored"]
+    dups = [mid for res in results for status, mid in res if status == "duplicate"]
+    assert len(stored) == n_msgs and len(set(stored)) == n_msgs
+    assert len(dups) == n_msgs * 3 and set(dups) == set(stored)
+    eng = open_database(db_url)
+    assert count(eng, MessageRow) == n_msgs
+    assert count(eng, MissionRow) == 2 * n_msgs
+    assert count(eng, RejectionRow) == 0
+    eng.dispose()
+
+
+# ----------------------------------------------------------------------------- the real engine
+
+
+def _real_engine() -> None:
+    pytest.importorskip("gateway.adatp3.decode")
+
+
+def test_real_engine_corpus_round_trips_through_the_database(engine, corpora: Path) -> None:  # type: ignore[no-untyped-def]
+    """Every mission and airspace the ADatP-3 engine decodes from the corpus comes back out of
+    the database unchanged."""
+    _real_engine()
+    from gateway.adatp3.decode import decode
+    from gateway.adatp3.parser import parse
+    from gateway.store import list_airspaces, list_missions
+
+    files = sorted((corpora / "adatp3").glob("*.txt"))
+    if not files:
+        pytest.skip("no ADatP-3 corpus files")
+    for f in files:
+        decoded = decode(parse(f.read_text(), source=str(f)))
+        [r] = ingest_file(engine, f)
+        assert r.status == "stored", [format_error(e) for e in r.errors]
+        with Session(engine) as s:
+            missions = list_missions(s, message_id=r.message_id)
+            spaces = list_airspaces(s, message_id=r.message_id)
+        assert missions == list(getattr(decoded, "missions", []))
+        assert spaces == list(getattr(decoded, "airspaces", []))
+        assert r.missions == len(missions) and r.airspaces == len(spaces)
+
+
+def test_real_engine_demo_examples(engine) -> None:  # type: ignore[no-untyped-def]
+    _real_engine()
+    demo = [ROOT / "examples" / "demo_aco.txt", ROOT / "examples" / "demo_ato.txt"]
+    if not all(p.is_file() for p in demo):
+        pytest.skip("examples/demo_*.txt not there yet")
+    for p in demo:
+        results = ingest_file(engine, p)
+        assert results and all(r.taken for r in results), [
+            format_error(e) for r in results for e in r.errors
+        ]
+    with Session(engine) as s:
+        assert count(engine, MissionRow) > 0
+        refs = s.execute(select(MessageRow).where(MessageRow.identifier == "ATO")).scalars().all()
+        assert refs
