@@ -31,7 +31,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from gateway.errors import GatewayError, LimitError, ParseError, StoreError
-from gateway.model import MessageHeader
+from gateway.model import MessageHeader, Qualifier
 from gateway.store import repository as repo
 from gateway.store.messages import MessageRow
 
@@ -243,6 +243,13 @@ def _reject(
     )
 
 
+def _qualifier(text: str | None) -> Qualifier | None:
+    try:
+        return Qualifier(text) if text else None
+    except ValueError:
+        return None
+
+
 def _duplicate(row_id: int, header: MessageHeader | None, **kw: Any) -> IngestResult:
     return IngestResult(
         status="duplicate",
@@ -250,6 +257,7 @@ def _duplicate(row_id: int, header: MessageHeader | None, **kw: Any) -> IngestRe
         identifier=header.identifier if header else None,
         originator=header.originator if header else None,
         serial=header.serial if header else None,
+        qualifier=header.qualifier.value if header and header.qualifier else None,
         **kw,
     )
 

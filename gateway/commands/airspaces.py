@@ -49,6 +49,19 @@ def parse_instant(text: str) -> datetime:
         ) from None
 
 
+def limit_text(v: dict | None) -> str | None:  # type: ignore[type-arg]
+    """A vertical limit for people: FL150, 3000ft MSL, SFC, UNL."""
+    if v is None:
+        return None
+    ref, unit, val = v["reference"], v["unit"], v["value"]
+    if ref in ("SFC", "UNL") and (val in (None, 0, 0.0) or ref == "UNL"):
+        return ref
+    if unit == "FL" or ref == "FL":
+        return f"FL{val:03.0f}" if val is not None else "FL"
+    num = "" if val is None else f"{val:g}"
+    return f"{num}{unit} {ref}"
+
+
 def run_list(args: argparse.Namespace) -> int:
     from sqlalchemy.orm import Session
 
@@ -73,13 +86,6 @@ def run_list(args: argparse.Namespace) -> int:
         return 0
     rows = []
     for a in items:
-
-        def lim(v: dict | None) -> str | None:  # type: ignore[type-arg]
-            if v is None:
-                return None
-            val = "" if v["value"] is None else f"{v['value']:g}"
-            return f"{val}{v['unit']} {v['reference']}".strip()
-
         p = a["periods"][0] if a["periods"] else {}
         rows.append(
             {
@@ -88,8 +94,8 @@ def run_list(args: argparse.Namespace) -> int:
                 "acm": a["acm_type"],
                 "shape": a["shape"],
                 "usages": a["usages"],
-                "lower": lim(a["lower"]),
-                "upper": lim(a["upper"]),
+                "lower": limit_text(a["lower"]),
+                "upper": limit_text(a["upper"]),
                 "from": p.get("start"),
                 "to": p.get("end"),
                 "periods": len(a["periods"]),
