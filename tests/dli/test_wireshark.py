@@ -1,0 +1,217 @@
+"""The generated Lua dissector, checked by tshark against the codec.
+
+The datagrams are encoded by the codec (every message of the table, random in-range values),
+sent over UDP on 127.0.0.1 and captured with ``tshark -i lo`` when the capture works here
+(root or capture rights); otherwise the test writes the pcap itself (Ethernet/IPv4/UDP). tshark
+then dissects the capture with the generated dissector (``-T pdml``) and every field it shows
+is compared with what ``decode_datagram`` returns for the same datagram.
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import socket
+import struct
+import subprocess
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gateway.dli_upload.codec import DliMessage, decode_datagram, encode_datagram
+from gateway.dli_upload.table import FieldDef, load_database
+from gateway.dli_upload.wireshark import field_abbrev, generate
+
+DB = load_database()
+TSHARK = shutil.which("tshark") or ("/usr/bin/tshark" if Path("/usr/bin/tshark").exists() else None)
+
+
+def test_lua_names_every_field() -> None:
+    lua = generate(port=4999)
+    for m in DB:
+        assert f"[{m.type}] = " in lua
+        for f in m.fields:
+            assert f'"{field_abbrev(m.type, f.key)}"' in lua
+    assert 'Pref.uint("UDP port", 4999' in lua
+    assert generate(port=4999) == lua  # deterministic
+
+
+def _random_value(f: FieldDef, rng: random.Random) -> Any:
+    if f.kind == "text":
+        return "".join(rng.choice("ABCXYZ019-_ .") for _ in range(rng.randint(0, f.size - 1)))
+    if f.kind == "float":
+        return struct.unpack(">f", struct.pack(">f", rng.uniform(-1e6, 1e6)))[0]
+    if f.kind in ("scaled", "bam", "time"):
+        assert f.min is not None and f.max is not None
+        return rng.uniform(f.min, f.max)
+    assert f.raw_min is not None and f.raw_max is not None
+    if f.allowed is not None:
+        a, b = rng.choice(f.allowed)
+        return rng.randint(a, b)
+    if f.bitmask is not None:
+        return rng.randint(0, f.bitmask) & f.bitmask
+    return rng.randint(f.raw_min, f.raw_max)
+
+
+def _datagrams() -> list[bytes]:
+    rng = random.Random(4586)
+    out = []
+    for m in DB:
+        for _ in range(2):
+            vals = {f.key: _random_value(f, rng) for f in m.fields if rng.random() < 0.8}
+            msg = DliMessage(
+                m.type,
+                vals,
+                ack_requested=rng.random() < 0.5,
+                source_id=rng.getrandbits(32),
+                dest_id=rng.getrandbits(32),
+                checksum=rng.choice([0, 2, 4]),
+            )
+            out.append(encode_datagram([msg]))
+    # several messages in one datagram
+    wp = DB.by_type(13002)
+    many = [
+        DliMessage(13002, {f.key: _random_value(f, rng) for f in wp.fields}, checksum=2)
+        for _ in range(3)
+    ]
+    many.append(DliMessage(13000, {"mission_id": "DEMO-1", "mission_plan_mode": 2}))
+    out.append(encode_datagram(many))
+    return out
+
+
+def _pcap(datagrams: list[bytes], port: int) -> bytes:
+    out = struct.pack("<IHHiIII", 0xA1B2C3D4, 2, 4, 0, 0, 65535, 1)  # Ethernet link type
+    for i, d in enumerate(datagrams):
+        udp = struct.pack(">HHHH", 40000, port, 8 + len(d), 0) + d
+        ip = struct.pack(
+            ">BBHHHBBH4s4s", 0x45, 0, 20 + len(udp), i, 0, 64, 17, 0, b"\x7f\0\0\1", b"\x7f\0\0\1"
+        )
+        s = sum(struct.unpack(">10H", ip))
+        s = (s & 0xFFFF) + (s >> 16)
+        ip = ip[:10] + struct.pack(">H", ~s & 0xFFFF) + ip[12:]
+        frame = bytes(12) + b"\x08\x00" + ip + udp
+        out += struct.pack("<IIII", 1_700_000_000 + i, 0, len(frame), len(frame)) + frame
+    return out
+
+
+def _capture(datagrams: list[bytes], port: int, path: Path) -> bool:
+    """Send the datagrams on loopback while tshark captures them; False if it cannot."""
+    try:
+        proc = subprocess.Popen(
+            [
+                TSHARK,
+                "-i",
+                "lo",
+                "-f",
+                f"udp port {port}",
+                "-c",
+                str(len(datagrams)),
+                "-w",
+                str(path),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+    except OSError:
+        return False
+    try:
+        assert proc.stderr is not None
+        deadline = time.monotonic() + 10
+        started = False
+        while time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            if not line:
+                break
+            if "Capturing on" in line:
+                started = True
+                break
+        if not started:
+            return False
+        time.sleep(0.3)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for d in datagrams:
+                s.sendto(d, ("127.0.0.1", port))
+                time.sleep(0.002)
+        proc.wait(timeout=15)
+        return proc.returncode == 0 and path.is_file()
+    except (subprocess.TimeoutExpired, AssertionError):
+        return False
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _parse_pdml(text: str) -> list[list[tuple[int, dict[str, str]]]]:
+    """Per packet, the messages tshark shows: (type, {key: show})."""
+    packets = []
+    root = ET.fromstring(text)
+    for pkt in root.iter("packet"):
+        msgs: list[tuple[int, dict[str, str]]] = []
+        for proto in pkt.iter("proto"):
+            if proto.get("name") != "stanag4586":
+                continue
+            cur: dict[str, str] | None = None
+            for fld in proto.iter("field"):
+                name = fld.get("name") or ""
+                if name == "stanag4586.type":
+                    cur = {}
+                    msgs.append((int(fld.get("show") or "0"), cur))
+                elif name.startswith("stanag4586.m") and cur is not None:
+                    cur[name.split(".", 2)[2]] = fld.get("show") or ""
+        packets.append(msgs)
+    return packets
+
+
+def _same(f: FieldDef, shown: str, value: Any) -> bool:
+    if f.kind == "text":
+        return shown == value
+    if f.kind in ("scaled", "bam", "time", "float"):
+        return float(shown) == pytest.approx(value, rel=1e-9, abs=1e-12)
+    return int(shown, 0) == value
+
+
+@pytest.mark.skipif(TSHARK is None, reason="tshark is not installed")
+@pytest.mark.network
+def test_tshark_decodes_what_the_codec_encoded(tmp_path: Path) -> None:
+    assert TSHARK is not None
+    port = _free_udp_port()
+    lua = tmp_path / "stanag4586.lua"
+    lua.write_text(generate(port=port), encoding="utf-8")
+    grams = _datagrams()
+    cap = tmp_path / "capture.pcapng"
+    if not _capture(grams, port, cap):
+        cap = tmp_path / "written.pcap"
+        cap.write_bytes(_pcap(grams, port))
+    res = subprocess.run(
+        [TSHARK, "-X", f"lua_script:{lua}", "-r", str(cap), "-T", "pdml"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "Lua" not in res.stderr or "error" not in res.stderr.lower(), res.stderr
+    packets = _parse_pdml(res.stdout)
+    assert len(packets) == len(grams)
+    compared = 0
+    for shown_msgs, dgram in zip(packets, grams, strict=True):
+        decoded = decode_datagram(dgram)
+        assert [t for t, _ in shown_msgs] == [m.type for m in decoded]
+        for (_, shown), msg in zip(shown_msgs, decoded, strict=True):
+            m = DB.by_type(msg.type)
+            assert set(shown) == set(msg.fields), msg.type
+            for key, value in msg.fields.items():
+                f = m.field(key)
+                assert _same(f, shown[key], value), (msg.type, key, shown[key], value)
+                compared += 1
+    assert compared > 300
