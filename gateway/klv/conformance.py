@@ -412,7 +412,7 @@ def check_stream(
     bad_strict = []
     not_0601 = 0
     stamps: list[tuple[int, set[int]]] = []
-    stamps_by_pid: dict[int, list[int]] = {}
+    stamps_by_pid: dict[int, list[tuple[int, int]]] = {}
     for u in all_units:
         if u.key != UAS_LS_KEY:
             not_0601 += 1
@@ -430,7 +430,9 @@ def check_stream(
             bad_strict.append((u, strict_problems[0].message))
         if p.timestamp is not None:
             stamps.append((p.timestamp, set(p.tags())))
-            stamps_by_pid.setdefault(u.pid, []).append(p.timestamp)
+            # synchronous metadata is in decode order: check its time in presentation order
+            order_key = u.pts if (u.carriage == "sync" and u.pts is not None) else len(stamps)
+            stamps_by_pid.setdefault(u.pid, []).append((order_key, p.timestamp))
     rep.summary["st0601_packets"] = n_0601
     if not_0601:
         rep.add(
@@ -461,7 +463,8 @@ def check_stream(
     if stamps:
         ts = np.array([t for t, _ in stamps], dtype=np.int64)
         for pid, st in stamps_by_pid.items():
-            back = int((np.diff(np.array(st, dtype=np.int64)) < 0).sum())
+            ordered = [t for _k, t in sorted(st, key=lambda x: x[0])]
+            back = int((np.diff(np.array(ordered, dtype=np.int64)) < 0).sum())
             if back:
                 rep.add(
                     "error",

@@ -521,6 +521,7 @@ class KlvInserter:
         self._t_wrap = 0
         self._frame_ticks: int | None = None
         self._next_klv_t: int | None = None
+        self._pts_delay: int | None = None
         self._checker = ContinuityChecker()
         if layout is not None:
             self.report.synthesized_psi = True
@@ -761,9 +762,19 @@ class KlvInserter:
                 pid=self.video_pid,
             )
             return out
-        klv = self.packet_for_frame(
-            index, pts if pts is not None else (t % PTS_MODULO if t is not None else 0)
-        )
+        if self.mode == "sync":
+            when = pts
+        else:
+            # asynchronous metadata goes out in decode order and is "current" on arrival: hand
+            # the source a monotonic time, the decode time shifted by the stream's initial
+            # PTS-DTS delay (= the PTS itself when there are no B-frames)
+            if dts is not None and pts is not None and self._pts_delay is None:
+                self._pts_delay = pts_diff(pts, dts)
+            if dts is not None:
+                when = (dts + (self._pts_delay or 0)) % PTS_MODULO
+            else:
+                when = pts if pts is not None else (t % PTS_MODULO if t is not None else 0)
+        klv = self.packet_for_frame(index, when)
         if klv:
             out += self._klv_packets(bytes(klv), pts)
         return out

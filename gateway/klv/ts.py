@@ -389,36 +389,44 @@ def split_packets(
     pieces: list[bytes] = []
     offsets: list[np.ndarray] = []
     pos = 0
+
+    def confirmed_sync(q: int) -> int:
+        """The first sync byte at or after q followed by another one a packet later."""
+        while True:
+            c = buf.find(b"\x47", q)
+            if c < 0:
+                return -1
+            nxt = c + TS_PACKET_SIZE
+            if nxt < n:
+                if buf[nxt] == SYNC_BYTE:
+                    return c
+            elif nxt == n or not final:
+                return c
+            else:
+                return -1
+            q = c + 1
+
     while pos + TS_PACKET_SIZE <= n:
         end = pos + (n - pos) // TS_PACKET_SIZE * TS_PACKET_SIZE
         heads = arr[pos:end:TS_PACKET_SIZE] == SYNC_BYTE
         bad = np.flatnonzero(~heads)
         run = int(bad[0]) if bad.size else int(heads.size)
-        if run:
+        if not bad.size:
             pieces.append(buf[pos : pos + run * TS_PACKET_SIZE])
             offsets.append(base_offset + pos + TS_PACKET_SIZE * np.arange(run, dtype=np.int64))
             pos += run * TS_PACKET_SIZE
-        if not bad.size:
             break
-        # lost sync at pos: find the next sync byte confirmed one packet later
-        start = pos
-        q = pos + 1
-        found = -1
-        while True:
-            cand = np.flatnonzero(arr[q:] == SYNC_BYTE)
-            if not cand.size:
-                break
-            for c in cand:
-                c = int(c) + q
-                nxt = c + TS_PACKET_SIZE
-                if nxt < n:
-                    if arr[nxt] == SYNC_BYTE:
-                        found = c
-                        break
-                elif nxt == n or not final:
-                    found = c
-                    break
-            break
+        # sync lost after `run` packets: the next confirmed sync tells whether the last of
+        # them was whole (garbage came after it) or cut short (the next packet starts inside)
+        last = pos + (run - 1) * TS_PACKET_SIZE
+        found = confirmed_sync(last + 1 if run else pos + 1)
+        keep = run
+        if run and found >= 0 and found < last + TS_PACKET_SIZE:
+            keep = run - 1
+        if keep:
+            pieces.append(buf[pos : pos + keep * TS_PACKET_SIZE])
+            offsets.append(base_offset + pos + TS_PACKET_SIZE * np.arange(keep, dtype=np.int64))
+        start = pos + keep * TS_PACKET_SIZE
         if found < 0:
             pos = n if final else max(start, n - TS_PACKET_SIZE + 1)
             if errors is not None:

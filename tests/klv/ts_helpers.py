@@ -1,0 +1,80 @@
+"""Helpers of the TS / ST 1402 tests: small synthetic videos (cached per session), packet
+access, and independent reads through PyAV."""
+
+from __future__ import annotations
+
+import functools
+import tempfile
+from pathlib import Path
+
+from gateway.klv.synth import synth_video
+from gateway.klv.ts import TS_PACKET_SIZE, TsDemuxer, packet_pids
+
+_DIR = Path(tempfile.mkdtemp(prefix="gw-ts-tests-"))
+TS0 = 1_797_163_200_000_000  # 2026-12-13T12:00:00Z in MISP microseconds
+
+
+@functools.cache
+def synth(codec: str = "h264", frames: int = 45, bframes: int = 0, gop: int = 15) -> Path:
+    """A tiny synthetic video (160x120), made once per session."""
+    path = _DIR / f"synth_{codec}_{frames}_{bframes}_{gop}.ts"
+    if not path.exists():
+        synth_video(path, frames=frames, codec=codec, bframes=bframes, gop=gop)
+    return path
+
+
+def packets(data: bytes) -> list[bytes]:
+    return [
+        data[i : i + TS_PACKET_SIZE]
+        for i in range(0, len(data) - len(data) % TS_PACKET_SIZE, TS_PACKET_SIZE)
+    ]
+
+
+def pid_packets(data: bytes, pid: int) -> list[bytes]:
+    usable = len(data) - len(data) % TS_PACKET_SIZE
+    pids = packet_pids(data[:usable])
+    return [
+        data[i * TS_PACKET_SIZE : (i + 1) * TS_PACKET_SIZE]
+        for i in (pids == pid).nonzero()[0].tolist()
+    ]
+
+
+def video_pid(path_or_bytes: Path | bytes) -> int:
+    dem = TsDemuxer(payload_pids=set())
+    if isinstance(path_or_bytes, bytes):
+        dem.feed_bytes(path_or_bytes)
+    else:
+        dem.feed_file(str(path_or_bytes))
+    (pid,) = dem.video_pids
+    return pid
+
+
+def pyav_read(path: Path) -> dict[str, object]:
+    """What libavformat sees: stream types, video packets, decoded frames, data packets."""
+    import av
+
+    out: dict[str, object] = {}
+    with av.open(str(path)) as c:
+        out["types"] = [s.type for s in c.streams]
+        out["data_codecs"] = [
+            s.codec_context.name if s.codec_context else None for s in c.streams if s.type == "data"
+        ]
+        video = data = 0
+        payloads: list[bytes] = []
+        pts: list[int | None] = []
+        for p in c.demux():
+            if p.size == 0:
+                continue
+            if p.stream.type == "video":
+                video += 1
+            elif p.stream.type == "data":
+                data += 1
+                payloads.append(bytes(p))
+                pts.append(p.pts)
+        out["video_packets"] = video
+        out["data_packets"] = data
+        out["data_payloads"] = payloads
+        out["data_pts"] = pts
+    with av.open(str(path)) as c:
+        out["decoded_frames"] = sum(1 for _ in c.decode(video=0))
+    return out
