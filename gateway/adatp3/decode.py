@@ -20,6 +20,7 @@ Nothing is dropped: every set not modelled is kept as a :class:`gateway.model.Ra
 
 from __future__ import annotations
 
+import gc
 import re
 from collections.abc import Callable
 from datetime import datetime
@@ -407,6 +408,18 @@ def decode(
 ) -> AirTaskingOrder | AirspaceControlOrder | AirTask | GenericMessage:
     """The model of ``msg`` by its MSGID identifier (see the module docstring). Warnings of the
     lenient mode are appended to ``msg.warnings``."""
+    gc_on = gc.isenabled()
+    gc.disable()  # decoding allocates many small objects and frees none (as parse does)
+    try:
+        return _decode(msg, strict)
+    finally:
+        if gc_on:
+            gc.enable()
+
+
+def _decode(
+    msg: Message, strict: bool
+) -> AirTaskingOrder | AirspaceControlOrder | AirTask | GenericMessage:
     header = decode_header(msg, strict=strict)
     ident = header.identifier
     if ident == "ATO":

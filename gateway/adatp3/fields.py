@@ -23,7 +23,6 @@ value (bit-for-bit floats where the value is representable in the chosen form; s
 from __future__ import annotations
 
 import re
-from calendar import monthrange
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -107,7 +106,23 @@ def parse_dtg(text: str, *, reference: datetime | None = None, warn: Warn = None
     missing zone letter is taken as Z (lenient: warned; ``230600FEB2007`` is a published
     form, notes §1.7). ``2400`` is the end of the day.
     """
+    if warn is None:
+        return _parse_dtg_cached(text, reference)
     return parse_dtg_parts(text, reference=reference, warn=warn).value
+
+
+@lru_cache(maxsize=4096)
+def _parse_dtg_cached(text: str, reference: datetime | None) -> datetime:
+    return parse_dtg_parts(text, reference=reference).value
+
+
+_DAYS = (31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31)
+
+
+def _days_in_month(y: int, mo: int) -> int:
+    if mo == 2 and y % 4 == 0 and (y % 100 != 0 or y % 400 == 0):
+        return 29
+    return _DAYS[mo - 1]
 
 
 def parse_dtg_parts(text: str, *, reference: datetime | None = None, warn: Warn = None) -> DtgParts:
@@ -148,7 +163,7 @@ def parse_dtg_parts(text: str, *, reference: datetime | None = None, warn: Warn 
     offset = timedelta(hours=_ZONE_OFFSET[zone])
 
     def build(y: int, mo: int) -> datetime | None:
-        if dd > monthrange(y, mo)[1]:
+        if dd > _days_in_month(y, mo):
             return None
         base = datetime(y, mo, dd, 0 if end_of_day else hh, mi, ss, tzinfo=UTC)
         if end_of_day:
@@ -170,7 +185,11 @@ def parse_dtg_parts(text: str, *, reference: datetime | None = None, warn: Warn 
             )
         ref = reference if reference.tzinfo else reference.replace(tzinfo=UTC)
         cands: list[datetime] = []
-        if month is not None:
+        # fast path: the reference's own month (nearest by construction, see the docstring)
+        c0 = build(ref.year, month or ref.month) if month in (None, ref.month) else None
+        if c0 is not None and (month is not None or abs((c0 - ref).total_seconds()) <= 14 * 86400):
+            cands.append(c0)
+        elif month is not None:
             for y in (ref.year - 1, ref.year, ref.year + 1):
                 c = build(y, month)
                 if c is not None:
