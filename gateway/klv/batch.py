@@ -1,0 +1,500 @@
+"""Columnar (numpy) ST 0601 codec for whole flights: columns of telemetry in, packets out, and back.
+
+When every packet carries the same tags, the packet layout is fixed: the key, the BER length,
+every tag and length byte, and any constant item (a string, a scalar) are the same in every row.
+:func:`encode_columns` therefore
+
+1. builds one template row (constant bytes, zeros where per-row values go),
+2. maps each column to its code words with vectorised numpy (``np.rint``, like ``round`` in the
+   single-packet codec, so both give identical bytes),
+3. writes the code words into a structured view of the ``(rows, row_len)`` byte matrix
+   (big-endian field dtypes at fixed offsets),
+4. computes the running 16-bit checksum per row from the template's constant sum plus each
+   field's byte contributions (even offsets weigh 256, odd offsets 1), all vectorised.
+
+:func:`decode_columns` does the reverse for packets of one layout (rows that do not match the
+layout of the first packet are decoded one by one with the general decoder).
+
+Column values: NaN in a signed-mapped column writes the error indicator (and the error
+indicator decodes to NaN); NaN elsewhere is an error. Out-of-range values follow
+``out_of_range`` like :func:`~gateway.klv.st0601.encode_packet`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from gateway.errors import DecodeError, EncodeError
+
+from ._ber import UAS_LS_KEY, encode_ber_length, encode_ber_oid
+from .st0601 import (
+    TAG_BY_KEY,
+    TAGS,
+    Family,
+    decode_packet,
+    encode_item,
+)
+from .st1201 import imapb
+
+_ALIASES = {"timestamp": 2, "time": 2}
+_NUMERIC = (
+    Family.UMAP,
+    Family.SMAP,
+    Family.UINT,
+    Family.INT,
+    Family.ENUM,
+    Family.FLAGS,
+    Family.TIME,
+    Family.CHECKSUM,
+    Family.IMAPB,
+)
+
+
+def _tag(k: int | str) -> int:
+    if isinstance(k, (int, np.integer)):
+        return int(k)
+    t = _ALIASES.get(k) or TAG_BY_KEY.get(k)
+    if t is None:
+        raise EncodeError(f"unknown ST 0601 column {k!r}", rule="ST 0601 tag table")
+    return t
+
+
+@dataclass(slots=True)
+class PacketBatch:
+    """Packets in one contiguous buffer: packet ``i`` is ``buffer[offsets[i]:offsets[i+1]]``."""
+
+    buffer: npt.NDArray[np.uint8]
+    offsets: npt.NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    def __getitem__(self, i: int) -> bytes:
+        return self.buffer[self.offsets[i] : self.offsets[i + 1]].tobytes()
+
+    def tobytes(self) -> bytes:
+        return self.buffer.tobytes()
+
+    def to_list(self) -> list[bytes]:
+        b = self.buffer.tobytes()
+        o = self.offsets.tolist()
+        return [b[o[i] : o[i + 1]] for i in range(len(o) - 1)]
+
+
+def _check_range(tag: int, v: npt.NDArray[np.float64], lo: float, hi: float) -> bool:
+    """True when every value is inside [lo, hi] (NaN counts as outside)."""
+    if not v.size:
+        return True
+    mn, mx = v.min(), v.max()  # NaN propagates into both
+    return bool(lo <= mn and mx <= hi)
+
+
+def _map_column(tag: int, col: Any, policy: str) -> tuple[npt.NDArray[Any], int]:
+    """Big-endian code words (an array of dtype ``>u{n}`` / ``>i{n}``) and their size."""
+    spec = TAGS[tag]
+    f = spec.family
+    n = spec.fixed_len or spec.default_len
+    if f is Family.UMAP:
+        v = np.array(col, dtype=np.float64)  # a copy: mapped in place below
+        if not _check_range(tag, v, spec.lo, spec.hi):
+            bad = ~((v >= spec.lo) & (v <= spec.hi))
+            if policy == "error" or np.isnan(v[bad]).any():
+                _range_error(tag, v, bad)
+            np.clip(v, spec.lo, spec.hi, out=v)
+        k = ((1 << (8 * n)) - 1) / (spec.hi - spec.lo)
+        if spec.lo:
+            v -= spec.lo
+        v *= k
+        np.rint(v, out=v)
+        return v.astype(f">u{n}"), n
+    if f is Family.SMAP:
+        v = np.array(col, dtype=np.float64)
+        den = (1 << (8 * n - 1)) - 1
+        ind = None
+        if not _check_range(tag, v, -spec.hi, spec.hi):
+            nan = np.isnan(v)
+            bad = ~nan & ~((v >= -spec.hi) & (v <= spec.hi))
+            ind = nan
+            if bad.any():
+                if policy == "error":
+                    _range_error(tag, v, bad)
+                if policy == "indicator":
+                    ind = nan | bad
+                else:
+                    np.clip(v, -spec.hi, spec.hi, out=v)
+            v[ind] = 0.0
+        v *= den / spec.hi
+        np.rint(v, out=v)
+        out = v.astype(f">i{n}")
+        if ind is not None:
+            out[ind] = -(den + 1)
+        return out, n
+    if f is Family.IMAPB:
+        v = np.asarray(col, dtype=np.float64)
+        m = imapb(spec.lo, spec.hi, n)
+        bad = ~np.isnan(v) & ~((v >= spec.lo) & (v <= spec.hi))
+        if bad.any():
+            if policy == "error" and np.isfinite(v[bad]).any():
+                _range_error(tag, v, bad)
+            if policy == "clamp":
+                v = np.where(np.isfinite(v), np.clip(v, spec.lo, spec.hi), v)
+        x = m.sf * (np.where(np.isfinite(v), v, spec.lo) - spec.lo) + m.z
+        r = np.floor(x)
+        up = (x - r > 0.5) & (m.sr * (r + 1 - m.z) + spec.lo == v)
+        r = np.where(up, r + 1, r)
+        r = np.minimum(np.maximum(r, 0), (m.top - 1) if not m.pow2_range else m.top).astype(
+            np.uint64
+        )
+        shift = np.uint64(8 * n - 8)
+        r = np.where(np.isnan(v), np.uint64(0xD0) << shift, r)
+        r = np.where(v > spec.hi, np.uint64(0xE1) << shift, r)
+        r = np.where(v == np.inf, np.uint64(0xC8) << shift, r)
+        r = np.where(v < spec.lo, np.uint64(0xE0) << shift, r)
+        r = np.where(v == -np.inf, np.uint64(0xE8) << shift, r)
+        be = r.astype(">u8").view(np.uint8).reshape(-1, 8)[:, 8 - n :]
+        return np.ascontiguousarray(be).view(f"V{n}").reshape(-1), n
+    # plain integers, enumerations, times
+    a = np.asarray(col)
+    if a.dtype.kind == "f":
+        if not np.all(np.isfinite(a)) or not np.all(a == np.floor(a)):
+            raise EncodeError(
+                f"tag {tag} column needs integers", field=tag, rule="ST 0601 value type"
+            )
+        a = a.astype(np.int64)
+    if a.dtype.kind not in "iu":
+        raise EncodeError(
+            f"tag {tag} column needs integers",
+            field=tag,
+            rule="ST 0601 value type",
+            got=str(a.dtype),
+        )
+    signed = f is Family.INT
+    lo, hi = (-(1 << (8 * n - 1)), (1 << (8 * n - 1)) - 1) if signed else (0, (1 << (8 * n)) - 1)
+    if a.size and (int(a.min()) < lo or int(a.max()) > hi):
+        _range_error(tag, a, (a < lo) | (a > hi))
+    return a.astype(f">i{n}" if signed else f">u{n}"), n
+
+
+def _range_error(tag: int, v: npt.NDArray[Any], bad: npt.NDArray[np.bool_]) -> None:
+    i = int(np.argmax(bad))
+    spec = TAGS[tag]
+    raise EncodeError(
+        f"{spec.name} out of range in row {i}",
+        field=tag,
+        rule="ST 0601 mapped range",
+        expected=f"[{spec.lo:g}, {spec.hi:g}]",
+        got=v[i].item(),
+    )
+
+
+def encode_columns(
+    columns: Mapping[int | str, Any],
+    *,
+    timestamps: Any = None,
+    version: int = 19,
+    out_of_range: str = "error",
+) -> PacketBatch:
+    """Encode one packet per row. ``columns`` maps tags (or keys) to 1-D arrays (all the same
+    length) or to scalars/strings (the same in every packet). Tag 2 (``timestamps`` or
+    ``columns[2]``, µs since 1970) is mandatory; tag 65 defaults to ``version``.
+
+    Returns a :class:`PacketBatch` (one buffer + offsets; every packet has the same length).
+    """
+    cols: dict[int, Any] = {}
+    for k, v in columns.items():
+        cols[_tag(k)] = v
+    if timestamps is not None:
+        cols[2] = timestamps
+    if 2 not in cols:
+        raise EncodeError("tag 2 (timestamps) is mandatory", field=2, rule="ST 0601 tag 2 first")
+    cols.pop(1, None)
+    if 65 not in cols:
+        cols[65] = version
+    nrows: int | None = None
+    for t, v in cols.items():
+        if (isinstance(v, np.ndarray) and v.ndim == 1) or (
+            isinstance(v, (list, tuple)) and t in TAGS and TAGS[t].family in _NUMERIC
+        ):
+            ln = len(v)
+            if nrows is None:
+                nrows = ln
+            elif ln != nrows:
+                raise EncodeError(
+                    f"column {t} has {ln} rows, expected {nrows}", field=t, rule="batch columns"
+                )
+    if nrows is None:
+        nrows = 1
+    order = [2] + [t for t in cols if t != 2]
+    body_parts: list[tuple[int, bytes | None]] = []
+    for t in order:
+        v = cols[t]
+        per_row = (
+            isinstance(v, (np.ndarray, list, tuple))
+            and not isinstance(v, (bytes, str))
+            and t in TAGS
+        )
+        if (
+            per_row
+            and TAGS[t].family in _NUMERIC
+            and (TAGS[t].fixed_len or TAGS[t].family is Family.IMAPB)
+        ):
+            body_parts.append((t, None))
+        else:
+            if per_row:
+                raise EncodeError(
+                    f"tag {t}: per-row values are only supported for fixed-length numeric items",
+                    field=t,
+                    rule="batch columns",
+                )
+            body_parts.append((t, encode_item(t, v, out_of_range=out_of_range)))
+    mapped: dict[int, tuple[npt.NDArray[Any], int]] = {}
+    for t, const in body_parts:
+        if const is None:
+            mapped[t] = _map_column(t, cols[t], out_of_range)
+    body = bytearray()
+    rel: list[tuple[int, int, int]] = []  # tag, offset in body, size
+    for t, const in body_parts:
+        if const is None:
+            n = mapped[t][1]
+            body += encode_ber_oid(t) + encode_ber_length(n)
+            rel.append((t, len(body), n))
+            body += bytes(n)
+        else:
+            body += const
+    body += b"\x01\x02\x00\x00"
+    head = UAS_LS_KEY + encode_ber_length(len(body))
+    template = np.frombuffer(head + bytes(body), dtype=np.uint8)
+    L = len(template)
+    names = [f"f{i}" for i in range(len(rel))]
+    dtype = np.dtype(
+        {
+            "names": names,
+            "formats": [f"V{n}" for (_t, _o, n) in rel],
+            "offsets": [o + len(head) for (_t, o, _n) in rel],
+            "itemsize": L,
+        }
+    )
+    voids = [mapped[t][0].view(f"V{n}").reshape(-1) for (t, _o, n) in rel]
+    buf = np.empty((nrows, L), dtype=np.uint8)
+    # row chunks that stay in cache: template, every field, then the checksum
+    step = _CHUNK
+    for a in range(0, nrows, step):
+        sub = buf[a : a + step]
+        sub[:] = template
+        view = sub.reshape(-1).view(dtype)
+        for name, vd in zip(names, voids, strict=True):
+            view[name] = vd[a : a + step]
+        hi = sub[:, 0 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
+        lo = sub[:, 1 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
+        ck = (hi << 8) + lo
+        sub[:, L - 2] = (ck >> 8) & 0xFF
+        sub[:, L - 1] = ck & 0xFF
+    offsets = np.arange(0, (nrows + 1) * L, L, dtype=np.int64)
+    return PacketBatch(buf.reshape(-1), offsets)
+
+
+_CHUNK = 4096
+
+
+def encode_rows(columns: Mapping[int | str, Any], **kw: Any) -> list[bytes]:
+    """:func:`encode_columns`, one ``bytes`` per row."""
+    return encode_columns(columns, **kw).to_list()
+
+
+# ---------------------------------------------------------------------------------------------
+# Decode
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(slots=True)
+class Columns:
+    """Decoded columns: ``values[tag]`` arrays (float64 physical values with NaN for the error
+    indicator, int64/uint64 for integers, object arrays for anything else), and per row
+    ``checksum_ok``."""
+
+    values: dict[int, npt.NDArray[Any]]
+    checksum_ok: npt.NDArray[np.bool_]
+
+    def __getitem__(self, k: int | str) -> npt.NDArray[Any]:
+        return self.values[_tag(k)]
+
+    def __len__(self) -> int:
+        return len(self.checksum_ok)
+
+
+def _physical(tag: int, raw: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    spec = TAGS.get(tag)
+    if spec is None:
+        return raw
+    f, n = spec.family, raw.dtype.itemsize
+    if f is Family.UMAP:
+        v = raw.astype(np.float64) * (spec.hi - spec.lo) / ((1 << (8 * n)) - 1)
+        return v + spec.lo if spec.lo else v
+    if f is Family.SMAP:
+        den = (1 << (8 * n - 1)) - 1
+        r = raw.astype(np.int64)
+        v = r.astype(np.float64) * spec.hi / den
+        v[r == -(den + 1)] = np.nan
+        return v
+    if f is Family.IMAPB:
+        m = imapb(spec.lo, spec.hi, n)
+        r = raw.astype(np.uint64)
+        v = m.sr * (r.astype(np.float64) - m.z) + spec.lo
+        special = (r >> np.uint64(8 * n - 2)) >= 2
+        if special.any():
+            v[special] = [_imap_scalar(m, int(x)) for x in r[special]]
+        return v
+    return raw.astype(np.int64) if raw.dtype.kind == "i" or n < 8 else raw.astype(np.uint64)
+
+
+def _imap_scalar(m: Any, raw: int) -> float:
+    x = m.decode_int(raw)
+    return x if isinstance(x, float) else np.nan
+
+
+def decode_columns(
+    packets: PacketBatch | bytes | Sequence[bytes],
+    *,
+    offsets: Sequence[int] | npt.NDArray[np.int64] | None = None,
+    strict: bool = True,
+) -> Columns:
+    """Decode packets to columns. ``packets``: a :class:`PacketBatch`, a list of packets, or one
+    buffer (with ``offsets``, else split with :func:`~gateway.klv.st0601.split_packets`)."""
+    if isinstance(packets, PacketBatch):
+        buf, offs = packets.buffer, np.asarray(packets.offsets, dtype=np.int64)
+    elif isinstance(packets, (bytes, bytearray, memoryview)):
+        buf = np.frombuffer(bytes(packets), dtype=np.uint8)
+        if offsets is None:
+            from .st0601 import split_packets
+
+            spans = list(split_packets(bytes(packets)))
+            offs = np.array([s for s, _ in spans] + [spans[-1][1] if spans else 0], dtype=np.int64)
+        else:
+            offs = np.asarray(offsets, dtype=np.int64)
+    else:
+        lst = list(packets)
+        offs = np.zeros(len(lst) + 1, dtype=np.int64)
+        offs[1:] = np.cumsum([len(p) for p in lst])
+        buf = np.frombuffer(b"".join(lst), dtype=np.uint8)
+    n = len(offs) - 1
+    if n <= 0:
+        return Columns({}, np.zeros(0, dtype=bool))
+    first = decode_packet(buf[offs[0] : offs[1]].tobytes(), strict=strict)
+    lens = np.diff(offs)
+    L = int(lens[0])
+    uniform = bool(np.all(lens == L) and np.all(offs[:-1] == offs[0] + L * np.arange(n)))
+    items = first._items
+    spans = [(0, items[0][1])] + [(toff, voff) for _t, toff, voff, _n in items]
+    tmpl = np.frombuffer(first.data, dtype=np.uint8)
+    sp = np.concatenate([np.arange(s0, s1) for s0, s1 in spans])
+    tsp = tmpl[sp]
+    match = np.zeros(n, dtype=bool)  # rows decoded by the vectorised path
+    values: dict[int, npt.NDArray[Any]] = {}
+    ck_ok = np.ones(n, dtype=bool)
+    cand = np.arange(n) if uniform else np.flatnonzero(lens == L)
+    if len(cand):
+        if uniform:
+            mat = buf[int(offs[0]) : int(offs[0]) + n * L].reshape(n, L)
+        else:  # gather the rows that have the first packet's length
+            mat = buf[offs[cand][:, None] + np.arange(L)]
+        fields: list[tuple[int, int, int]] = []
+        seen: set[int] = set()
+        for t, _toff, voff, ln in items:
+            if t not in seen:
+                seen.add(t)
+                fields.append((t, voff, ln))
+        vec = [
+            f
+            for f in fields
+            if (spec := TAGS.get(f[0])) is not None
+            and spec.family in _NUMERIC
+            and f[2] in (1, 2, 4, 8)
+            and (spec.fixed_len == f[2] or spec.family is Family.IMAPB)
+        ]
+        names = [f"f{i}" for i in range(len(vec))]
+        dtype = np.dtype(
+            {
+                "names": names,
+                "formats": [f"V{ln}" for (_t, _o, ln) in vec],
+                "offsets": [o for (_t, o, _ln) in vec],
+                "itemsize": L,
+            }
+        )
+        m = len(cand)
+        raws = [np.empty(m, dtype=f"V{ln}") for (_t, _o, ln) in vec]
+        ok = np.zeros(m, dtype=bool)
+        mm = np.zeros(m, dtype=bool)
+        step = _CHUNK
+        for a in range(0, m, step):
+            sub = mat[a : a + step]
+            mm[a : a + step] = ~(sub[:, sp] != tsp).any(axis=1)
+            hi = sub[:, 0 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
+            lo = sub[:, 1 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
+            computed = ((hi << 8) + lo) & 0xFFFF
+            stored = (sub[:, L - 2].astype(np.uint32) << 8) | sub[:, L - 1]
+            ok[a : a + step] = computed == stored
+            view = sub.reshape(-1).view(dtype)
+            for name, r in zip(names, raws, strict=True):
+                r[a : a + step] = view[name]
+        match[cand[mm]] = True
+        everything = bool(uniform and mm.all())
+        if mm.any():
+            where = cand[mm]
+            for (t, _o, ln), r in zip(vec, raws, strict=True):
+                spec = TAGS[t]
+                signed = spec.family in (Family.SMAP, Family.INT)
+                col = _physical(t, r.view(f">{'i' if signed else 'u'}{ln}"))
+                values[t] = col if everything else _scatter(col[mm], where, n)
+            for t, voff, ln in fields:
+                if t in values:
+                    continue
+                col = np.empty(n, dtype=object)
+                sub_b = mat[mm, voff : voff + ln]
+                if (sub_b == sub_b[0]).all():
+                    col[where] = [first[t]] * len(where)
+                else:
+                    for i in np.flatnonzero(mm).tolist():
+                        col[cand[i]] = decode_packet(mat[i].tobytes(), strict=False)[t]
+                values[t] = col
+            ck_ok[where] = ok[mm]
+            if strict and not ok[mm].all():
+                i = int(cand[np.flatnonzero(mm & ~ok)[0]])
+                raise DecodeError(
+                    f"checksum mismatch in packet {i}",
+                    offset=int(offs[i]) + L - 2,
+                    rule="ST 0601 checksum",
+                    field=1,
+                )
+    rest = np.flatnonzero(~match)
+    for i in rest.tolist():
+        p = decode_packet(buf[offs[i] : offs[i + 1]].tobytes(), strict=strict)
+        ck_ok[i] = p.checksum_ok
+        for t in p:
+            v = p[t]
+            if t not in values:
+                values[t] = (
+                    np.full(n, np.nan) if isinstance(v, float) else np.empty(n, dtype=object)
+                )
+            col = values[t]
+            if col.dtype.kind == "f":
+                col[i] = np.nan if not isinstance(v, (int, float)) else v
+            elif col.dtype == object:
+                col[i] = v
+            else:
+                values[t] = col = col.astype(object)
+                col[i] = v
+    return Columns(values, ck_ok)
+
+
+def _scatter(col: npt.NDArray[Any], where: npt.NDArray[np.int64], n: int) -> npt.NDArray[Any]:
+    out = np.full(n, np.nan) if col.dtype.kind == "f" else np.empty(n, dtype=object)
+    out[where] = col
+    return out
+
+
+__all__ = ["Columns", "PacketBatch", "decode_columns", "encode_columns", "encode_rows"]

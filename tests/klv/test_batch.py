@@ -1,0 +1,142 @@
+"""The numpy batch path gives the same bytes and values as the single-packet codec."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gateway.errors import DecodeError, EncodeError
+from gateway.klv.batch import PacketBatch, decode_columns, encode_columns, encode_rows
+from gateway.klv.st0601 import ERROR, decode_packet, encode_packet
+
+N = 257  # not a multiple of the chunk size either
+
+
+def _columns(rng: np.random.Generator, n: int = N) -> dict[int | str, object]:
+    return {
+        "timestamp": (1_224_807_209_913_000 + np.arange(n) * 33_333).astype(np.uint64),
+        3: "MISSION01",
+        "platform_heading_angle": rng.uniform(0, 360, n),
+        6: rng.uniform(-20, 20, n),
+        7: rng.uniform(-50, 50, n),
+        13: rng.uniform(-90, 90, n),
+        14: rng.uniform(-180, 180, n),
+        15: rng.uniform(-900, 19000, n),
+        21: rng.uniform(0, 5e6, n),
+        39: rng.integers(-128, 128, n),
+        47: rng.integers(0, 64, n).astype(np.uint8),
+        96: rng.uniform(0, 1.5e6, n),
+        117: rng.uniform(-1000, 1000, n),
+        110: 1234,
+        12: "Geodetic WGS84",
+    }
+
+
+def _row(cols: dict[int | str, object], i: int) -> dict[object, object]:
+    from gateway.klv.batch import _tag
+
+    out: dict[object, object] = {}
+    for k, v in cols.items():
+        t = _tag(k)
+        if isinstance(v, np.ndarray):
+            x = v[i].item()
+            out[t] = ERROR if isinstance(x, float) and math.isnan(x) else x
+        else:
+            out[t] = v
+    return out
+
+
+def test_encode_columns_equals_encode_packet() -> None:
+    rng = np.random.default_rng(7)
+    cols = _columns(rng)
+    cols[6][3] = np.nan  # type: ignore[index]  # NaN in a signed-mapped column -> error indicator
+    batch = encode_columns(cols)
+    assert len(batch) == N and batch.buffer.dtype == np.uint8
+    assert len(set(np.diff(batch.offsets).tolist())) == 1
+    rows = batch.to_list()
+    for i in range(N):
+        assert rows[i] == encode_packet(_row(cols, i)), i
+    assert decode_packet(rows[3])[6] is ERROR
+    assert encode_rows(cols) == rows
+
+
+def test_decode_columns_equals_decode_packet() -> None:
+    rng = np.random.default_rng(8)
+    cols = _columns(rng)
+    batch = encode_columns(cols)
+    dec = decode_columns(batch)
+    assert dec.checksum_ok.all() and len(dec) == N
+    for i in (0, 1, 100, N - 1):
+        p = decode_packet(batch[i])
+        for t, v in p.values.items():
+            got = dec.values[t][i]
+            if isinstance(v, float):
+                assert got == v, t
+            elif isinstance(v, int):
+                assert int(got) == int(v), t
+            else:
+                assert got == v, t
+    assert dec["sensor_latitude"].dtype == np.float64
+
+
+def test_decode_columns_from_list_and_buffer_and_mixed_layouts() -> None:
+    rng = np.random.default_rng(9)
+    batch = encode_columns(_columns(rng, 10))
+    other = encode_packet({5: 1.0, 11: "EO"}, timestamp=5)
+    pkts = [*batch.to_list(), other]
+    a = decode_columns(pkts)
+    b = decode_columns(b"".join(pkts))
+    assert a.values[5][-1] == pytest.approx(decode_packet(other)[5])
+    assert a.values[11][-1] == "EO"
+    assert np.isnan(a.values[13][-1])
+    np.testing.assert_array_equal(a.values[13][:10], b.values[13][:10])
+
+
+def test_bad_checksum_strict_and_lenient() -> None:
+    rng = np.random.default_rng(10)
+    batch = encode_columns(_columns(rng, 20))
+    buf = batch.buffer.copy()
+    L = int(batch.offsets[1])
+    buf[5 * L + L - 1] ^= 0x01
+    bad = PacketBatch(buf, batch.offsets)
+    with pytest.raises(DecodeError) as ei:
+        decode_columns(bad)
+    assert ei.value.offset == 5 * L + L - 2
+    dec = decode_columns(bad, strict=False)
+    assert dec.checksum_ok.tolist() == [i != 5 for i in range(20)]
+
+
+def test_out_of_range_columns() -> None:
+    cols = {2: np.arange(3, dtype=np.uint64), 5: np.array([1.0, 400.0, 2.0])}
+    with pytest.raises(EncodeError) as ei:
+        encode_columns(cols)
+    assert ei.value.field == 5 and "row 1" in ei.value.message
+    clamped = encode_columns(cols, out_of_range="clamp")
+    assert clamped[1] == encode_packet({2: 1, 5: 400.0}, out_of_range="clamp")
+    with pytest.raises(EncodeError):
+        encode_columns({2: np.arange(3), 5: np.array([1.0, np.nan, 2.0])})
+    ind = encode_columns({2: np.arange(2), 6: np.array([1.0, 30.0])}, out_of_range="indicator")
+    assert decode_packet(ind[1])[6] is ERROR
+    with pytest.raises(EncodeError):
+        encode_columns({2: np.arange(2), 5: np.arange(3.0)})
+    with pytest.raises(EncodeError):
+        encode_columns({5: np.arange(3.0)})
+
+
+def test_klvdata_reads_batch_packets() -> None:
+    klvdata = pytest.importorskip("klvdata")
+    rng = np.random.default_rng(11)
+    cols = {
+        2: np.arange(5, dtype=np.uint64) + 10**15,
+        5: rng.uniform(0, 360, 5),
+        13: rng.uniform(-90, 90, 5),
+    }
+    batch = encode_columns(cols)
+    for i in range(5):
+        pkt = next(klvdata.StreamParser(batch[i]))
+        meta = pkt.MetadataList()
+        got = {int(k): v for k, v in meta.items()}
+        assert float(got[5][3]) == pytest.approx(cols[5][i], abs=360 / 65535)
+        assert float(got[13][3]) == pytest.approx(cols[13][i], abs=1e-7)
