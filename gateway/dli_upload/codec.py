@@ -278,19 +278,25 @@ class MessageCodec:
                 continue
             if k in ("scaled", "bam", "time"):
                 assert f.lsb is not None and f.min is not None and f.max is not None
-                inv = 1000.0 if k == "time" else 1.0 / f.lsb
-                lines.append(f"    if not {f.min!r} <= {x} <= {f.max!r}: _bad({f.number}, {x})")
-                lines.append(f"    {r} = round({x} * {inv!r})")
                 assert f.raw_min is not None and f.raw_max is not None
+                inv = 1000.0 if k == "time" else 1.0 / f.lsb
+                # accept the limits and whatever the decoder returns for the raw limits
+                # (raw x LSB may land a rounding error beyond a printed limit)
+                tol = f.lsb * 1e-6
+                lo_c = min(f.min, f.raw_min * f.lsb) - tol
+                hi_c = max(f.max, f.raw_max * f.lsb) + tol
+                if k == "bam" and f.max_exclusive:
+                    lo_c, hi_c = f.min - tol, f.max + tol
+                lines.append(f"    if not {lo_c!r} <= {x} <= {hi_c!r}: _bad({f.number}, {x})")
+                lines.append(f"    {r} = round({x} * {inv!r})")
                 if k == "bam" and f.max_exclusive:
                     h = 1 << (8 * f.size - 1)
                     lines.append(f"    if {r} >= {h}: {r} = {-h}")
+                    lines.append(f"    elif {r} < {-h}: {r} = {-h}")
                 else:
-                    lo_f = f.min / f.lsb if k != "time" else 0
-                    hi_f = f.max / f.lsb if k != "time" else f.raw_max + 1
-                    if round(hi_f) > f.raw_max:
+                    if round(hi_c * inv) > f.raw_max:
                         lines.append(f"    if {r} > {f.raw_max}: {r} = {f.raw_max}")
-                    if round(lo_f) < f.raw_min:
+                    if round(lo_c * inv) < f.raw_min:
                         lines.append(f"    if {r} < {f.raw_min}: {r} = {f.raw_min}")
             else:  # int-like
                 lines.append(f"    {r} = {x}")

@@ -35,7 +35,13 @@ def _check_value(f: FieldDef, sent: Any, got: Any) -> None:
     if f.kind in ("scaled", "bam", "time"):
         assert isinstance(got, float)
         assert f.lsb is not None
-        assert got == pytest.approx(_expected_raw(f, sent) * f.lsb, rel=1e-12, abs=1e-12)
+        r_got = round(got / f.lsb)
+        assert got == pytest.approx(r_got * f.lsb, rel=1e-12, abs=1e-12)
+        r_exp = _expected_raw(f, sent)
+        if r_got != r_exp:  # only a tie (x exactly between two counts) may round either way
+            q = sent / f.lsb
+            assert abs(abs(q - r_exp) - 0.5) < 1e-6, (f.key, sent, got)
+            assert abs(r_got - r_exp) == 1
         err = abs(got - sent)
         if f.kind == "bam" and f.max_exclusive:
             err = min(err, abs(err - 2 * math.pi))
