@@ -161,7 +161,7 @@ def test_missing_plan_and_version(engine) -> None:  # type: ignore[no-untyped-de
         get_version(s, 99)
     with Session(engine) as s, s.begin():
         v = _new(s)
-        with pytest.raises(StoreError, match="status approved"):
+        with pytest.raises(StoreError, match="no approved version"):
             get_version(s, v.plan_id, status="approved")
         with pytest.raises(StoreError, match="version 7"):
             get_version(s, v.plan_id, 7)

@@ -403,8 +403,8 @@ def _conflict(
         airspace_type=air.acm_type,
         airspace_shape=str(air.shape),
         usages=list(air.usages),
-        time_start=_dt(ts),
-        time_end=_dt(te),
+        time_start=_dt(math.floor(ts) if math.isfinite(ts) else ts),  # whole seconds, widened
+        time_end=_dt(math.ceil(te) if math.isfinite(te) else te),
         lower_m=round(min(a0, a1), 3),
         upper_m=round(max(a0, a1), 3),
         usage_admits_uav=admitted,

@@ -231,9 +231,9 @@ def get_version(
         q = q.where(PlanVersionRow.status == status)
     row = session.scalars(q.order_by(PlanVersionRow.version.desc()).limit(1)).first()
     if row is None:
-        what = f"version {version}" if version is not None else "any version"
+        what = f"version {version}" if version is not None else "version"
         if status:
-            what += f" with status {status}"
+            what = f"{status} {what}"
         raise StoreError(
             f"plan {plan_id} has no {what}", field="version", rule="version exists", got=version
         )
