@@ -262,6 +262,15 @@ def crc32_mpeg2(data: bytes | memoryview) -> int:
 
 def decode_timestamp(b: bytes | memoryview, offset: int = 0) -> int:
     """The 33-bit PTS/DTS in the 5 bytes at ``offset``; ParseError when a marker bit is 0."""
+    if len(b) < offset + 5:
+        raise ParseError(
+            "PTS/DTS cut short",
+            offset=offset,
+            field="PTS",
+            rule="ISO/IEC 13818-1 2.4.3.7: 5 bytes",
+            expected="5 bytes",
+            got=f"{max(len(b) - offset, 0)} bytes",
+        )
     b0, b1, b2, b3, b4 = b[offset : offset + 5]
     if not (b0 & 1 and b2 & 1 and b4 & 1):
         raise ParseError(
@@ -390,20 +399,39 @@ def split_packets(
     offsets: list[np.ndarray] = []
     pos = 0
 
-    def confirmed_sync(q: int) -> int:
-        """The first sync byte at or after q followed by another one a packet later."""
+    known: set[int] = set()
+
+    def confirmed_sync(q: int, inside_until: int) -> int:
+        """The first sync byte at or after q followed by two more a packet apart (fewer when
+        the buffer ends first: then only when ``final`` or the rest is one partial packet).
+        A candidate inside the previous packet (before ``inside_until``) must also carry a PID
+        already seen: otherwise the previous packet is taken as whole and garbage after it."""
         while True:
             c = buf.find(b"\x47", q)
             if c < 0:
                 return -1
-            nxt = c + TS_PACKET_SIZE
-            if nxt < n:
-                if buf[nxt] == SYNC_BYTE:
-                    return c
-            elif nxt == n or not final:
+            if (
+                c < inside_until
+                and known
+                and c + 2 < n
+                and (((buf[c + 1] & 0x1F) << 8) | buf[c + 2]) not in known
+            ):
+                q = c + 1
+                continue
+            ok = True
+            for k in (1, 2):
+                nxt = c + k * TS_PACKET_SIZE
+                if nxt < n:
+                    if buf[nxt] != SYNC_BYTE:
+                        ok = False
+                        break
+                elif nxt == n or not final:
+                    break
+                else:
+                    ok = k > 1
+                    break
+            if ok:
                 return c
-            else:
-                return -1
             q = c + 1
 
     while pos + TS_PACKET_SIZE <= n:
@@ -419,7 +447,11 @@ def split_packets(
         # sync lost after `run` packets: the next confirmed sync tells whether the last of
         # them was whole (garbage came after it) or cut short (the next packet starts inside)
         last = pos + (run - 1) * TS_PACKET_SIZE
-        found = confirmed_sync(last + 1 if run else pos + 1)
+        if run:
+            hp = arr[pos + 1 : pos + run * TS_PACKET_SIZE : TS_PACKET_SIZE].astype(np.uint16)
+            lp = arr[pos + 2 : pos + run * TS_PACKET_SIZE : TS_PACKET_SIZE]
+            known.update((((hp & 0x1F) << 8) | lp).tolist())
+        found = confirmed_sync(last + 1 if run else pos + 1, last + TS_PACKET_SIZE if run else -1)
         keep = run
         if run and found >= 0 and found < last + TS_PACKET_SIZE:
             keep = run - 1

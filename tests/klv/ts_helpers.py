@@ -49,7 +49,7 @@ def video_pid(path_or_bytes: Path | bytes) -> int:
     return pid
 
 
-def pyav_read(path: Path) -> dict[str, object]:
+def pyav_read(path: Path, *, decode: bool = True) -> dict[str, object]:
     """What libavformat sees: stream types, video packets, decoded frames, data packets."""
     import av
 
@@ -75,6 +75,7 @@ def pyav_read(path: Path) -> dict[str, object]:
         out["data_packets"] = data
         out["data_payloads"] = payloads
         out["data_pts"] = pts
-    with av.open(str(path)) as c:
-        out["decoded_frames"] = sum(1 for _ in c.decode(video=0))
+    if decode:
+        with av.open(str(path)) as c:
+            out["decoded_frames"] = sum(1 for _ in c.decode(video=0))
     return out

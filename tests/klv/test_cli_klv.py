@@ -1,0 +1,141 @@
+"""`gateway klv insert|dump|check|quicklook` and `gateway publish` from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from conftest import corpus_file
+from ts_helpers import pid_packets, synth, video_pid
+
+from gateway.cli import main
+from gateway.klv.csv_source import write_telemetry_csv
+from gateway.klv.synth import synth_flight
+
+
+@pytest.fixture()
+def inserted(tmp_path: Path) -> Path:
+    csv = tmp_path / "t.csv"
+    write_telemetry_csv(csv, synth_flight(45))
+    out = tmp_path / "out.ts"
+    assert main(["klv", "insert", str(synth("h264")), "--klv-from", str(csv), "-o", str(out)]) == 0
+    return out
+
+
+def test_insert_csv_then_check_passes(inserted: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = synth("h264")
+    vpid = video_pid(src)
+    assert pid_packets(inserted.read_bytes(), vpid) == pid_packets(src.read_bytes(), vpid)
+    capsys.readouterr()
+    assert main(["klv", "check", str(inserted), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["ok"] and rep["errors"] == 0
+    assert rep["summary"]["klv_per_frame"] == 1.0 and rep["summary"]["sync_time_drift_s"] < 0.001
+
+
+def test_insert_json_report_async_rate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "a.ts"
+    pkt = corpus_file("klv", "klvdata_DynamicOnlyMISMMSPacketData.bin")
+    code = main(
+        [
+            "klv",
+            "insert",
+            str(synth("h264", frames=90)),
+            "--klv-from",
+            str(pkt),
+            "-o",
+            str(out),
+            "--async",
+            "--rate",
+            "5",
+            "--json",
+        ]
+    )
+    assert code == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["mode"] == "async" and 14 <= rep["klv_packets"] <= 16 and rep["frames"] == 90
+
+
+def test_dump_ts_and_bin(inserted: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    capsys.readouterr()
+    assert main(["klv", "dump", str(inserted), "--json", "--limit", "3"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert len(d["packets"]) == 3
+    first = d["packets"][0]
+    assert first["carriage"] == "sync" and first["frame"] == 0 and first["pts"] is not None
+    assert first["packet"]["checksum_ok"]
+    tags = {it["tag"] for it in first["packet"]["items"]}
+    assert {2, 13, 14, 23, 24, 65, 1} <= tags
+    assert main(["klv", "dump", str(corpus_file("klv", "kwiver_test_klv_0601_all_tags.bin"))]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("#0 packet at byte 0: 978 B")
+
+
+def test_check_fails_on_a_stream_without_klv(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["klv", "check", str(synth("h264"))]) == 1
+    assert "no KLV stream" in capsys.readouterr().out
+
+
+def test_check_real_stream(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["klv", "check", str(corpus_file("klv", "kwiver_h264_klv.ts"))]) == 0
+    assert "OK" in capsys.readouterr().out
+
+
+def test_quicklook_cli(inserted: Path, tmp_path: Path) -> None:
+    png = tmp_path / "q.png"
+    assert main(["klv", "quicklook", str(inserted), "-o", str(png), "--frames", "3"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bad_input_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,lat\n0,91\n")
+    assert (
+        main(
+            [
+                "klv",
+                "insert",
+                str(synth("h264")),
+                "--klv-from",
+                str(bad),
+                "-o",
+                str(tmp_path / "o.ts"),
+            ]
+        )
+        == 1
+    )
+    err = capsys.readouterr().err
+    assert "bad.csv:2:2" in err and "range" in err
+    assert main(["klv", "dump", str(tmp_path / "missing.ts")]) == 1
+
+
+@pytest.mark.network
+def test_publish_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    from gateway.klv.publish import UdpReceiver
+
+    data = synth("h264", frames=30).read_bytes()
+    with UdpReceiver(timeout=10, idle_timeout=0.5) as rx:
+        code = main(
+            [
+                "publish",
+                str(synth("h264", frames=30)),
+                "--to",
+                f"udp://127.0.0.1:{rx.port}",
+                "--speed",
+                "4",
+                "--json",
+            ]
+        )
+        rx.wait(5)
+    assert code == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["bytes"] == len(data) and rx.data() == data
+
+
+def test_help(capsys: pytest.CaptureFixture[str]) -> None:
+    for argv in (["klv", "--help"], ["klv", "insert", "--help"], ["publish", "--help"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 0
+    assert "--klv-from" in capsys.readouterr().out
