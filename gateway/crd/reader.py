@@ -14,6 +14,7 @@ Elements the model does not know are kept verbatim in ``extensions``.
 from __future__ import annotations
 
 import enum
+from copy import deepcopy
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -106,7 +107,11 @@ def load_file(
 
 
 def _tostring(el: etree._Element) -> str:
-    return etree.tostring(el, encoding="unicode", with_tail=False)
+    """An element verbatim, without the namespace declarations it merely inherits."""
+    copy = deepcopy(el)
+    copy.tail = None
+    etree.cleanup_namespaces(copy)
+    return etree.tostring(copy, encoding="unicode", with_tail=False)
 
 
 def _text(el: etree._Element) -> str:
