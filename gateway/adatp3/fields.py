@@ -991,7 +991,8 @@ def parse_callsign(text: str, *, warn: Warn = None) -> str:
 
 
 def format_callsign(callsign: str) -> str:
-    t = callsign.strip().upper()
+    """The call sign as written; lower case or other characters are refused, not changed."""
+    t = callsign.strip()
     if not _CALLSIGN_RE.match(t):
         raise _fail_enc(
             f"call sign {callsign!r} has characters outside [- .,()?A-Z0-9]", "callsign-format"
