@@ -20,3 +20,13 @@ from .st0601 import iter_packets as iter_packets
 from .st0601 import split_packets as split_packets
 
 # --- end ST 0601 codec ---
+# --- MPEG-TS carriage, ST 1402 insertion, publishing (ts) ---
+from .st1402 import InsertReport as InsertReport
+from .st1402 import KlvInserter as KlvInserter
+from .st1402 import KlvUnit as KlvUnit
+from .st1402 import PacketForFrame as PacketForFrame
+from .st1402 import insert_klv as insert_klv
+from .st1402 import read_klv as read_klv
+from .ts import TsDemuxer as TsDemuxer
+
+# --- end MPEG-TS ---

@@ -124,30 +124,55 @@ class TelemetryTable:
     text: dict[int, list[str]] = field(default_factory=dict)
     source: str | None = None
 
-    def at(self, t: float) -> dict[int, Any]:
-        """Items (tag -> physical value) at POSIX time ``t``."""
+    _grid: Any = None  # (times list, [(tag, values list, wraps)], [(tag, filled texts)])
+
+    def _prepare(self) -> Any:
+        """Every column filled onto the common time grid once (NaN gaps interpolated, angles
+        unwrapped, texts forward-filled), so that :meth:`at` is one bisection and a lerp."""
         times = self.times
-        out: dict[int, Any] = {}
+        cols = []
         for tag, col in self.columns.items():
             ok = ~np.isnan(col)
             if not ok.any():
                 continue
             tt, vv = times[ok], col[ok]
-            if tag in WRAPPING:
-                rad = np.unwrap(np.radians(vv))
-                v = math.degrees(float(np.interp(t, tt, rad))) % 360.0
-            else:
-                v = float(np.interp(t, tt, vv))
-            out[tag] = v
-        i = int(np.searchsorted(times, t, side="right")) - 1
-        i = min(max(i, 0), len(times) - 1)
+            wraps = tag in WRAPPING
+            if wraps:
+                vv = np.unwrap(np.radians(vv))
+            cols.append((tag, np.interp(times, tt, vv).tolist(), wraps))
+        texts = []
         for tag, vals in self.text.items():
-            # latest non-empty value at or before t (or the first one)
-            v = next((vals[k] for k in range(i, -1, -1) if vals[k]), None)
-            if v is None:
-                v = next((x for x in vals if x), None)
-            if v is not None:
-                out[tag] = v
+            first = next((x for x in vals if x), None)
+            if first is None:
+                continue
+            filled, cur = [], first
+            for x in vals:
+                cur = x or cur
+                filled.append(cur)
+            texts.append((tag, filled))
+        self._grid = (times.tolist(), cols, texts)
+        return self._grid
+
+    def at(self, t: float) -> dict[int, Any]:
+        """Items (tag -> physical value) at POSIX time ``t`` (clamped to the recording)."""
+        from bisect import bisect_right
+
+        grid = self._grid or self._prepare()
+        times, cols, texts = grid
+        n = len(times)
+        i = bisect_right(times, t) - 1
+        if i < 0:
+            i, w = 0, 0.0
+        elif i >= n - 1:
+            i, w = n - 1, 0.0
+        else:
+            w = (t - times[i]) / (times[i + 1] - times[i])
+        out: dict[int, Any] = {}
+        for tag, vals, wraps in cols:
+            v = vals[i] if w == 0.0 else vals[i] + (vals[i + 1] - vals[i]) * w
+            out[tag] = math.degrees(v) % 360.0 if wraps else v
+        for tag, vals in texts:
+            out[tag] = vals[i]
         return out
 
 
