@@ -179,8 +179,15 @@ def parse(
             else:
                 depth -= 1
         root = ctx.root
-    except etree.XMLSyntaxError as exc:
+    except etree.XMLSyntaxError as first:
+        exc = first
+        try:  # the tree parser reports the first fault more precisely than iterparse
+            etree.fromstring(data, safe_parser())
+        except etree.XMLSyntaxError as better:
+            exc = better
         line, col = exc.position if exc.position else (exc.lineno, None)
+        if not line:
+            line, col = None, None
         raise ParseError(
             f"malformed XML: {exc.msg}", source=source, line=line, column=col, rule="xml-syntax"
         ) from None
