@@ -34,7 +34,7 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from gateway.errors import ValidationError
+from gateway.errors import EncodeError, ValidationError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .codec import MessageCodec
@@ -229,6 +229,67 @@ class MessageDef:
         Raises :class:`gateway.errors.DecodeError` with byte offset and field.
         """
         return (self._codec or self.codec).decode(payload)
+
+    def range_errors(self, values: Mapping[str, Any]) -> list[EncodeError]:
+        """The range violations of (for example decoded) values, one error per bad field.
+
+        The decoder does not range-check (seed L4370-4375 leaves handling to the receiver);
+        a VSM or CUCS that wants to refuse out-of-range input calls this.
+        """
+        errors: list[EncodeError] = []
+        codec = self._codec or self.codec
+        for k, v in values.items():
+            if v is None:
+                continue
+            try:
+                codec.encode({k: v})
+            except EncodeError as exc:
+                errors.append(exc)
+        return errors
+
+    def json_schema(self) -> dict[str, Any]:
+        """JSON Schema (draft 2020-12) of the decoded field mapping (e.g. for MCAP channels)."""
+        props: dict[str, Any] = {}
+        for f in self.fields:
+            p: dict[str, Any] = {"title": f.name}
+            desc = [f"{f.uid}, {f.printed_type}"]
+            if f.units:
+                desc.append(f"units {f.units}")
+            if f.kind == "time":
+                desc.append("seconds since 2000-01-01T00:00:00Z")
+            if f.kind == "bam":
+                desc.append("radians (BAM on the wire)")
+            if f.kind == "text":
+                p["type"] = "string"
+                p["maxLength"] = f.size - 1
+            elif f.kind in ("scaled", "bam", "time", "float"):
+                p["type"] = "number"
+            else:
+                p["type"] = "integer"
+            if f.min is not None and f.max is not None and f.kind != "float":
+                lo, hi = f.min, f.max  # BAM: +pi is accepted on encode and wraps to -pi
+                if f.kind in ("scaled", "time") and f.lsb and f.raw_min is not None:
+                    # what the decoder returns for the raw limits (may pass a printed limit
+                    # by a rounding error)
+                    lo = min(lo, f.raw_min * f.lsb)
+                    hi = max(hi, (f.raw_max or 0) * f.lsb)
+                p["minimum"] = lo
+                p["maximum"] = hi
+            if f.enum:
+                labels = "; ".join(
+                    f"{e.lo}={e.label}" if e.lo == e.hi else f"{e.lo}-{e.hi}={e.label}"
+                    for e in f.enum
+                )
+                desc.append(labels)
+            p["description"] = "; ".join(desc)
+            props[f.key] = p
+        return {
+            "$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": f"STANAG 4586 #{self.type} {self.name}",
+            "type": "object",
+            "properties": props,
+            "additionalProperties": False,
+        }
 
     def field(self, key_or_number: str | int) -> FieldDef:
         if isinstance(key_or_number, int):

@@ -15,6 +15,7 @@ from gateway.dli_upload.table import FieldDef, load_database
 from gateway.errors import EncodeError
 
 from .strategies import dli_messages, message_values
+from .test_table import _conforms
 
 DB = load_database()
 ALL = list(DB)
@@ -69,6 +70,8 @@ def test_payload_round_trip(mtype: int, data: st.DataObject) -> None:
         _check_value(f, values[f.key], back[f.key])
     # decoding is exact: what was decoded encodes to the same bytes
     assert m.encode(back) == payload
+    assert m.range_errors(back) == []
+    assert _conforms(m.json_schema(), back)
 
 
 @SETTINGS

@@ -181,3 +181,45 @@ def test_custom_table_path_loads(tmp_path: Path) -> None:
     small = load_database(p)
     assert small.types == [13000, 14000]
     assert small.by_type(13000).encode({"mission_plan_mode": 2}) == b"\x04\x02"
+
+
+def _conforms(schema: dict, doc: dict) -> bool:
+    """The subset of JSON Schema that json_schema() uses: type, bounds, maxLength."""
+    props = schema["properties"]
+    for k, v in doc.items():
+        p = props.get(k)
+        if p is None:
+            return False
+        kind = {"integer": int, "number": float, "string": str}[p["type"]]
+        if not isinstance(v, kind) or isinstance(v, bool):
+            return False
+        if "minimum" in p and not p["minimum"] <= v <= p["maximum"]:
+            return False
+        if "maxLength" in p and len(v) > p["maxLength"]:
+            return False
+    return True
+
+
+def test_json_schema_describes_decoded_values() -> None:
+    from .test_codec import WP_VALUES
+
+    m = DB.by_type(13002)
+    schema = m.json_schema()
+    json.dumps(schema)
+    assert schema["type"] == "object" and schema["additionalProperties"] is False
+    assert set(schema["properties"]) == {f.key for f in m.fields}
+    decoded = m.decode(m.encode(WP_VALUES))
+    assert _conforms(schema, decoded)
+    assert not _conforms(schema, dict(decoded, waypoint_number=0))
+    assert not _conforms(schema, dict(decoded, bogus=1))
+    assert "WGS-84" in schema["properties"]["waypoint_altitude_type"]["description"]
+    for other in DB:
+        s = other.json_schema()
+        assert all(p["type"] in ("integer", "number", "string") for p in s["properties"].values())
+
+
+def test_range_errors() -> None:
+    m = DB.by_type(4000)
+    assert m.range_errors({"latitude": 0.5, "altitude_type": 3}) == []
+    errs = m.range_errors({"latitude": 2.0, "altitude_type": 7, "psi": None})
+    assert sorted(str(e.field) for e in errs) == ["altitude_type", "latitude"]
