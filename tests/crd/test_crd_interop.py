@@ -126,9 +126,13 @@ def test_waypoints_errors_carry_lines(text: str, line: int) -> None:
 @given(st.text(max_size=200))
 def test_wpl_fuzz_only_project_errors(text: str) -> None:
     try:
-        load_waypoints("QGC WPL 110\n" + text)
-    except GatewayError:
-        pass
+        plan, _ = load_waypoints("QGC WPL 110\n" + text)
+    except GatewayError as exc:
+        assert exc.message
+        assert exc.line is None or exc.line >= 1
+    else:
+        numbers = [w.number for w in plan.waypoints()]
+        assert len(set(numbers)) == len(numbers)
 
 
 @settings(max_examples=200, deadline=None)
@@ -148,9 +152,11 @@ def test_wpl_fuzz_only_project_errors(text: str) -> None:
 )
 def test_qgc_fuzz_only_project_errors(doc: object) -> None:
     try:
-        load_qgc_plan(json.dumps({"fileType": "Plan", "mission": doc}))
-    except GatewayError:
-        pass
+        plan, _ = load_qgc_plan(json.dumps({"fileType": "Plan", "mission": doc}))
+    except GatewayError as exc:
+        assert exc.message
+    else:
+        assert len({w.number for w in plan.waypoints()}) == len(plan.waypoints())
 
 
 def test_cli_convert_and_validate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
