@@ -43,6 +43,7 @@ R_CHARSET = "ADATP3-CHARSET"
 R_COLUMNAR = "ADATP3-COLUMNAR-LAYOUT"
 R_MULTI = "ADATP3-MULTI-MESSAGE"
 R_INDENT = "ADATP3-SET-INDENT"
+R_FREE_TEXT = "ADATP3-FREE-TEXT"
 
 
 class _Sink:
@@ -82,16 +83,18 @@ class _Sink:
 
 
 def _field(text: str, line: int, column: int) -> Field:
-    """One field: ``KEY:value`` when the part before the first ``:`` is a descriptor (upper-case
-    letters and digits, starting with a letter), else a plain value."""
-    c = text.find(":")
+    """One field: ``KEY:value`` when the part before the first ``:`` (blanks around the field
+    ignored) is a descriptor (upper-case letters and digits, starting with a letter), else a
+    plain value."""
+    t = text.strip()
+    c = t.find(":")
     if c > 0:
-        key = text[:c]
+        key = t[:c]
         if key.isalnum() and key.isascii() and key.isupper() and key[0].isalpha():
             return Field(
-                text=text, value=text[c + 1 :].strip(), descriptor=key, line=line, column=column
+                text=text, value=t[c + 1 :].strip(), descriptor=key, line=line, column=column
             )
-    return Field(text=text, value=text.strip(), line=line, column=column)
+    return Field(text=text, value=t, line=line, column=column)
 
 
 _fields_slot = Set.fields  # the slot descriptor of Set.fields
@@ -268,7 +271,7 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
                     a + 1,
                     MAX_LINE + 1,
                 )
-            if not (line.isascii() and line.isprintable()):
+            if not (line.isascii() and line.isprintable()) or "\\" in line or "`" in line:
                 _charset(warn, line, a + 1)
             if blanks or stray:
                 _flush_gap(warn, lines, blanks, stray)
@@ -302,7 +305,7 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
                         idx + 1,
                         MAX_LINE + 1,
                     )
-                if not (ln.isascii() and ln.isprintable()):
+                if not (ln.isascii() and ln.isprintable()) or "\\" in ln or "`" in ln:
                     _charset(warn, ln, idx + 1)
             first_line = lines[a]
             k = first_line.find("/")
@@ -366,8 +369,8 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
         raise ParseError(
             "no ADatP-3 set found (a set is SETID/field/.../field//)",
             source=source,
-            line=env_end + 1 if lines else None,
-            column=1 if lines else None,
+            line=env_end + 1,
+            column=1,
             rule=R_EMPTY,
         )
     return Message(
@@ -382,9 +385,10 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
 
 def _charset(warn: _Sink, line: str, lineno: int) -> None:
     for col, ch in enumerate(line, 1):  # only runs on a line already known to be bad
-        if not (ch.isascii() and ch.isprintable()):
+        if not (ch.isascii() and ch.isprintable()) or ch in "\\`":
             warn(
-                f"character {ch!r} is outside the printable ASCII repertoire",
+                f"character {ch!r} is outside the ADatP-3 repertoire (printable ASCII "
+                "without \\ and `)",
                 R_CHARSET,
                 lineno,
                 col,
@@ -551,20 +555,53 @@ def _free_text(
         warn("set has no end-of-set marker '//'", R_SET_END, b + 1, len(lines[b]) + 1, sid)
     lineno = a + 1
     col = indent + len(sid) + 2
+    if "//" in body:
+        at = raw.find("//", indent + len(sid) + 1)
+        at_line = a + raw.count("\n", 0, at)
+        at_col = at - (raw.rfind("\n", 0, at) + 1) + 1
+        warn(
+            "free text holds '//' (the end-of-set marker) inside a line",
+            R_FREE_TEXT,
+            at_line + 1,
+            at_col,
+            sid,
+        )
     fields: list[Field] = []
     text = body
     if sid in HEADED_FREE_TEXT_SETS:
-        cut = body.find("/")
-        nl = body.find("\n")
+        # GENTEXT/<heading>/<free text>//: the heading runs to the first '/' on its line.
+        # A heading pushed to the next line (blank first line) is found there; a heading line
+        # without its closing '/' ends at the line break (lenient, with a warning).
+        h_line, h_col, start = lineno, col, 0
+        while True:
+            nl = body.find("\n", start)
+            if nl < 0 or body[start:nl].strip():
+                break
+            start = nl + 1
+            h_line += 1
+            h_col = 1
+        cut = body.find("/", start)
+        nl = body.find("\n", start)
+        t_line, t_col = h_line, h_col
         if cut >= 0 and (nl < 0 or cut < nl):
-            heading, text = body[:cut], body[cut + 1 :]
+            heading, text = body[start:cut], body[cut + 1 :]
+            t_col = h_col + (cut - start) + 1
+        elif nl >= 0:
+            heading, text = body[start:nl], body[nl + 1 :]
+            warn(
+                "free-text heading is not closed by '/'",
+                R_FREE_TEXT,
+                h_line,
+                h_col + nl - start,
+                sid,
+                1,
+            )
+            t_line, t_col = h_line + 1, 1
         else:
-            heading, text = body, ""
-        fields.append(Field(text=heading, value=heading.strip(), line=lineno, column=col))
-        if cut >= 0:
-            col += len(heading) + 1
-            if text:
-                fields.append(Field(text=text, value=text.strip(), line=lineno, column=col))
+            heading, text = body[start:], ""
+        fields.append(Field(text=heading, value=heading.strip(), line=h_line, column=h_col))
+        if text:
+            fields.append(Field(text=text, value=text.strip(), line=t_line, column=t_col))
     elif text:
         fields.append(Field(text=text, value=text.strip(), line=lineno, column=col))
     return Set(
