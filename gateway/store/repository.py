@@ -10,12 +10,13 @@ Reads come back as domain model objects (:mod:`gateway.model`), converted in
 from __future__ import annotations
 
 import hashlib
+import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import and_, exists, func, insert, or_, select, update
+from sqlalchemy import JSON, and_, exists, func, insert, or_, select, update
 from sqlalchemy.orm import Session, selectinload
 
 from gateway.model import (
@@ -31,6 +32,7 @@ from gateway.model.airspace import Airspace
 
 from . import convert
 from .airspaces import AirspacePeriodRow, AirspaceRow, ControlPointRow
+from .base import UtcDateTime
 from .messages import (
     CURRENT_STATUSES,
     MessageReferenceRow,
@@ -121,8 +123,73 @@ def message_kind(decoded: object) -> str:
 
 
 def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
-    if rows:
-        session.execute(insert(table), rows)
+    """Insert ``rows`` (dicts keyed by column name, all with the same keys) into ``table``'s
+    table inside the session's transaction, in one bulk operation: ``COPY ... FROM STDIN`` on
+    PostgreSQL (psycopg), one DBAPI ``executemany`` on SQLite, a Core executemany INSERT
+    elsewhere. Values go through the columns' own conversions (JSON text, UTC timestamps)."""
+    if not rows:
+        return
+    tbl = table.__table__  # type: ignore[attr-defined]
+    conn = session.connection()
+    dialect = conn.dialect
+    driver = dialect.name, dialect.driver
+    if driver not in (("sqlite", "pysqlite"), ("postgresql", "psycopg")):
+        conn.execute(insert(tbl), rows)
+        return
+    names = list(rows[0])
+    convs = _converters(tbl, names, dialect)
+    plain = [i for i, c in enumerate(convs) if c is None]
+    if len(plain) == len(names):
+        data = [tuple(r[n] for n in names) for r in rows]
+    else:
+        pairs = list(zip(names, convs, strict=True))
+        data = [
+            tuple(v if (v := r[n]) is None or c is None else c(v) for n, c in pairs) for r in rows
+        ]
+    raw = conn.connection.dbapi_connection
+    assert raw is not None
+    cols = ", ".join(dialect.identifier_preparer.quote(n) for n in names)
+    name = dialect.identifier_preparer.format_table(tbl)
+    cur = raw.cursor()
+    try:
+        if dialect.name == "postgresql":
+            with cur.copy(f"COPY {name} ({cols}) FROM STDIN") as cp:  # type: ignore[attr-defined]
+                for t in data:
+                    cp.write_row(t)
+        else:
+            marks = ", ".join("?" for _ in names)
+            cur.executemany(f"INSERT INTO {name} ({cols}) VALUES ({marks})", data)
+    finally:
+        cur.close()
+
+
+def _json_text(v: Any) -> str:
+    return json.dumps(v, ensure_ascii=False, separators=(",", ":"))
+
+
+_CONVERTERS: dict[tuple[str, str, tuple[str, ...]], list[Any]] = {}
+
+
+def _converters(tbl: Any, names: list[str], dialect: Any) -> list[Any]:
+    """Per column: None (value as is) or a function to the driver's value."""
+    key = (tbl.name, dialect.name, tuple(names))
+    found = _CONVERTERS.get(key)
+    if found is not None:
+        return found
+    out: list[Any] = []
+    for n in names:
+        t = tbl.c[n].type
+        if isinstance(t, JSON):
+            out.append(_json_text)
+        elif isinstance(t, UtcDateTime):
+            if dialect.name == "sqlite":
+                out.append(t.bind_processor(dialect))
+            else:
+                out.append(lambda v, _t=t, _d=dialect: _t.process_bind_param(v, _d))
+        else:
+            out.append(None)
+    _CONVERTERS[key] = out
+    return out
 
 
 def _ids(session: Session, table: Any, message_id: int) -> list[int]:
