@@ -276,7 +276,16 @@ def _msnacft(ctx: Ctx, s: Set) -> Aircraft:
             continue
         tok = F.parse_iff_token(g.value)
         if tok is None:
-            break
+            tok = F.iff_shaped(g.value)
+            if tok is None:
+                break
+            ctx.warn(
+                f"IFF token {g.value!r} has a digit that is not octal; kept as received",
+                "ADATP3-SEM-IFF-OCTAL",
+                s,
+                5 + k,
+                g,
+            )
         iff.append(tok)
         k -= 1
     # leading '-' of the IFF run stay with the datalink fields only when a datalink field precedes

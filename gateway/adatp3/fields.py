@@ -945,6 +945,21 @@ def parse_iff_token(text: str) -> tuple[int, str] | None:
     return None
 
 
+_IFF_SHAPE_RE = re.compile(r"^(?:1(\d{2})|([23])(\d{4}))$")
+
+
+def iff_shaped(text: str) -> tuple[int, str] | None:
+    """A token with the shape of an IFF token but digits 8 or 9 (not octal), as the Esri ATO
+    sample writes (``38208``): ``(mode, code)``, else None. Lenient decoding keeps such codes
+    as received (with a warning); strict decoding refuses them."""
+    m = _IFF_SHAPE_RE.match(text.strip())
+    if not m:
+        return None
+    if m[1] is not None:
+        return 1, m[1]
+    return int(m[2]), m[3]
+
+
 def parse_iff_code(mode: int, code: str) -> str:
     """Check an IFF code for ``mode`` and return it; ParseError when it does not fit."""
     c = code.strip().upper()
@@ -963,13 +978,15 @@ _IFF_EXPECT = {1: "2 digits [0-7][0-3]", 2: "4 octal digits", 3: "4 octal digits
 
 
 def format_iff_token(mode: int, code: str) -> str:
+    """``mode`` and ``code`` as one MSNACFT token. A code with the right number of digits but
+    8 or 9 in it (received so from a real producer) is written as received; anything else that
+    is not a code of the mode is refused."""
     if mode not in (1, 2, 3):
         raise _fail_enc(f"IFF mode {mode} has no MSNACFT token form", "iff-format")
-    try:
-        parse_iff_code(mode, code)
-    except ParseError as exc:
-        raise _fail_enc(exc.message, "iff-format") from None
-    return f"{mode}{code}"
+    tok = f"{mode}{code}"
+    if parse_iff_token(tok) is None and iff_shaped(tok) is None:
+        raise _fail_enc(f"bad IFF mode {mode} code {code!r}", "iff-format")
+    return tok
 
 
 #: Call sign characters: the NCDF "[- .,()?A-Z0-9]" class (notes §1.5), 1-38 characters.
@@ -1033,6 +1050,7 @@ __all__ = [
     "format_mgrs",
     "format_position",
     "format_utm",
+    "iff_shaped",
     "is_position_field",
     "locate",
     "looks_like_dtg",

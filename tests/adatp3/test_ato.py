@@ -307,7 +307,7 @@ def test_encode_refuses_unwritable_data() -> None:
         missions=[
             Mission(
                 mission_number="A1",
-                aircraft=[Aircraft(count=1, type="MQ9", iff=IffCodes(mode3="9999"))],
+                aircraft=[Aircraft(count=1, type="MQ9", iff=IffCodes(mode3="99999"))],
             )
         ],
     )

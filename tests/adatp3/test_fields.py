@@ -411,8 +411,13 @@ def test_iff_tokens() -> None:
     assert F.parse_iff_token("104") is None  # mode 1 second digit 0-3
     assert F.format_iff_token(3, "0111") == "30111"
     assert F.parse_iff_code(5, "1A2F") == "1A2F"
+    assert F.iff_shaped("38208") == (3, "8208") and F.iff_shaped("32202") == (3, "2202")
+    assert F.iff_shaped("3820") is None
+    assert F.format_iff_token(3, "8208") == "38208"  # received so: written as received
     with pytest.raises(EncodeError):
-        F.format_iff_token(3, "9999")
+        F.format_iff_token(3, "99999")
+    with pytest.raises(EncodeError):
+        F.format_iff_token(3, "12A4")
     with pytest.raises(ParseError) as ei:
         F.parse_iff_code(2, "12")
     assert ei.value.rule == "iff-format"
