@@ -37,7 +37,7 @@ def test_random_bytes(data: bytes) -> None:
     _decode_or_decode_error(data)
 
 
-@FUZZ
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     msgs=st.lists(dli_messages(ALL), min_size=1, max_size=2),
     edits=st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=4),

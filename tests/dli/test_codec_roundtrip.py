@@ -19,6 +19,7 @@ from .test_table import _conforms
 
 DB = load_database()
 ALL = list(DB)
+SCHEMAS = {m.type: m.json_schema() for m in ALL}
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -71,7 +72,7 @@ def test_payload_round_trip(mtype: int, data: st.DataObject) -> None:
     # decoding is exact: what was decoded encodes to the same bytes
     assert m.encode(back) == payload
     assert m.range_errors(back) == []
-    assert _conforms(m.json_schema(), back)
+    assert _conforms(SCHEMAS[mtype], back)
 
 
 @SETTINGS
