@@ -88,10 +88,12 @@ def _set(el: etree._Element, name: str, value: Any) -> None:
 
 
 def _append_ext(parent: etree._Element, exts: Iterable[tuple[str, str]], where: str) -> None:
-    parser = safe_parser()
+    parser = None
     for fmt, text in exts:
         if fmt != where:
             continue
+        if parser is None:
+            parser = safe_parser()
         try:
             parent.append(etree.fromstring(text.encode("utf-8"), parser))
         except etree.XMLSyntaxError as exc:

@@ -303,3 +303,10 @@ def test_demo_plan_example_is_valid() -> None:
     plan = load_string(text)
     assert plan.waypoints()
     assert dump_string(plan) == text
+
+
+def test_bench_plan_round_trips_small(capsys: pytest.CaptureFixture[str]) -> None:
+    from bench.bench_crd import main as bench_main
+
+    assert bench_main(["--waypoints", "60", "--repeat", "1", "--json"]) == 0
+    assert '"round_trip_identical": true' in capsys.readouterr().out
