@@ -502,6 +502,7 @@ class KlvInserter:
         self.pat: dict[int, int] | None = None
         self.programs: dict[int, Program] = {}  # by PMT PID, as parsed from the input
         self._sections: dict[int, Any] = {}
+        self._last_section: dict[int, bytes] = {}
         # target state
         self.target: Program | None = None
         self.video_pid: int | None = None
@@ -632,8 +633,11 @@ class KlvInserter:
             asm = self._sections[pid] = SectionAssembler()
         changed = False
         for sec, soff in asm.push(pkt[payload_offset(pkt) :], pusi, off, self.errors, pid):
+            if self._last_section.get(pid) == sec:
+                continue  # a repetition: already checked and applied
             try:
                 check_section(sec, soff)
+                self._last_section[pid] = sec
                 if pid == PAT_PID and sec[0] == 0x00:
                     tsid, ver, progs = parse_pat(sec, soff)
                     if progs != self.pat or ver != self.pat_version or tsid != self.tsid:
@@ -928,6 +932,21 @@ def probe_layout(
     return dem, None, seen
 
 
+class _Chain:
+    """A reader that gives back the probed head first, then the rest of the file."""
+
+    def __init__(self, head: bytes, rest: BinaryIO) -> None:
+        self.first: bytes | None = head
+        self.rest = rest
+
+    def read(self, n: int) -> bytes:
+        if self.first is not None:
+            b, self.first = self.first, None
+            if b:
+                return b
+        return self.rest.read(n)
+
+
 def insert_klv(
     src: str | os.PathLike[str] | BinaryIO,
     dst: str | os.PathLike[str] | BinaryIO,
@@ -940,7 +959,7 @@ def insert_klv(
     psi_interval: float = 0.1,
     program_number: int | None = None,
     chunk_packets: int = 8192,
-    probe_bytes: int = 4 * 1024 * 1024,
+    probe_bytes: int = 22_000 * TS_PACKET_SIZE,
     progress: Callable[[int], None] | None = None,
 ) -> InsertReport:
     """Insert KLV into the transport stream ``src``, writing ``dst``; see :class:`KlvInserter`.
@@ -974,22 +993,12 @@ def insert_klv(
             total_in = 0
             total_out = 0
 
-            class _Chain:
-                def __init__(self) -> None:
-                    self.first: bytes | None = head
-
-                def read(self, n: int) -> bytes:
-                    if self.first is not None:
-                        b, self.first = self.first, None
-                        if b:
-                            return b
-                    return fin.read(n)
-
-            for block in iter_blocks(_Chain(), chunk_packets=chunk_packets, errors=ins.errors):
+            for block in iter_blocks(
+                _Chain(head, fin), chunk_packets=chunk_packets, errors=ins.errors
+            ):
                 pieces = ins.process(block)
-                buf = b"".join(pieces)
-                fout.write(buf)
-                total_out += len(buf)
+                fout.writelines(pieces)
+                total_out += sum(len(x) for x in pieces)
                 consumed = int(block.offsets[-1]) + TS_PACKET_SIZE - total_in if block.count else 0
                 total_in += consumed
                 if progress is not None:

@@ -392,9 +392,13 @@ def split_packets(
     arr = np.frombuffer(buf, dtype=np.uint8)
     # fast path: aligned from the start
     whole = n - n % TS_PACKET_SIZE
-    if whole and n % TS_PACKET_SIZE == 0 and bool(np.all(arr[0:whole:TS_PACKET_SIZE] == SYNC_BYTE)):
+    if (
+        whole
+        and (n == whole or not final)
+        and bool(np.all(arr[0:whole:TS_PACKET_SIZE] == SYNC_BYTE))
+    ):
         offs = base_offset + np.arange(0, whole, TS_PACKET_SIZE, dtype=np.int64)
-        return PacketBlock(buf, offs), n
+        return PacketBlock(buf if n == whole else buf[:whole], offs), whole
     pieces: list[bytes] = []
     offsets: list[np.ndarray] = []
     pos = 0
