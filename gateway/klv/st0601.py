@@ -463,7 +463,17 @@ class Problem:
 
 def misp_to_datetime(us: int) -> datetime:
     """MISP time (µs since 1970, leap seconds not counted) -> aware UTC datetime."""
-    return datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=us)
+    try:
+        return datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=us)
+    except OverflowError:
+        raise DecodeError(
+            "MISP time beyond the representable date range (year 9999)",
+            rule="ST 0603 MISP time",
+            got=us,
+        ) from None
+
+
+_MAX_DATETIME_US = 253402300800 * 1_000_000  # 10000-01-01T00:00Z
 
 
 def datetime_to_misp(dt: datetime) -> int:
@@ -1041,8 +1051,11 @@ class Packet:
 
     @property
     def datetime(self) -> datetime | None:
+        """Tag 2 as an aware UTC datetime; None when absent or past year 9999."""
         ts = self.timestamp
-        return misp_to_datetime(ts) if ts is not None else None
+        if ts is None or ts >= _MAX_DATETIME_US:
+            return None
+        return misp_to_datetime(ts)
 
     @property
     def version(self) -> int | None:
@@ -1078,7 +1091,7 @@ class Packet:
             "offset": self.offset,
             "size": self.size,
             "timestamp": self.timestamp,
-            "time": self.datetime.isoformat() if self.timestamp is not None else None,
+            "time": dt.isoformat() if (dt := self.datetime) is not None else None,
             "version": self.version,
             "checksum": self.checksum,
             "checksum_computed": self.checksum_computed,
