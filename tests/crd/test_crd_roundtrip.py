@@ -306,7 +306,11 @@ def test_demo_plan_example_is_valid() -> None:
 
 
 def test_bench_plan_round_trips_small(capsys: pytest.CaptureFixture[str]) -> None:
-    from bench.bench_crd import main as bench_main
+    import importlib.util
 
-    assert bench_main(["--waypoints", "60", "--repeat", "1", "--json"]) == 0
+    spec = importlib.util.spec_from_file_location("bench_crd", ROOT / "bench" / "bench_crd.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--waypoints", "60", "--repeat", "1", "--json"]) == 0
     assert '"round_trip_identical": true' in capsys.readouterr().out
