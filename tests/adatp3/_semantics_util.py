@@ -78,7 +78,10 @@ def kept_sets(model: Any) -> list[tuple[str, list[str]]]:
     for g in groups:
         for rs in g:
             if rs.set_id not in MODELLED:
-                out.append((rs.set_id, [" ".join(f.split()) for f in rs.fields]))
+                flds = [" ".join(f.split()) for f in rs.fields]
+                while flds and flds[-1] in ("", "-"):  # trailing no-data fields are left out
+                    flds.pop()
+                out.append((rs.set_id, flds))
     return out
 
 
