@@ -6,6 +6,9 @@
 * ``klv dump FILE.ts|FILE.bin [--json]``: every KLV packet, decoded, with its PID, PTS, frame.
 * ``klv check FILE.ts [--json]``: ST 1402 / ST 0601 / ST 0902 conformance; exit 1 on errors.
 * ``klv quicklook FILE.ts -o OUT.png``: sampled frames with their telemetry, and the track.
+* ``klv synth OUT.ts [--csv OUT.csv]``: a synthetic video (and matching telemetry), offline.
+* ``klv receive --from udp://HOST:PORT -o OUT.ts``: a bounded consumer: capture, then report
+  the KLV it decoded.
 """
 
 from __future__ import annotations
@@ -113,6 +116,42 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ql.add_argument("--frames", type=int, default=6, help="frames to sample (default 6)")
     add_json_flag(ql)
     ql.set_defaults(func=run_quicklook)
+
+    sy = sub.add_parser(
+        "synth", help="write a synthetic H.264/H.265/MPEG-2 video (and telemetry CSV)"
+    )
+    sy.add_argument("output", help="MPEG-TS file to write")
+    sy.add_argument("--frames", type=int, default=300)
+    sy.add_argument("--fps", type=int, default=30)
+    sy.add_argument("--size", default="320x240", help="WIDTHxHEIGHT (default 320x240)")
+    sy.add_argument("--codec", default="h264", choices=["h264", "hevc", "mpeg2"])
+    sy.add_argument(
+        "--csv",
+        default=None,
+        metavar="FILE",
+        help="also write matching telemetry (docs/ts.md columns)",
+    )
+    add_json_flag(sy)
+    sy.set_defaults(func=run_synth)
+
+    rx = sub.add_parser("receive", help="capture a UDP transport stream, then decode its KLV")
+    rx.add_argument(
+        "--from",
+        dest="source",
+        required=True,
+        metavar="URL",
+        help="udp://HOST:PORT (a multicast group joins it)",
+    )
+    rx.add_argument("-o", "--output", default=None, help="also write the captured stream")
+    rx.add_argument(
+        "--timeout", type=float, default=30.0, help="give up after S seconds (default 30)"
+    )
+    rx.add_argument(
+        "--idle", type=float, default=2.0, help="stop S seconds after the last datagram (default 2)"
+    )
+    rx.add_argument("--max-bytes", type=int, default=256 * 1024 * 1024)
+    add_json_flag(rx)
+    rx.set_defaults(func=run_receive)
 
     def _help(args: argparse.Namespace) -> int:
         p.print_help()
@@ -365,3 +404,94 @@ def run_quicklook(args: argparse.Namespace) -> int:
             f"{args.output}: {info['width']}x{info['height']} PNG, {len(info['sampled_frames'])} frames, track of {info['track_points']} points"
         )
     return 0
+
+
+# --------------------------------------------------------------------------- synth / receive
+
+
+def run_synth(args: argparse.Namespace) -> int:
+    from gateway.klv.csv_source import write_telemetry_csv
+    from gateway.klv.synth import synth_flight, synth_video
+
+    try:
+        w, h = (int(x) for x in args.size.lower().split("x"))
+    except ValueError:
+        raise ValidationError(
+            "bad --size", field="--size", expected="WIDTHxHEIGHT", got=args.size
+        ) from None
+    info = synth_video(
+        args.output, frames=args.frames, width=w, height=h, fps=args.fps, codec=args.codec
+    )
+    if args.csv:
+        write_telemetry_csv(args.csv, synth_flight(args.frames, args.fps))
+    if args.json:
+        print_json(
+            {
+                "output": info.path,
+                "frames": info.frames,
+                "width": w,
+                "height": h,
+                "fps": info.fps,
+                "codec": info.codec,
+                "csv": args.csv,
+            }
+        )
+    else:
+        print(
+            f"{info.path}: {info.frames} frames {w}x{h} {info.codec} at {info.fps:g} fps"
+            + (f"; telemetry {args.csv}" if args.csv else "")
+        )
+    return 0
+
+
+def run_receive(args: argparse.Namespace) -> int:
+    import ipaddress
+
+    from gateway.klv.publish import UdpReceiver, parse_udp_url
+    from gateway.klv.st1402 import read_klv
+
+    t = parse_udp_url(args.source)
+    group = t.host if ipaddress.ip_address(t.host).is_multicast else None
+    host = "0.0.0.0" if group else t.host
+    with UdpReceiver(
+        host,
+        t.port,
+        group=group,
+        max_bytes=args.max_bytes,
+        timeout=args.timeout,
+        idle_timeout=args.idle,
+    ) as rx:
+        rx.wait(args.timeout + 1)
+    data = rx.data()
+    if args.output:
+        with open(args.output, "wb") as f:
+            f.write(data)
+    r = read_klv(data, name=args.source)
+    decoded = 0
+    bad = 0
+    for u in r.units:
+        pkt, _err = _decoded(u.data)
+        if pkt is not None and pkt.checksum_ok:
+            decoded += 1
+        else:
+            bad += 1
+    out = {
+        "source": args.source,
+        "datagrams": len(rx.datagrams),
+        "bytes": len(data),
+        "video_frames": len(r.frames),
+        "klv_packets": len(r.units),
+        "klv_decoded": decoded,
+        "klv_bad": bad,
+        "errors": r.errors.to_dict(),
+    }
+    if args.json:
+        print_json(out)
+    else:
+        print(
+            f"{args.source}: {out['datagrams']} datagrams, {out['bytes']} bytes, {out['video_frames']} frames, {decoded} KLV packets decoded ({bad} bad)"
+        )
+    if not data:
+        print("error: nothing received", file=sys.stderr)
+        return 1
+    return 0 if bad == 0 else 1

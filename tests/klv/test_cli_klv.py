@@ -139,3 +139,74 @@ def test_help(capsys: pytest.CaptureFixture[str]) -> None:
             main(argv)
         assert exc.value.code == 0
     assert "--klv-from" in capsys.readouterr().out
+
+
+def test_synth_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, csv = tmp_path / "s.ts", tmp_path / "s.csv"
+    assert (
+        main(
+            [
+                "klv",
+                "synth",
+                str(out),
+                "--frames",
+                "20",
+                "--size",
+                "160x120",
+                "--csv",
+                str(csv),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    d = json.loads(capsys.readouterr().out)
+    assert d["frames"] == 20 and out.stat().st_size > 0 and csv.read_text().startswith("time,")
+    assert main(["klv", "synth", str(out), "--size", "big"]) == 1
+
+
+@pytest.mark.network
+def test_receive_cli_decodes_what_publish_sends(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import socket
+    import threading
+
+    from gateway.klv.publish import publish
+
+    csv = tmp_path / "t.csv"
+    write_telemetry_csv(csv, synth_flight(30))
+    ts = tmp_path / "k.ts"
+    assert (
+        main(
+            ["klv", "insert", str(synth("h264", frames=30)), "--klv-from", str(csv), "-o", str(ts)]
+        )
+        == 0
+    )
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    sender = threading.Timer(0.3, lambda: publish(ts, f"udp://127.0.0.1:{port}", speed=4))
+    sender.start()
+    capsys.readouterr()
+    code = main(
+        [
+            "klv",
+            "receive",
+            "--from",
+            f"udp://127.0.0.1:{port}",
+            "--timeout",
+            "10",
+            "--idle",
+            "1",
+            "-o",
+            str(tmp_path / "got.ts"),
+            "--json",
+        ]
+    )
+    sender.join()
+    assert code == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["klv_decoded"] == 30 and d["klv_bad"] == 0 and d["video_frames"] == 30
+    assert (tmp_path / "got.ts").read_bytes() == ts.read_bytes()
