@@ -292,7 +292,6 @@ class MessageCodec:
                 if k == "bam" and f.max_exclusive:
                     h = 1 << (8 * f.size - 1)
                     lines.append(f"    if {r} >= {h}: {r} = {-h}")
-                    lines.append(f"    elif {r} < {-h}: {r} = {-h}")
                 else:
                     if round(hi_c * inv) > f.raw_max:
                         lines.append(f"    if {r} > {f.raw_max}: {r} = {f.raw_max}")
