@@ -178,9 +178,9 @@ def plan_legs(
             alt_b, note_b = frame.waypoint(nxt_wp)
             lon, lat = geodesic_path([wp.position, nxt_wp.position], step_m=step_m)
             x, y = proj.fwd(lon, lat)
-            if len(x) < 2:
-                x, y = np.repeat(x, 2), np.repeat(y, 2)
-            geom = shapely.LineString(np.column_stack([x, y]))
+            geom = shapely.LineString(np.column_stack([x, y])) if len(x) > 1 else None
+            if geom is None or geom.length < 0.01:  # a climb or wait in place: a point
+                geom = shapely.Point(float(x[0]), float(y[0]))
             legs.append(
                 PlanLeg(
                     LegRef(route_id=r.route_id, from_waypoint=wp.number, to_waypoint=nxt_wp.number),
@@ -271,7 +271,7 @@ def deconflict(
     leg_geoms = np.array([leg.geometry for leg in legs], dtype=object)
     leg_lo = np.array([min(leg.alt_a, leg.alt_b) for leg in legs])
     leg_hi = np.array([max(leg.alt_a, leg.alt_b) for leg in legs])
-    is_line = np.array([leg.ref.kind == "leg" for leg in legs])
+    is_line = np.array([leg.geometry.geom_type == "LineString" for leg in legs])
 
     tree = shapely.STRtree(air_geoms)
     li, ai = tree.query(leg_geoms, predicate="intersects")
@@ -378,7 +378,8 @@ def deconflict(
 def _point_at(leg: PlanLeg, f: float, proj: LocalProjection) -> GeoPoint | None:
     if leg.ref.kind != "leg":
         return None
-    p = shapely.line_interpolate_point(leg.geometry, f, normalized=True)
+    g = leg.geometry
+    p = g if g.geom_type == "Point" else shapely.line_interpolate_point(g, f, normalized=True)
     lon, lat = proj.inv(np.array([p.x]), np.array([p.y]))
     return GeoPoint(lat=round(float(lat[0]), 7), lon=round(float(lon[0]), 7))
 

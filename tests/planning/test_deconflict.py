@@ -239,3 +239,13 @@ def test_next_waypoint_link_makes_the_leg() -> None:
     rep = deconflict(plan, [space])
     assert rep.legs == 2  # 1->3 and 2->3 (2 follows nothing by link but 3 after it)
     assert [str(c.leg) for c in rep.conflicts] == ["R:1->3"]
+
+
+def test_zero_length_leg_is_a_point_in_place() -> None:
+    # a climb in place from 0 to 3000 m inside a circle with band FL050-FL100
+    plan = leg_plan((0, 0), (0, 0), alt_a=0.0, alt_b=3000.0, minutes=10)
+    space = airspace(Circle(centre=GeoPoint(lat=0, lon=0), radius_m=500), Shape.CIRCLE)
+    space.lower, space.upper = fl(50), fl(100)
+    (c,) = check_plan(plan, [space])
+    assert c.entry == c.exit == GeoPoint(lat=0.0, lon=0.0)
+    assert c.lower_m == pytest.approx(FL50_M) and c.upper_m == pytest.approx(3000.0)
