@@ -10,8 +10,16 @@ Standard-text vector: ``06 0E 2B 34 02 00 81 BB`` sums to ``B4 FD``.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import numpy.typing as npt
+
+_adler32 = zlib.adler32
+
+#: Up to this many bytes, each strided half sums below 65521 and Adler-32's ``A`` register
+#: (1 + the byte sum, mod 65521) is the exact byte sum: one C call per half.
+ADLER_MAX = 512
 
 
 def running_sum_16(
@@ -19,19 +27,30 @@ def running_sum_16(
 ) -> int:
     """Running 16-bit sum of ``data[start:end]``, parity counted from ``start``.
 
-    Two C-level ``sum`` calls over strided slices: no Python loop per byte.
+    The sums of the even and of the odd bytes come from C (the low half of ``zlib.adler32``
+    up to 512 bytes, ``sum`` beyond): no Python loop per byte.
     """
     if end is None:
         end = len(data)
-    if start or end != len(data):
-        data = data[start:end]
+    if not isinstance(data, bytes) or start or end != len(data):
+        data = bytes(data[start:end])
+    if len(data) <= ADLER_MAX:
+        hi = _adler32(data[0::2]) & 0xFFFF
+        lo = _adler32(data[1::2]) & 0xFFFF
+        return ((hi << 8) + lo - 257) & 0xFFFF
     return ((sum(data[0::2]) << 8) + sum(data[1::2])) & 0xFFFF
 
 
 def packet_checksum(packet: bytes | bytearray | memoryview) -> int:
     """The checksum a whole packet (key to checksum value) should carry: the sum of all but its
     last two bytes."""
+    if not isinstance(packet, (bytes, bytearray)):
+        packet = bytes(packet)
     n = len(packet) - 2
+    if n <= ADLER_MAX:
+        hi = _adler32(packet[0:n:2]) & 0xFFFF
+        lo = _adler32(packet[1:n:2]) & 0xFFFF
+        return ((hi << 8) + lo - 257) & 0xFFFF
     return ((sum(packet[0:n:2]) << 8) + sum(packet[1:n:2])) & 0xFFFF
 
 

@@ -18,6 +18,7 @@ Results are identical to the general path (tests/klv/test_st0601_fast.py checks 
 from __future__ import annotations
 
 import struct
+import zlib
 from collections.abc import Callable
 from operator import itemgetter
 from typing import Any
@@ -47,6 +48,7 @@ def build_encoder(keys: tuple[Any, ...], env: dict[str, Any]) -> Callable[..., b
         "_item": env["encode_item"],
         "_V": tuple(bytes((i,)) for i in range(256)),
         "round": round,
+        "_ad": zlib.adler32,
         "len": len,
         "sum": sum,
     }
@@ -131,10 +133,13 @@ def build_encoder(keys: tuple[Any, ...], env: dict[str, Any]) -> Callable[..., b
     lines.append(f"    body = b''.join(({', '.join(segs)},))")
     lines.append("    n = len(body) + 2")
     lines.append("    head = _KEY + (_L[n] if n < 128 else _ber(n)) + body")
-    lines.append("    m = len(head)")
+    lines.append("    if len(head) <= 512:")
     lines.append(
-        "    return head + (((sum(head[0:m:2]) << 8) + sum(head[1:m:2])) & 0xFFFF).to_bytes(2, 'big')"
+        "        ck = ((_ad(head[0::2]) & 0xFFFF) << 8) + (_ad(head[1::2]) & 0xFFFF) - 257"
     )
+    lines.append("    else:")
+    lines.append("        ck = (sum(head[0::2]) << 8) + sum(head[1::2])")
+    lines.append("    return head + (ck & 0xFFFF).to_bytes(2, 'big')")
     src = "\n".join(lines)
     exec(compile(src, f"<klv-encoder {keys[:6]}...>", "exec"), ns)
     fn: Callable[..., bytes] = ns["_enc"]
@@ -173,15 +178,16 @@ def build_layout(
     fam = env["Family"]
     if not items:
         return None
-    body_off = items[0][1]
+    body_off = 0  # the key and BER length are checked as part of the first item's prefix
     fmt = [">"]
     prefixes: list[bytes] = []
     ns: dict[str, Any] = {"ERROR": env["ERROR"], "_DEC": env["DECODERS"]}
     exprs: list[str] = []
     seen: set[int] = set()
     for j, (tag, toff, voff, n) in enumerate(items):
-        prefixes.append(data[toff:voff])
-        fmt.append(f"{voff - toff}s")
+        start = 0 if j == 0 else toff
+        prefixes.append(data[start:voff])
+        fmt.append(f"{voff - start}s")
         spec = tags.get(tag)
         f = spec.family if spec is not None else None
         r = f"t[{2 * j + 1}]"

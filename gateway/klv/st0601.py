@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import enum
 import math
-import struct
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -46,7 +45,7 @@ from gateway.errors import DecodeError, EncodeError
 
 from . import _fast
 from ._ber import UAS_LS_KEY, decode_ber_length, decode_ber_oid, encode_ber_length, encode_ber_oid
-from ._checksum import packet_checksum
+from ._checksum import packet_checksum, running_sum_16
 from .st1201 import ImapSpecial, imapb
 
 # ---------------------------------------------------------------------------------------------
@@ -1155,14 +1154,11 @@ def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
         data = data[start:end]
         body -= start
         end -= start
-    lkey = (end, data[16])
+    lkey = end
     layouts = _LAYOUTS.get(lkey)
     if layouts is not None:
         for lay in layouts:
-            try:
-                t = lay.st.unpack_from(data, lay.body_off)
-            except struct.error:
-                continue
+            t = lay.st.unpack(data)
             if t[0::2] == lay.prefixes:
                 return _from_layout(data, start, lay, t, strict)
     problems: list[Problem] = []
@@ -1258,12 +1254,12 @@ def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
     return pkt
 
 
-_LAYOUTS: dict[tuple[int, int], list[_fast.Layout]] = {}
-_SEEN: dict[tuple[int, int], int] = {}
+_LAYOUTS: dict[int, list[_fast.Layout]] = {}  # packet length -> compiled layouts
+_SEEN: dict[int, int] = {}
 _FAST_ENV: dict[str, Any] = {}
 
 
-def _learn(lkey: tuple[int, int], data: bytes, items: list[tuple[int, int, int, int]]) -> None:
+def _learn(lkey: int, data: bytes, items: list[tuple[int, int, int, int]]) -> None:
     """Compile the layout of a clean packet once packets of its size have been seen twice."""
     seen = _SEEN.get(lkey, 0) + 1
     if len(_SEEN) > 4096:
@@ -1285,7 +1281,7 @@ def _from_layout(
 ) -> Packet:
     checksum = t[-1]
     n = len(data) - 2
-    computed = ((sum(data[0:n:2]) << 8) + sum(data[1:n:2])) & 0xFFFF
+    computed = packet_checksum(data)
     problems: list[Problem] = []
     if checksum != computed:
         _fail(
@@ -1311,7 +1307,14 @@ def decode_packet(data: bytes | bytearray | memoryview, *, strict: bool = True) 
     lenient (``strict=False``): those problems are appended to ``packet.problems`` and decoding
     goes on; structural damage (wrong key, truncation) still raises :class:`DecodeError`.
     """
-    if not isinstance(data, bytes):
+    if type(data) is bytes:
+        lays = _LAYOUTS.get(len(data))
+        if lays is not None:  # a layout seen before: one struct call, then the checksum
+            for lay in lays:
+                t = lay.st.unpack(data)
+                if t[0::2] == lay.prefixes:
+                    return _from_layout(data, 0, lay, t, strict)
+    elif not isinstance(data, bytes):
         data = bytes(data)
     if len(data) < 17:
         raise DecodeError(
@@ -1517,9 +1520,7 @@ def encode_packet(
     app(_CK_HEAD)
     body = b"".join(parts)
     head = UAS_LS_KEY + encode_ber_length(len(body) + 2) + body
-    n = len(head)
-    ck = ((sum(head[0:n:2]) << 8) + sum(head[1:n:2])) & 0xFFFF
-    return head + ck.to_bytes(2, "big")
+    return head + running_sum_16(head).to_bytes(2, "big")
 
 
 _ENC_PLANS: dict[tuple[Any, ...], Callable[..., bytes] | None] = {}
