@@ -59,6 +59,12 @@ TIMEFRAM/FROM:020600ZAUG2026/TO:030559ZAUG2026/-//
 AMSNDAT/N/UAV201/-/-/-/-/ISR/-/-/-/DEPLOC:ETNS/029900ZAUG/ARRLOC:ETNS/022200ZAUG//
 """
 
+CANX = """\
+MSGID/MSGCORRCANX/CAOC7/20/AUG//
+REF/A/ATO/CAOC7/020500ZAUG2026/12//
+MSGCANX/ATO/CAOC7/12//
+"""
+
 MISSION_KEYS = {
     "message_id",
     "mission_number",
@@ -281,3 +287,32 @@ def test_help_of_every_verb(capsys: pytest.CaptureFixture[str]) -> None:
 def test_missing_path_is_an_error(db_url: str, capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = run(capsys, "--db", db_url, "ingest", "/no/such/file.txt")
     assert code == 1 and "/no/such/file.txt" in err
+
+
+def test_msgcorrcanx_cancels_the_ato(
+    db_url: str, files: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    canx = tmp_path / "canx.txt"
+    canx.write_text(CANX)
+    run(capsys, "--db", db_url, "ingest", str(files["ato"]))
+    code, out, _ = run(capsys, "--db", db_url, "ingest", str(canx))
+    assert code == 0 and ": cancelled MSGCORRCANX CAOC7 20" in out
+    assert run_json(capsys, "--db", db_url, "missions", "list") == []
+    every = run_json(capsys, "--db", db_url, "missions", "list", "--all")
+    assert {m["status"] for m in every} == {"cancelled"}  # type: ignore[union-attr]
+    code, _, _ = run(capsys, "--db", db_url, "missions", "show", "UAV101")
+    assert code == 1
+
+
+def test_same_key_ini_is_kept_with_a_warning(
+    db_url: str, files: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    again = tmp_path / "again.txt"
+    again.write_text(ATO.replace("TOT:021000ZAUG", "TOT:021100ZAUG"))
+    run(capsys, "--db", db_url, "ingest", str(files["ato"]))
+    data = run_json(capsys, "--db", db_url, "ingest", str(again))
+    [m] = data["messages"]  # type: ignore[index]
+    assert m["status"] == "stored"
+    assert any(w.get("rule") == "MSGID identity" for w in m["warnings"])
+    shown = run_json(capsys, "--db", db_url, "missions", "show", "UAV101")
+    assert shown["targets"][0]["tot"] == "2026-08-02T11:00:00Z"  # type: ignore[index]

@@ -9,6 +9,7 @@ can still be used with ``-c`` pointing at a config whose ``script_location`` is 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -49,10 +50,16 @@ def alembic_config(url: str, connection: Connection | None = None):  # type: ign
     return cfg
 
 
-def head_revision() -> str | None:
+@functools.lru_cache(maxsize=4)
+def _head(path: str) -> str | None:
     from alembic.script import ScriptDirectory
 
     return ScriptDirectory.from_config(alembic_config("sqlite://")).get_current_head()
+
+
+def head_revision() -> str | None:
+    """The newest revision of the migration scripts (read once per process)."""
+    return _head(str(migrations_dir()))
 
 
 def current_revision(engine: Engine) -> str | None:

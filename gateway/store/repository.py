@@ -346,7 +346,7 @@ def _lock(stmt: Any, session: Session) -> Any:
     return stmt
 
 
-def _current_versions(
+def current_versions(
     session: Session, identifier: str, originator: str, serial: str | None, exclude: int
 ) -> list[MessageRow]:
     stmt = select(MessageRow).where(
@@ -367,7 +367,7 @@ def supersede_previous(session: Session, row: MessageRow) -> MessageRow | None:
     A qualified message older than the version in force (a lower qualifier serial of the
     same qualifier) is itself marked superseded by that version.
     """
-    previous = _current_versions(session, row.identifier, row.originator, row.serial, row.id)
+    previous = current_versions(session, row.identifier, row.originator, row.serial, row.id)
     if not previous:
         return None
     latest = previous[-1]
