@@ -441,7 +441,7 @@ class _Reader:
         out.append(wp)
         if nested:
             # Flattened: the vehicle flies the nested states, then goes where the transition
-            # pointed (seed L8700 ff.: Next Waypoint; None = the following one).
+            # pointed (#13002 Next Waypoint, seed L8701; None = the following one).
             last = nested[-1]
             if last.next_waypoint is None and wp.next_waypoint is not None:
                 last.next_waypoint = wp.next_waypoint

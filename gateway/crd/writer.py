@@ -493,7 +493,7 @@ def _collection_intent(uav: etree._Element, pa: PayloadAction, n: int) -> None:
         for name, text in settings:
             e = sub(ps, name)
             e.text = text
-        # DLI #13004 angles are relative to the air vehicle (seed L8940 ff.); ANGLE_REL is
+        # DLI #13004 angles are relative to the air vehicle ("Payload Az (wrt AV)", seed L9006); ANGLE_REL is
         # printed as required inside PAYLOAD_SETTINGS.
         sub(ps, "ANGLE_REL").text = "BODY"
 
