@@ -168,8 +168,15 @@ class MessageCodec:
 
     # -- public -----------------------------------------------------------------------------
     def presence_vector(self, values: Mapping[str, Any]) -> int:
+        """The PV of a value mapping (EncodeError for a key the message does not have)."""
         pv = 0
         bits = self._key_bits
+        if not isinstance(values, Mapping):
+            raise EncodeError(
+                f"{self.defn.title}: field values must be a mapping, not {type(values).__name__}",
+                set_id=f"#{self.defn.type}",
+                rule="encode",
+            )
         try:
             for k, v in values.items():
                 if v is not None:
@@ -188,7 +195,10 @@ class MessageCodec:
         # Fast path: the encoder last used for a mapping of this many keys. It reads exactly
         # the keys of its PV, so equal length + no KeyError means the same key set; a None
         # value fails its conversion and falls back to the full path below.
-        fn = self._by_len.get(len(values))
+        try:
+            fn = self._by_len.get(len(values))
+        except TypeError:  # not a mapping: presence_vector() says so below
+            fn = None
         if fn is not None:
             try:
                 return fn(values)  # type: ignore[no-any-return]
@@ -200,7 +210,7 @@ class MessageCodec:
             for k, v in values.items():
                 if v is not None:
                     pv |= bits[k]
-        except (KeyError, AttributeError):
+        except (KeyError, AttributeError, TypeError):
             pv = self.presence_vector(values)  # raises the clear error (or: not a mapping)
         fn = self._enc.get(pv)
         if fn is None:
@@ -570,7 +580,7 @@ def encode_message(
             msg.dest_id,
             msg.type,
             (ACK_BIT if msg.ack_requested else 0)
-            | ((msg.version & 0x7F) << 8)
+            | (msg.version << 8 if 0 <= msg.version <= 127 else 1 << 16)
             | (_CHECKSUM_CODE_OF[cs] << 6),
         )
     except (struct.error, KeyError, TypeError):

@@ -211,3 +211,24 @@ def test_pack_datagrams_respects_548() -> None:
     assert [m.fields["waypoint_number"] for m in back] == list(range(1, 60))
     with pytest.raises(EncodeError, match="548"):
         encode_datagram(msgs)
+
+
+def test_bad_wrapper_values_refused() -> None:
+    for kw, field in (
+        ({"version": 128}, "version"),
+        ({"source_id": -1}, "source_id"),
+        ({"dest_id": 1 << 32}, "dest_id"),
+        ({"sequence": 70000}, "sequence"),
+    ):
+        with pytest.raises(EncodeError) as ei:
+            encode_datagram(DliMessage(16002, {}, **kw))  # type: ignore[arg-type]
+        assert ei.value.field == field
+    with pytest.raises(EncodeError, match="checksum"):
+        encode_datagram(DliMessage(16002), checksum=3)
+    with pytest.raises(EncodeError, match="mapping"):
+        encode_datagram(DliMessage(16002, None))  # type: ignore[arg-type]
+    with pytest.raises(EncodeError, match="not in the DLI message table"):
+        encode_datagram(DliMessage(50001, {"x": 1}))
+    private = encode_datagram(DliMessage(50001, raw=b"\x01\x02"))
+    (back,) = decode_datagram(private, strict=False)
+    assert back.type == 50001 and back.raw == b"\x01\x02" and back.error
