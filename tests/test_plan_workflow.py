@@ -246,3 +246,25 @@ def test_get_approved_plan_refuses_unapproved(db: str, tmp_path: Path) -> None:
             assert app.get_approved_plan(s, ref.plan_id) == plan
     finally:
         eng.dispose()
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        # billion laughs
+        '<?xml version="1.0"?><!DOCTYPE l [<!ENTITY a "aaaaaaaaaa">'
+        '<!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;"><!ENTITY c "&b;&b;&b;&b;&b;&b;&b;&b;">]>'
+        "<CRD>&c;</CRD>",
+        # external entity
+        '<?xml version="1.0"?><!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]><CRD>&e;</CRD>',
+    ],
+)
+def test_hostile_crd_is_refused_and_nothing_stored(
+    db: str, tmp_path: Path, text: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "hostile.xml"
+    bad.write_text(text)
+    rc, _, err = run(db, "plan", "import", str(bad), capsys=capsys)
+    assert rc == 1 and "hostile.xml" in err
+    rc, out, _ = run(db, "plan", "list", "--json", capsys=capsys)
+    assert rc == 0 and json.loads(out) == []

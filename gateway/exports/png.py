@@ -173,8 +173,10 @@ def render_png(
     height_px: int = 1200,
     dpi: int = 150,
     max_listed: int = 10,
+    max_labels: int = 40,
 ) -> bytes:
-    """The map as PNG bytes, ``width_px`` x ``height_px`` pixels."""
+    """The map as PNG bytes, ``width_px`` x ``height_px`` pixels. With more than
+    ``max_labels`` airspaces in view only those in conflict are labelled."""
     scene = build_scene(plan, airspaces, conflicts)
     k = 1000.0  # draw in km
     fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
@@ -208,9 +210,9 @@ def render_png(
 
     # airspaces, drawn no-conflict first so that conflicts stay on top
     order = sorted(scene.airspaces, key=lambda s: (s.status is not None, s.status == "blocking"))
+    order = [sa for sa in order if sa.area.intersects(view)]
+    label_all = len(order) <= max_labels
     for sa in order:
-        if not sa.area.intersects(view):
-            continue
         colour, alpha = _AIR[sa.status]
         z = 3 if sa.status else 2
         if sa.areal:
@@ -226,6 +228,8 @@ def render_png(
         else:
             xy = np.asarray(sa.area.coords)[:, :2] / k
             ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.2, ls="-.", zorder=z)
+        if not label_all and sa.status is None:
+            continue
         inner = sa.area.intersection(view)
         if inner.is_empty:
             continue
@@ -375,6 +379,8 @@ def render_png(
     sub = f"plan {plan.plan_id}" + (f" - ATO mission {mission}" if mission else "")
     n_block = sum(1 for sc in scene.conflicts if sc.conflict.blocking)
     sub += f" - {len(scene.conflicts)} conflict(s), {n_block} blocking"
+    if not label_all:
+        sub += f" - {len(order)} airspaces in view, labels on those in conflict"
     ax.set_title(f"{title}\n{sub}", fontsize=9)
 
     if scene.conflicts:
