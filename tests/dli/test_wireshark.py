@@ -215,3 +215,63 @@ def test_tshark_decodes_what_the_codec_encoded(tmp_path: Path) -> None:
                 assert _same(f, shown[key], value), (msg.type, key, shown[key], value)
                 compared += 1
     assert compared > 300
+
+
+@pytest.mark.skipif(TSHARK is None, reason="tshark is not installed")
+def test_tshark_flags_malformed_datagrams(tmp_path: Path) -> None:
+    """Bad checksum, bad length, unknown type and stray PV bits are flagged, not fatal; the
+    heuristic dissector finds DLI on a port the preference does not name."""
+    assert TSHARK is not None
+    lua = tmp_path / "stanag4586.lua"
+    lua.write_text(generate(port=4586), encoding="utf-8")
+    good = encode_datagram(DliMessage(14000, {"mission_id": "M", "status": 1}, checksum=2))
+    bad_cs = good[:-1] + bytes([good[-1] ^ 1])
+    short = good[:2] + (200).to_bytes(2, "big") + good[4:]
+    unknown = good[:12] + (50001).to_bytes(2, "big") + good[14:-2]
+    unknown = unknown[:14] + (0x1E00).to_bytes(2, "big") + unknown[16:]
+    stray = good[:16] + b"\xff" + good[17:-2]
+    stray = stray[:14] + (0x1E00).to_bytes(2, "big") + stray[16:]
+    grams = [bad_cs, short, unknown, stray, good]
+    cap = tmp_path / "bad.pcap"
+    cap.write_bytes(_pcap(grams, 4586))
+    res = subprocess.run(
+        [TSHARK, "-X", f"lua_script:{lua}", "-r", str(cap), "-T", "pdml"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 0, res.stderr
+    root = ET.fromstring(res.stdout)
+    pkts = list(root.iter("packet"))
+    assert len(pkts) == len(grams)
+
+    def experts(pkt: ET.Element) -> list[str]:
+        names = [f.get("name") or "" for f in pkt.iter("field")]
+        return [n for n in names if n.endswith((".bad", ".unknown")) and "stanag4586" in n]
+
+    assert "stanag4586.checksum.bad" in experts(pkts[0])
+    assert "stanag4586.length.bad" in experts(pkts[1])
+    assert "stanag4586.type.unknown" in experts(pkts[2])
+    assert "stanag4586.length.bad" in experts(pkts[3])
+    assert experts(pkts[4]) == []
+    # heuristic: the same good datagram on another port
+    other = tmp_path / "other.pcap"
+    other.write_bytes(_pcap([good], 39999))
+    res = subprocess.run(
+        [
+            TSHARK,
+            "-X",
+            f"lua_script:{lua}",
+            "-r",
+            str(other),
+            "-T",
+            "fields",
+            "-e",
+            "stanag4586.m14000.mission_id",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "M"
