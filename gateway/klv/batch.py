@@ -100,36 +100,36 @@ def _map_column(tag: int, col: Any, policy: str) -> tuple[npt.NDArray[Any], int]
     f = spec.family
     n = spec.fixed_len or spec.default_len
     if f is Family.UMAP:
-        v = np.array(col, dtype=np.float64)  # a copy: mapped in place below
-        if not _check_range(tag, v, spec.lo, spec.hi):
-            bad = ~((v >= spec.lo) & (v <= spec.hi))
-            if policy == "error" or np.isnan(v[bad]).any():
-                _range_error(tag, v, bad)
-            np.clip(v, spec.lo, spec.hi, out=v)
-        k = ((1 << (8 * n)) - 1) / (spec.hi - spec.lo)
-        if spec.lo:
-            v -= spec.lo
-        v *= k
+        # in range = the rounded code word fits (as in the single-packet codec)
+        src = np.asarray(col, dtype=np.float64)
+        den = (1 << (8 * n)) - 1
+        v = src - spec.lo if spec.lo else src.copy()
+        v *= den / (spec.hi - spec.lo)
         np.rint(v, out=v)
+        if not _check_range(tag, v, 0.0, den):
+            bad = ~((v >= 0) & (v <= den))
+            if policy == "error" or np.isnan(v[bad]).any():
+                _range_error(tag, src, bad)
+            np.clip(v, 0, den, out=v)
         return v.astype(f">u{n}"), n
     if f is Family.SMAP:
-        v = np.array(col, dtype=np.float64)
+        src = np.asarray(col, dtype=np.float64)
         den = (1 << (8 * n - 1)) - 1
+        v = src * (den / spec.hi)
+        np.rint(v, out=v)
         ind = None
-        if not _check_range(tag, v, -spec.hi, spec.hi):
+        if not _check_range(tag, v, -den, den):
             nan = np.isnan(v)
-            bad = ~nan & ~((v >= -spec.hi) & (v <= spec.hi))
+            bad = ~nan & ~((v >= -den) & (v <= den))
             ind = nan
             if bad.any():
                 if policy == "error":
-                    _range_error(tag, v, bad)
+                    _range_error(tag, src, bad)
                 if policy == "indicator":
                     ind = nan | bad
                 else:
-                    np.clip(v, -spec.hi, spec.hi, out=v)
+                    np.clip(v, -den, den, out=v)
             v[ind] = 0.0
-        v *= den / spec.hi
-        np.rint(v, out=v)
         out = v.astype(f">i{n}")
         if ind is not None:
             out[ind] = -(den + 1)

@@ -669,12 +669,18 @@ def _umap_enc(spec: TagSpec) -> _Enc:
     k = den / (hi - lo)
 
     def enc(value: Any, policy: str) -> bytes:
+        # in range = the rounded code word fits: values within half a step outside [lo, hi]
+        # encode as the bound (the same rule as the generated fast path)
         v = _num(spec, value)
-        if not lo <= v <= hi:
-            if v != v or policy == "error":
-                raise _range_error(spec, value)
-            v = lo if v < lo else hi
-        return round((v - lo) * k).to_bytes(n, "big")
+        if lo <= v <= hi:
+            return round((v - lo) * k).to_bytes(n, "big")
+        if v == v and abs(v) != math.inf:
+            r = round((v - lo) * k)
+            if 0 <= r <= den:
+                return r.to_bytes(n, "big")
+        if v != v or policy == "error":
+            raise _range_error(spec, value)
+        return (0 if v < lo else den).to_bytes(n, "big")
 
     return enc
 
@@ -689,13 +695,17 @@ def _smap_enc(spec: TagSpec) -> _Enc:
         if value is ERROR:
             return err
         v = _num(spec, value)
-        if not -hi <= v <= hi:
-            if policy == "indicator" or (v != v and policy != "error"):
-                return err
-            if v != v or policy == "error":
-                raise _range_error(spec, value)
-            v = -hi if v < 0 else hi
-        return round(v * k).to_bytes(n, "big", signed=True)
+        if -hi <= v <= hi:
+            return round(v * k).to_bytes(n, "big", signed=True)
+        if v == v and abs(v) != math.inf:
+            r = round(v * k)
+            if -den <= r <= den:  # within half a step of the range: the bound
+                return r.to_bytes(n, "big", signed=True)
+        if policy == "indicator" or (v != v and policy != "error"):
+            return err
+        if v != v or policy == "error":
+            raise _range_error(spec, value)
+        return (-den if v < 0 else den).to_bytes(n, "big", signed=True)
 
     return enc
 

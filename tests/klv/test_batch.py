@@ -140,3 +140,16 @@ def test_klvdata_reads_batch_packets() -> None:
         got = {int(k): v for k, v in meta.items()}
         assert float(got[5][3]) == pytest.approx(cols[5][i], abs=360 / 65535)
         assert float(got[13][3]) == pytest.approx(cols[13][i], abs=1e-7)
+
+
+def test_range_edges_agree_with_single_packet_codec() -> None:
+    step5, step6 = 360 / 65535, 40 / 65534
+    h = np.array([0.0, -0.4 * step5, 360.0, 360 + 0.4 * step5, 359.99])
+    p = np.array([20.0, 20 + 0.4 * step6, -20.0, -20 - 0.4 * step6, 0.0])
+    rows = encode_columns({2: np.arange(5), 5: h, 6: p}).to_list()
+    for i in range(5):
+        assert rows[i] == encode_packet({2: i, 5: float(h[i]), 6: float(p[i])}), i
+    with pytest.raises(EncodeError):
+        encode_columns({2: np.arange(1), 5: np.array([360 + step5])})
+    with pytest.raises(EncodeError):
+        encode_packet({5: 360 + step5}, timestamp=0)

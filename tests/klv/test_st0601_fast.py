@@ -58,7 +58,9 @@ def _values(draw: st.DrawFn) -> dict[int, object]:
         if spec.family is st0601.Family.UTF8:
             out[tag] = draw(st.text(max_size=20))
         elif spec.family in (st0601.Family.UMAP, st0601.Family.SMAP):
-            out[tag] = draw(st.floats(spec.lo, spec.hi))
+            # a little beyond the range too: both paths must agree at the edges
+            step = (spec.hi - spec.lo) / (1 << (8 * spec.fixed_len))
+            out[tag] = draw(st.floats(spec.lo - 2 * step, spec.hi + 2 * step))
         else:
             out[tag] = draw(st.integers(0, 255))
     return out
@@ -69,8 +71,15 @@ def _values(draw: st.DrawFn) -> dict[int, object]:
 def test_fast_encoder_equals_general(data: st.DataObject) -> None:
     items = _values(data.draw)
     ts = data.draw(st.integers(0, 2**64 - 1))
-    fast = encode_packet(items, timestamp=ts)
-    assert fast == _general(items, ts)
+    try:
+        fast: bytes | None = encode_packet(items, timestamp=ts)
+    except EncodeError:
+        fast = None
+    try:
+        general: bytes | None = _general(items, ts)
+    except EncodeError:
+        general = None
+    assert fast == general
 
 
 def test_fast_encoder_falls_back_for_errors_and_specials() -> None:
