@@ -4,8 +4,13 @@ Public names are re-exported here; implementations live in the modules beside th
 """
 
 from ._syntax import Field, Message, Set, SetKind, Warning_
+from .decode import decode, decode_acmreq, decode_header
+from .encode import encode
 from .generator import format_message, message_key
+from .outbound import acmreq, misrep, reply, roz_around
 from .parser import parse, split_messages
 
 __all__ = ["Field", "Message", "Set", "SetKind", "Warning_"]
 __all__ += ["format_message", "message_key", "parse", "split_messages"]
+__all__ += ["acmreq", "decode", "decode_acmreq", "decode_header", "encode", "misrep", "reply"]
+__all__ += ["roz_around"]
