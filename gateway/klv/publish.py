@@ -17,7 +17,7 @@ import os
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, BinaryIO
 from urllib.parse import parse_qs, urlparse
@@ -26,7 +26,15 @@ import numpy as np
 
 from gateway.errors import ValidationError
 
-from .ts import PCR_CLOCK, TS_PACKET_SIZE, ErrorLog, iter_blocks, packet_fields, read_pcr
+from .ts import (
+    PCR_CLOCK,
+    TS_PACKET_SIZE,
+    ErrorLog,
+    PacketBlock,
+    iter_blocks,
+    packet_fields,
+    read_pcr,
+)
 
 PACKETS_PER_DATAGRAM = 7
 PCR_WRAP = (1 << 33) * 300
@@ -161,6 +169,24 @@ class _Clock:
         return self.last_t + (idxs - self.last_idx) * self.rate
 
 
+def _regroup(blocks: Iterator[PacketBlock], ppd: int) -> Iterator[PacketBlock]:
+    """Blocks whose packet counts are multiples of ``ppd`` (the last one excepted), so that
+    every datagram but the last carries ``ppd`` packets."""
+    carry: PacketBlock | None = None
+    for b in blocks:
+        if carry is not None:
+            b = PacketBlock(carry.data + b.data, np.concatenate((carry.offsets, b.offsets)))
+            carry = None
+        k = b.count - b.count % ppd
+        if k < b.count:
+            carry = PacketBlock(b.data[k * TS_PACKET_SIZE :], b.offsets[k:])
+            b = PacketBlock(b.data[: k * TS_PACKET_SIZE], b.offsets[:k])
+        if b.count:
+            yield b
+    if carry is not None and carry.count:
+        yield carry
+
+
 def publish(
     src: str | os.PathLike[str] | bytes,
     to: str | UdpTarget,
@@ -194,10 +220,10 @@ def publish(
         while True:
             f: BinaryIO | None = None
             if isinstance(src, bytes):
-                blocks = iter_blocks(src, errors=errors)
+                blocks = _regroup(iter_blocks(src, errors=errors), ppd)
             else:
                 f = open(os.fspath(src), "rb")  # noqa: SIM115
-                blocks = iter_blocks(f, chunk_packets=chunk_packets, errors=errors)
+                blocks = _regroup(iter_blocks(f, chunk_packets=chunk_packets, errors=errors), ppd)
             loop_start_t = None
             last_t = 0.0
             try:

@@ -377,8 +377,22 @@ class PacketBlock:
         return np.frombuffer(self.data, dtype=np.uint8).reshape(-1, TS_PACKET_SIZE)
 
 
+@dataclass(slots=True)
+class SplitState:
+    """What :func:`split_packets` carries from one buffer to the next when streaming: the PIDs
+    seen (to judge resync candidates) and whether a sync loss is still going on (counted once)."""
+
+    known: set[int] = field(default_factory=set)
+    in_loss: bool = False
+
+
 def split_packets(
-    buf: bytes, *, base_offset: int = 0, errors: ErrorLog | None = None, final: bool = True
+    buf: bytes,
+    *,
+    base_offset: int = 0,
+    errors: ErrorLog | None = None,
+    final: bool = True,
+    state: SplitState | None = None,
 ) -> tuple[PacketBlock, int]:
     """Find the TS packets in ``buf``.
 
@@ -390,20 +404,31 @@ def split_packets(
     """
     n = len(buf)
     arr = np.frombuffer(buf, dtype=np.uint8)
-    # fast path: aligned from the start
+    # fast path: aligned from the start, every packet followed by a sync byte (or, when
+    # ``final``, by the end of the buffer); streaming holds the last packet back when nothing
+    # follows it yet
     whole = n - n % TS_PACKET_SIZE
-    if (
-        whole
-        and (n == whole or not final)
-        and bool(np.all(arr[0:whole:TS_PACKET_SIZE] == SYNC_BYTE))
-    ):
-        offs = base_offset + np.arange(0, whole, TS_PACKET_SIZE, dtype=np.int64)
-        return PacketBlock(buf if n == whole else buf[:whole], offs), whole
+    if whole and bool(np.all(arr[0:whole:TS_PACKET_SIZE] == SYNC_BYTE)):
+        take = -1
+        if n == whole:
+            take = whole if final else whole - TS_PACKET_SIZE
+        elif arr[whole] == SYNC_BYTE:
+            take = whole
+        if take > 0:
+            offs = base_offset + np.arange(0, take, TS_PACKET_SIZE, dtype=np.int64)
+            if state is not None:
+                state.in_loss = False
+                hp = arr[1:take:TS_PACKET_SIZE].astype(np.uint16)
+                state.known.update(
+                    np.unique(((hp & 0x1F) << 8) | arr[2:take:TS_PACKET_SIZE]).tolist()
+                )
+            return PacketBlock(buf if take == n else buf[:take], offs), take
     pieces: list[bytes] = []
     offsets: list[np.ndarray] = []
     pos = 0
 
-    known: set[int] = set()
+    st = state if state is not None else SplitState()
+    known = st.known
 
     def confirmed_sync(q: int, inside_until: int) -> int:
         """The first sync byte at or after q followed by two more a packet apart (fewer when
@@ -429,7 +454,9 @@ def split_packets(
                     if buf[nxt] != SYNC_BYTE:
                         ok = False
                         break
-                elif nxt == n or not final:
+                elif not final:
+                    return -2  # cannot tell yet: wait for more data
+                elif nxt == n:
                     break
                 else:
                     ok = k > 1
@@ -441,12 +468,19 @@ def split_packets(
     while pos + TS_PACKET_SIZE <= n:
         end = pos + (n - pos) // TS_PACKET_SIZE * TS_PACKET_SIZE
         heads = arr[pos:end:TS_PACKET_SIZE] == SYNC_BYTE
+        if end < n:  # the head of the partial packet after them counts too
+            heads = np.append(heads, arr[end] == SYNC_BYTE)
         bad = np.flatnonzero(~heads)
         run = int(bad[0]) if bad.size else int(heads.size)
         if not bad.size:
-            pieces.append(buf[pos : pos + run * TS_PACKET_SIZE])
-            offsets.append(base_offset + pos + TS_PACKET_SIZE * np.arange(run, dtype=np.int64))
-            pos += run * TS_PACKET_SIZE
+            run = (end - pos) // TS_PACKET_SIZE
+            if not final and end == n:
+                run -= 1  # nothing after the last packet yet: hold it back
+            if run > 0:
+                st.in_loss = False
+                pieces.append(buf[pos : pos + run * TS_PACKET_SIZE])
+                offsets.append(base_offset + pos + TS_PACKET_SIZE * np.arange(run, dtype=np.int64))
+                pos += run * TS_PACKET_SIZE
             break
         # sync lost after `run` packets: the next confirmed sync tells whether the last of
         # them was whole (garbage came after it) or cut short (the next packet starts inside)
@@ -456,6 +490,16 @@ def split_packets(
             lp = arr[pos + 2 : pos + run * TS_PACKET_SIZE : TS_PACKET_SIZE]
             known.update((((hp & 0x1F) << 8) | lp).tolist())
         found = confirmed_sync(last + 1 if run else pos + 1, last + TS_PACKET_SIZE if run else -1)
+        if found == -2:
+            # streaming, and the end of the buffer comes before the resync can be confirmed:
+            # keep what is certain, look at the rest again with the next chunk
+            if run > 1:
+                pieces.append(buf[pos:last])
+                offsets.append(
+                    base_offset + pos + TS_PACKET_SIZE * np.arange(run - 1, dtype=np.int64)
+                )
+            pos = last if run else pos
+            break
         keep = run
         if run and found >= 0 and found < last + TS_PACKET_SIZE:
             keep = run - 1
@@ -463,19 +507,25 @@ def split_packets(
             pieces.append(buf[pos : pos + keep * TS_PACKET_SIZE])
             offsets.append(base_offset + pos + TS_PACKET_SIZE * np.arange(keep, dtype=np.int64))
         start = pos + keep * TS_PACKET_SIZE
+        if keep:
+            st.in_loss = False
         if found < 0:
             pos = n if final else max(start, n - TS_PACKET_SIZE + 1)
             if errors is not None:
-                errors.add("sync_loss", "no sync byte", offset=base_offset + start)
+                if not st.in_loss:
+                    errors.add("sync_loss", "no sync byte", offset=base_offset + start)
                 errors.add("skipped_bytes", "bytes skipped", n=pos - start)
+            st.in_loss = True
             break
         if errors is not None:
-            errors.add(
-                "sync_loss",
-                f"{found - start} bytes without TS sync skipped",
-                offset=base_offset + start,
-            )
+            if not st.in_loss:
+                errors.add(
+                    "sync_loss",
+                    f"{found - start} bytes without TS sync skipped",
+                    offset=base_offset + start,
+                )
             errors.add("skipped_bytes", "bytes skipped", n=found - start)
+        st.in_loss = False
         pos = found
     consumed = pos
     if final and pos < n:
@@ -504,13 +554,14 @@ def iter_blocks(
     chunk = chunk_packets * TS_PACKET_SIZE
     pending = b""
     base = 0
+    state = SplitState()
     while True:
         data = stream.read(chunk)
         eof = not data
         buf = pending + data if pending else data
         if not buf:
             return
-        block, used = split_packets(buf, base_offset=base, errors=errors, final=eof)
+        block, used = split_packets(buf, base_offset=base, errors=errors, final=eof, state=state)
         if block.count:
             yield block
         pending = buf[used:]

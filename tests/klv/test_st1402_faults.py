@@ -135,3 +135,22 @@ def test_garbage_only_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ValidationError) as exc:
         insert_klv(src, tmp_path / "o.ts", klv)
     assert "no video" in str(exc.value)
+
+
+def test_output_does_not_depend_on_chunking(tmp_path: Path) -> None:
+    orig = synth("h264", **SRC).read_bytes()
+    rng = random.Random(11)
+    pk = packets(orig)
+    damaged = b"".join(
+        p + (rng.randbytes(rng.randrange(1, 200)) if i % 37 == 5 else b"")
+        for i, p in enumerate(pk)
+        if i % 53 != 7
+    )
+    src = tmp_path / "d.ts"
+    src.write_bytes(damaged)
+    outs = []
+    for chunk in (3, 64, 8192):
+        out = tmp_path / f"o{chunk}.ts"
+        rep = insert_klv(src, out, klv, chunk_packets=chunk, probe_bytes=188 * 10)
+        outs.append((out.read_bytes(), rep.errors["counts"]))
+    assert outs[0] == outs[1] == outs[2]

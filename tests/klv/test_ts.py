@@ -283,3 +283,28 @@ def test_demux_never_raises_on_a_damaged_stream() -> None:
     dem = TsDemuxer(video_payload=True).feed_bytes(bytes(data))
     assert dem.errors.total > 0  # the damage was seen and counted
     assert len(dem.frames) > 0
+
+
+def test_streamed_splitting_equals_whole_buffer_splitting() -> None:
+    import io
+
+    data = synth("h264").read_bytes()
+    rng = random.Random(4)
+    pk = packets(data)
+    parts = []
+    for i, p in enumerate(pk):
+        parts.append(p if i % 17 else p[: rng.randrange(10, 180)])
+        if i % 11 == 0:
+            parts.append(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))))
+    mangled = b"".join(parts)
+    whole_errs = ErrorLog()
+    whole, _ = split_packets(mangled, errors=whole_errs)
+    for chunk in (1, 2, 3, 7, 50):
+        errs = ErrorLog()
+        got = b"".join(
+            b.data for b in iter_blocks(io.BytesIO(mangled), chunk_packets=chunk, errors=errs)
+        )
+        assert got == whole.data, chunk
+        assert errs.counts["skipped_bytes"] + errs.counts.get("truncated_bytes", 0) == len(
+            mangled
+        ) - len(got)
