@@ -199,11 +199,29 @@ class TagSpec:
     seed: SeedRef | None = None
 
     @property
+    def dli(self) -> str:
+        """The DLI field this tag comes from (seed Table B2-5.1, corrected by :data:`DLI_ERRATA`);
+        "" when the table names none."""
+        if self.tag in DLI_ERRATA:
+            return DLI_ERRATA[self.tag][0]
+        return self.seed.dli if self.seed else ""
+
+    @property
     def fixed_len(self) -> int:
         """The length every value of this tag has, or 0 when it varies."""
         if self.min_len == self.max_len and self.family not in (Family.UTF8, Family.SET):
             return self.min_len
         return 0
+
+
+#: Corrections to seed Table B2-5.1's DLI column: tag -> (corrected field, why).
+DLI_ERRATA: dict[int, tuple[str, str]] = {
+    59: (
+        "0020.11",
+        "Table B2-5.1 (seed L21739) prints 0020.08 for Platform Call Sign, but 0020.08 is #3 Owning "
+        "Country Code (seed L5984); the call sign is 0020.11 ATC Call Sign (seed L5998)",
+    ),
+}
 
 
 def _row(
@@ -1576,6 +1594,7 @@ def _reencode(pkt: Packet, timestamp: int | datetime | None, version: int) -> by
 
 
 __all__ = [
+    "DLI_ERRATA",
     "ERROR",
     "TAGS",
     "TAG_BY_KEY",

@@ -32,6 +32,9 @@ def test_table_has_every_tag_1_to_143() -> None:
     # seed Table B2-5.1 (EG 0601.1) covers 1-72, with the DLI field for tag 13
     assert TAGS[13].seed is not None and TAGS[13].seed.dli == "0101.04"
     assert TAGS[73].seed is None
+    # erratum: the table prints 0020.08 (Owning Country Code) for the call sign; it is 0020.11
+    assert TAGS[59].seed is not None and TAGS[59].seed.dli == "0020.08"
+    assert TAGS[59].dli == "0020.11" and TAGS[13].dli == "0101.04" and TAGS[21].dli == ""
     assert TAGS[5].family is Family.UMAP and TAGS[13].family is Family.SMAP
     assert TAGS[96].family is Family.IMAPB and TAGS[48].family is Family.SET
 
