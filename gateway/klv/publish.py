@@ -47,10 +47,11 @@ class UdpTarget:
     ttl: int | None = None
     packets_per_datagram: int = PACKETS_PER_DATAGRAM
     multicast: bool = False
+    interface: str | None = None  #: local address to send multicast from (``localaddr=``)
 
 
 def parse_udp_url(url: str, *, ttl: int | None = None) -> UdpTarget:
-    """``udp://HOST:PORT[?ttl=N&pkt_size=BYTES]`` (FFmpeg-style options)."""
+    """``udp://HOST:PORT[?ttl=N&pkt_size=BYTES&localaddr=IP]`` (FFmpeg-style options)."""
     u = urlparse(url)
     if u.scheme != "udp" or not u.hostname or u.port is None:
         raise ValidationError(
@@ -86,7 +87,15 @@ def parse_udp_url(url: str, *, ttl: int | None = None) -> UdpTarget:
             "cannot resolve host", field="--to", got=u.hostname, expected="an IPv4 host"
         ) from exc
     mc = ipaddress.ip_address(host).is_multicast
-    return UdpTarget(host, u.port, ttl, ppd, mc)
+    iface = q["localaddr"][0] if "localaddr" in q else None
+    if iface is not None:
+        try:
+            ipaddress.IPv4Address(iface)
+        except ValueError:
+            raise ValidationError(
+                "localaddr is not an IPv4 address", field="localaddr", got=iface
+            ) from None
+    return UdpTarget(host, u.port, ttl, ppd, mc, iface)
 
 
 def open_sender(target: UdpTarget) -> socket.socket:
@@ -96,6 +105,10 @@ def open_sender(target: UdpTarget) -> socket.socket:
             socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1 if target.ttl is None else target.ttl
         )
         s.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        if target.interface:
+            s.setsockopt(
+                socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(target.interface)
+            )
     elif target.ttl is not None:
         s.setsockopt(socket.IPPROTO_IP, socket.IP_TTL, target.ttl)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)

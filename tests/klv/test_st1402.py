@@ -298,3 +298,76 @@ def test_stanag4609_validates_our_program_maps(tmp_path: Path) -> None:
         assert pmts
         for e in pmts:
             assert st1402.validate_st1402_metadata_program(e.table) == ()
+
+
+def test_klvdata_decodes_the_inserted_packets(tmp_path: Path) -> None:
+    klvdata = pytest.importorskip("klvdata")
+    out = tmp_path / "k.ts"
+    insert_klv(synth("h264"), out, frame_packet, mode="sync")
+    units = read_klv(out).units
+    assert len(units) == 45
+    for u in units[:10]:
+        (pkt,) = list(klvdata.StreamParser(u.data))
+        md = pkt.MetadataList()
+        ours = decode_packet(u.data)
+        assert float(md[13][3]) == pytest.approx(ours[13], abs=1e-7)
+        assert float(md[14][3]) == pytest.approx(ours[14], abs=1e-7)
+        assert md[3][3] == ours[3]
+
+
+def test_fragmented_cells_for_a_huge_packet(tmp_path: Path) -> None:
+    # a 70 kB KLV does not fit one PES: first/last AU cells (sync) or two PES (async)
+    value = bytes(range(256)) * 273 + bytes(112)  # 70 000 bytes
+    big = (
+        bytes.fromhex("060e2b34020b01010e01030101000000")
+        + b"\x83"
+        + len(value).to_bytes(3, "big")
+        + value
+    )
+    assert klv_packet_length(big) == len(big) == 70_020
+    for mode in ("sync", "async"):
+        out = tmp_path / f"{mode}.ts"
+        rep = insert_klv(synth("h264", frames=30), out, cycle_packets([big]), mode=mode)
+        r = read_klv(out)
+        assert r.errors.total == 0
+        assert len(r.units) == 30 and all(u.data == big for u in r.units)
+        assert rep.klv_bytes == 30 * len(big)
+        if mode == "sync":
+            frags = [u for u in r.demuxer.pes_units if u.pid == rep.klv_pid]
+            assert (
+                len(frags) == 60 and frags[0].data[2] >> 6 == 0b10 and frags[1].data[2] >> 6 == 0b01
+            )
+
+
+def test_multi_program_input_keeps_the_other_programs(tmp_path: Path) -> None:
+    from ts_helpers import packets
+
+    from gateway.klv.ts import ElementaryStream, Program, packet_pids, packetize, pat_section
+
+    data = synth("h264").read_bytes()
+    pat = pat_section(1, 0, {1: 0x1000, 7: 0x1100})
+    other = Program(7, 0x1100, 0x300, 3, [], [ElementaryStream(0x0F, 0x300)])
+    pmt2 = other.section()
+    parts = []
+    cc0 = cc2 = 0
+    for p, pid in zip(packets(data), packet_pids(data).tolist(), strict=True):
+        if pid == 0:
+            pk, cc0 = packetize(0, b"\x00" + pat, cc0, stuff_psi=True)
+            pk2, cc2 = packetize(0x1100, b"\x00" + pmt2, cc2, stuff_psi=True)
+            parts += [pk, pk2]
+        else:
+            parts.append(p)
+    src = tmp_path / "mp.ts"
+    src.write_bytes(b"".join(parts))
+    out = tmp_path / "o.ts"
+    rep = insert_klv(src, out, frame_packet)
+    assert rep.program_number == 1 and rep.klv_packets == 45
+    dem = TsDemuxer().feed_file(str(out))
+    assert dem.pat == {1: 0x1000, 7: 0x1100}
+    assert dem.programs[7] == other
+    assert [s.kind for s in dem.programs[1].streams] == ["video", "klv"]
+    # the other program's PMT packets go through untouched (after the first, read while looking
+    # for the video program)
+    assert pid_packets(out.read_bytes(), 0x1100) == pid_packets(src.read_bytes(), 0x1100)[1:]
+    with pytest.raises(ValidationError):
+        insert_klv(src, tmp_path / "x.ts", frame_packet, program_number=7)
