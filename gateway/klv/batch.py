@@ -281,6 +281,7 @@ def encode_columns(
     )
     voids = [mapped[t][0].view(f"V{n}").reshape(-1) for (t, _o, n) in rel]
     buf = np.empty((nrows, L), dtype=np.uint8)
+    wts = _weights(L)
     # row chunks that stay in cache: template, every field, then the checksum
     step = _CHUNK
     for a in range(0, nrows, step):
@@ -289,9 +290,7 @@ def encode_columns(
         view = sub.reshape(-1).view(dtype)
         for name, vd in zip(names, voids, strict=True):
             view[name] = vd[a : a + step]
-        hi = sub[:, 0 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
-        lo = sub[:, 1 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
-        ck = (hi << 8) + lo
+        ck = np.einsum("ij,j->i", sub, wts)
         sub[:, L - 2] = (ck >> 8) & 0xFF
         sub[:, L - 1] = ck & 0xFF
     offsets = np.arange(0, (nrows + 1) * L, L, dtype=np.int64)
@@ -299,6 +298,16 @@ def encode_columns(
 
 
 _CHUNK = 4096
+
+
+def _weights(L: int) -> npt.NDArray[np.unsignedinteger[Any]]:
+    """Per-byte weights of the running sum over a row of ``L`` bytes (the last two, the
+    checksum value, excluded): 256 at even offsets, 1 at odd ones. ``einsum`` with them gives
+    every row's sum in one call, exactly (integer arithmetic)."""
+    w = np.zeros(L, dtype=np.uint32 if L < 60000 else np.uint64)
+    w[0 : L - 2 : 2] = 256
+    w[1 : L - 2 : 2] = 1
+    return w
 
 
 def encode_rows(columns: Mapping[int | str, Any], **kw: Any) -> list[bytes]:
@@ -429,13 +438,12 @@ def decode_columns(
         raws = [np.empty(m, dtype=f"V{ln}") for (_t, _o, ln) in vec]
         ok = np.zeros(m, dtype=bool)
         mm = np.zeros(m, dtype=bool)
+        wts = _weights(L)
         step = _CHUNK
         for a in range(0, m, step):
             sub = mat[a : a + step]
             mm[a : a + step] = ~(sub[:, sp] != tsp).any(axis=1)
-            hi = sub[:, 0 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
-            lo = sub[:, 1 : L - 2 : 2].sum(axis=1, dtype=np.uint32)
-            computed = ((hi << 8) + lo) & 0xFFFF
+            computed = np.einsum("ij,j->i", sub, wts) & 0xFFFF
             stored = (sub[:, L - 2].astype(np.uint32) << 8) | sub[:, L - 1]
             ok[a : a + step] = computed == stored
             view = sub.reshape(-1).view(dtype)
