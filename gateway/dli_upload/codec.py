@@ -108,6 +108,7 @@ def message_properties(ack: bool, version: int = IDD_VERSION_ED3, checksum_lengt
 
 _CACHE_LIMIT = 4096
 _SIGN24 = 0x800000
+_SIGN40 = 0x8000000000
 
 
 def _wire_parts(f: FieldDef) -> str:
@@ -117,6 +118,8 @@ def _wire_parts(f: FieldDef) -> str:
         return f"{f.size}s"
     if t == "f32":
         return "f"
+    if t == "f64":
+        return "d"
     n = f.size
     if n == 1:
         return "b" if f.signed else "B"
@@ -133,6 +136,11 @@ def _wire_parts(f: FieldDef) -> str:
 
 def _pv_parts(n: int) -> str:
     return {1: "B", 2: "H", 3: "BH", 4: "I", 5: "BI"}[n]
+
+
+_PV2 = struct.Struct(">H").unpack_from
+_PV3 = struct.Struct(">BH").unpack_from
+_PV4 = struct.Struct(">I").unpack_from
 
 
 def _cstr(b: bytes) -> str:
@@ -227,7 +235,21 @@ class MessageCodec:
 
     def decode(self, payload: bytes | bytearray | memoryview, base: int = 0) -> dict[str, Any]:
         n = self.pv_bytes
-        if len(payload) < n:
+        try:
+            if n == 1:
+                pv = payload[0]
+            elif n == 3:
+                hi, lo = _PV3(payload)
+                pv = hi << 16 | lo
+            elif n == 2:
+                pv = _PV2(payload)[0]
+            elif n == 4:
+                pv = _PV4(payload)[0]
+            else:
+                if len(payload) < n:
+                    raise IndexError
+                pv = int.from_bytes(payload[:n], "big")
+        except (IndexError, struct.error):
             raise DecodeError(
                 f"{self.defn.title}: payload of {len(payload)} bytes is shorter than its "
                 f"{n}-byte presence vector",
@@ -235,8 +257,7 @@ class MessageCodec:
                 set_id=f"#{self.defn.type}",
                 field="presence_vector",
                 rule="seed L4376-4383",
-            )
-        pv = payload[0] if n == 1 else int.from_bytes(payload[:n], "big")
+            ) from None
         entry = self._dec.get(pv)
         if entry is None:
             entry = self._compile_decoder(pv, base)
@@ -316,7 +337,7 @@ class MessageCodec:
                     lines.append(
                         f"    if not {f.raw_min} <= {r} <= {f.raw_max}: _bad({f.number}, {x})"
                     )
-                if f.bitmask is not None:
+                if f.bitmask is not None and f.raw_max is not None:
                     lines.append(f"    if {r} & {~f.bitmask & f.raw_max}: _bad({f.number}, {x})")
             n = f.size
             if n == 3:
@@ -324,6 +345,8 @@ class MessageCodec:
                     lines.append(f"    {r} &= 0xFFFFFF")
                 args += [f"{r} >> 16", f"{r} & 0xFFFF"]
             elif n == 5:
+                if f.signed:
+                    lines.append(f"    {r} &= 0xFFFFFFFFFF")
                 args += [f"{r} >> 32", f"{r} & 0xFFFFFFFF"]
             else:
                 args.append(r)
@@ -360,8 +383,9 @@ class MessageCodec:
                 names += [h, lo]
                 shift = 16 if f.size == 3 else 32
                 raw = f"({h} << {shift} | {lo})"
-                if f.size == 3 and f.signed:
-                    raw = f"(({raw} ^ {_SIGN24}) - {_SIGN24})"
+                if f.signed:
+                    sign = _SIGN24 if f.size == 3 else _SIGN40
+                    raw = f"(({raw} ^ {sign}) - {sign})"
             else:
                 names.append(a)
                 raw = a

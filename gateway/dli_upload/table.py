@@ -46,7 +46,7 @@ KINDS = ("int", "scaled", "bam", "time", "enum", "bitmap", "id", "text", "float"
 TIME_LSB = 0.001
 TIME_RAW_MAX = (1 << 40) - 1
 
-_TYPE_RE = re.compile(r"^(u[1-5]|i[1-4]|f32|c[1-9][0-9]*)$")
+_TYPE_RE = re.compile(r"^(u[1-5]|i[1-5]|f32|f64|c[1-9][0-9]*)$")
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,7 +75,7 @@ class FieldDef:
     uid: str  # unique ID PPPP.FF (legacy message number . legacy field number)
     name: str  # as printed
     key: str  # snake_case key used in value mappings
-    type: str  # u1..u5, i1..i4, f32, c<n>
+    type: str  # u1..u5, i1..i5, f32, f64 (none in B1 yet), c<n>
     kind: str  # one of KINDS
     size: int  # bytes on the wire
     signed: bool  # how the raw integer is read (False for ID patterns)
@@ -400,8 +400,8 @@ def _type_limits(t: str) -> tuple[int, int, int, bool]:
     """(size, raw min, raw max, signed) of a wire type."""
     if t.startswith("c"):
         return int(t[1:]), 0, 0, False
-    if t == "f32":
-        return 4, 0, 0, True
+    if t in ("f32", "f64"):
+        return (4 if t == "f32" else 8), 0, 0, True
     n = int(t[1:])
     if t[0] == "u":
         return n, 0, (1 << (8 * n)) - 1, False

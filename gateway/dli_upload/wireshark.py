@@ -45,7 +45,7 @@ def _protofield(m: MessageDef, f: FieldDef) -> str:
         return f"ProtoField.double({_lua_str(abbrev)}, {_lua_str(label)})"
     if f.kind in ("scaled", "bam", "time"):
         return f"ProtoField.double({_lua_str(abbrev)}, {_lua_str(label)})"
-    bits = {1: 8, 2: 16, 3: 24, 4: 32}[f.size]
+    bits = {1: 8, 2: 16, 3: 24, 4: 32, 5: 64}[f.size]
     ftype = f"{'int' if f.signed else 'uint'}{bits}"
     base = "base.HEX" if f.kind in ("bitmap", "id") and not f.signed else "base.DEC"
     vs = _valuestring(f)
@@ -63,7 +63,7 @@ def _reader(f: FieldDef) -> str:
     if f.kind == "float":
         return "r:float()"
     if f.size == 5:
-        raw = "r:uint64():tonumber()"
+        raw = "r:int64():tonumber()" if f.signed else "r:uint64():tonumber()"
     elif f.signed:
         raw = "r:int()"
     else:

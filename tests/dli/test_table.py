@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from gateway.dli_upload.table import default_table_path, load_database
-from gateway.errors import ValidationError
+from gateway.errors import EncodeError, ValidationError
 
 DB = load_database()
 SEED = Path(__file__).resolve().parents[3] / "shared" / "seeds" / "000_89ddb4f32981ddf5.txt"
@@ -223,3 +223,70 @@ def test_range_errors() -> None:
     assert m.range_errors({"latitude": 0.5, "altitude_type": 3}) == []
     errs = m.range_errors({"latitude": 2.0, "altitude_type": 7, "psi": None})
     assert sorted(str(e.field) for e in errs) == ["altitude_type", "latitude"]
+
+
+SYNTH = {
+    "format": 1,
+    "messages": [
+        {
+            "type": 60000,
+            "name": "Synthetic Wide Types",
+            "pv_bytes": 5,
+            "fields": [
+                {"f": 1, "name": "Time Stamp", "key": "time_stamp", "type": "u5", "kind": "time"},
+                {"f": 2, "name": "Big Signed", "key": "big_signed", "type": "i5", "kind": "int"},
+                {
+                    "f": 3,
+                    "name": "Big Unsigned",
+                    "key": "big_unsigned",
+                    "type": "u5",
+                    "kind": "int",
+                },
+                {"f": 4, "name": "Double", "key": "double", "type": "f64", "kind": "float"},
+                {
+                    "f": 5,
+                    "name": "Offset",
+                    "key": "offset",
+                    "type": "i5",
+                    "kind": "scaled",
+                    "lsb": 0.001,
+                    "units": "m",
+                },
+                {"f": 6, "name": "Tag", "key": "tag", "type": "c4", "kind": "text"},
+            ],
+        }
+    ],
+}
+
+
+def test_wide_types_from_a_custom_table(tmp_path: Path) -> None:
+    """Types B1 does not use yet but the table format allows: i5, f64, a 5-byte PV."""
+    from gateway.dli_upload.codec import DliMessage, decode_datagram, encode_datagram
+    from gateway.dli_upload.wireshark import generate
+
+    p = tmp_path / "synth.json"
+    p.write_text(json.dumps(SYNTH), encoding="utf-8")
+    db = load_database(p)
+    m = db.by_type(60000)
+    vals = {
+        "big_signed": -(2**39),
+        "big_unsigned": 2**40 - 1,
+        "double": math.pi,
+        "offset": -123456.789,
+        "tag": "abc",
+    }
+    payload = m.encode(vals)
+    assert len(payload) == 5 + 5 + 5 + 8 + 5 + 4
+    assert payload[:5] == (0b111110).to_bytes(5, "big")
+    assert payload[5:10] == bytes.fromhex("8000000000")
+    back = m.decode(payload)
+    assert back["big_signed"] == -(2**39) and back["big_unsigned"] == 2**40 - 1
+    assert back["double"] == math.pi
+    assert back["offset"] == pytest.approx(-123456.789)
+    assert back["tag"] == "abc"
+    with pytest.raises(EncodeError):
+        m.encode({"big_signed": 2**39})
+    data = encode_datagram([DliMessage(60000, vals)], db=db)
+    assert decode_datagram(data, db=db)[0].fields == back
+    lua = generate(db)
+    assert "ProtoField.int64" in lua and "r:int64():tonumber()" in lua
