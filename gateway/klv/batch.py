@@ -300,7 +300,7 @@ def encode_columns(
 _CHUNK = 4096
 
 
-def _weights(L: int) -> npt.NDArray[np.unsignedinteger[Any]]:
+def _weights(L: int) -> npt.NDArray[Any]:
     """Per-byte weights of the running sum over a row of ``L`` bytes (the last two, the
     checksum value, excluded): 256 at even offsets, 1 at odd ones. ``einsum`` with them gives
     every row's sum in one call, exactly (integer arithmetic)."""

@@ -1186,9 +1186,9 @@ def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
     layouts = _LAYOUTS.get(lkey)
     if layouts is not None:
         for lay in layouts:
-            t = lay.st.unpack(data)
-            if t[0::2] == lay.prefixes:
-                return _from_layout(data, start, lay, t, strict)
+            tup = lay.st.unpack(data)
+            if tup[0::2] == lay.prefixes:
+                return _from_layout(data, start, lay, tup, strict)
     problems: list[Problem] = []
     items: list[tuple[int, int, int, int]] = []
     app = items.append
