@@ -413,6 +413,7 @@ def check_stream(
     not_0601 = 0
     stamps: list[tuple[int, set[int]]] = []
     stamps_by_pid: dict[int, list[tuple[int, int]]] = {}
+    pts_base: dict[int, int] = {}
     for u in all_units:
         if u.key != UAS_LS_KEY:
             not_0601 += 1
@@ -431,7 +432,11 @@ def check_stream(
         if p.timestamp is not None:
             stamps.append((p.timestamp, set(p.tags())))
             # synchronous metadata is in decode order: check its time in presentation order
-            order_key = u.pts if (u.carriage == "sync" and u.pts is not None) else len(stamps)
+            if u.carriage == "sync" and u.pts is not None:
+                base = pts_base.setdefault(u.pid, u.pts)
+                order_key = pts_diff(u.pts, base)  # unwrapped across a PTS wrap
+            else:
+                order_key = len(stamps)
             stamps_by_pid.setdefault(u.pid, []).append((order_key, p.timestamp))
     rep.summary["st0601_packets"] = n_0601
     if not_0601:

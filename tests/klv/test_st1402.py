@@ -371,3 +371,71 @@ def test_multi_program_input_keeps_the_other_programs(tmp_path: Path) -> None:
     assert pid_packets(out.read_bytes(), 0x1100) == pid_packets(src.read_bytes(), 0x1100)[1:]
     with pytest.raises(ValidationError):
         insert_klv(src, tmp_path / "x.ts", frame_packet, program_number=7)
+
+
+def _shift_clock(data: bytes, offset: int) -> bytes:
+    """The same stream with every PTS, DTS and PCR moved by ``offset`` ticks (mod 2^33)."""
+    from gateway.klv.ts import decode_timestamp, encode_timestamp, payload_offset, read_pcr
+
+    out = bytearray(data)
+    for i in range(0, len(out) - 187, 188):
+        pkt = out[i : i + 188]
+        pcr = read_pcr(bytes(pkt))
+        if pcr is not None:
+            base = (pcr // 300 + offset) % (1 << 33)
+            ext = pcr % 300
+            out[i + 6 : i + 12] = bytes(
+                (
+                    base >> 25 & 0xFF,
+                    base >> 17 & 0xFF,
+                    base >> 9 & 0xFF,
+                    base >> 1 & 0xFF,
+                    (base & 1) << 7 | 0x7E | ext >> 8,
+                    ext & 0xFF,
+                )
+            )
+        if pkt[1] & 0x40:
+            po = payload_offset(bytes(pkt))
+            pl = pkt[po:]
+            if pl[:3] == b"\x00\x00\x01" and 0xE0 <= pl[3] <= 0xEF:
+                flags = pl[7] >> 6
+                if flags & 2:
+                    pts = decode_timestamp(bytes(pl), 9)
+                    out[i + po + 9 : i + po + 14] = encode_timestamp(
+                        pts + offset, 0b0011 if flags == 3 else 0b0010
+                    )
+                if flags == 3:
+                    dts = decode_timestamp(bytes(pl), 14)
+                    out[i + po + 14 : i + po + 19] = encode_timestamp(dts + offset, 0b0001)
+    return bytes(out)
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_pts_wrap_mid_stream(tmp_path: Path, mode: str) -> None:
+    data = synth("h264", frames=90, bframes=2).read_bytes()
+    shifted = _shift_clock(data, (1 << 33) - 40 * 3000)  # wraps around frame 40
+    src = tmp_path / "wrap.ts"
+    src.write_bytes(shifted)
+    out = tmp_path / "o.ts"
+    first: list[int] = []
+
+    def source(i: int, pts: int) -> bytes:
+        first.append(pts) if not first else None
+        return encode_packet(
+            {3: f"F{i}", 13: 50.0}, timestamp=TS0 + round(pts_diff(pts, first[0]) * 1e6 / PTS_CLOCK)
+        )
+
+    rep = insert_klv(src, out, source, mode=mode, rate=10)
+    assert rep.error_count == 0
+    assert 29 <= rep.klv_packets <= 31  # decimation keeps its pace across the wrap
+    assert 2.5 < rep.duration_s < 3.1  # measured across the wrap
+    r = read_klv(out)
+    dem = r.demuxer
+    assert min(f.pts for f in r.frames) < 3000 * 60 < max(f.pts for f in r.frames)  # it did wrap
+    frame_pts = {f.pts for f in r.frames}
+    if mode == "sync":
+        assert all(u.pts in frame_pts for u in r.units)
+    # PSI kept its 0.1 s pace across the wrap: 3 s of video
+    assert 25 <= len(dem.psi_offsets[0]) <= 40
+    chk = check_stream(out)
+    assert [f for f in chk.errors if not f.rule.startswith("ST 0902")] == []
