@@ -98,6 +98,7 @@ def decode_vmti(data: bytes | bytearray | memoryview, *, base_offset: int = 0) -
                 "truncated VMTI set", offset=base_offset, set_id="ST 0903", rule="ST 0903"
             )
         end = pos + n
+        b = b[:end]  # one standalone set (files may hold several)
     out = VmtiLocalSet(raw=b)
     while pos < end:
         t, j = decode_ber_oid(b, pos, end)

@@ -318,3 +318,24 @@ def test_generated_packets_read_by_klvdata() -> None:
         assert float(theirs[tag][3]) == pytest.approx(decode_packet(data)[tag], rel=1e-9), tag
     assert theirs[2][3] == "2008-10-24 00:13:29.913000+00:00"
     assert int.from_bytes(data[-2:], "big") == packet_checksum(data)
+
+
+def test_vmti_standalone_header_and_carriage() -> None:
+    from gateway.klv.st0903 import decode_vmti
+
+    data = _read("jmisb_0903.bin")
+    v = decode_vmti(data)  # the first of the file's concatenated sets
+    assert len(v.raw) == 130 and data[16] == 113
+    assert v.system_name == "Example Targeting System" and v.version == 4
+    assert (v.frame_number, v.frame_width, v.frame_height, v.source_sensor) == (
+        1,
+        1000,
+        600,
+        "EO Nose",
+    )
+    assert v.timestamp == int.from_bytes(data[19:27], "big")
+    # carried through ST 0601 tag 74 byte-exact (the bare set, without its key)
+    bare = v.raw[17:]
+    p = decode_packet(encode_packet({74: bare}, timestamp=1))
+    assert p.raw(74) == bare and p[74].system_name == "Example Targeting System"
+    assert p[74].to_bytes() == bare
