@@ -720,10 +720,12 @@ def decode_message(
 ) -> tuple[DliMessage, int]:
     """Decode the wrapped message at ``offset``; returns it and the offset after it.
 
-    Framing faults (truncated header, bad length, bad checksum, undefined checksum code)
-    always raise DecodeError. With ``strict=False`` an unknown message type or a payload that
-    does not decode yields a DliMessage with empty ``fields``, the ``raw`` payload and
-    ``error`` set, so that a caller can count it and go on with the next message.
+    Framing faults (truncated header, Message Length 0, over 528 or past the end, undefined
+    checksum code) always raise DecodeError: nothing after them can be trusted. In strict mode
+    (default) a bad checksum, an unknown message type or a payload that does not decode raise
+    too; with ``strict=False`` they yield a DliMessage with empty ``fields``, the ``raw``
+    payload and ``error`` set, so that a caller can count and drop it and go on with the next
+    message of the datagram.
     """
     if not isinstance(data, bytes):
         data = bytes(data)
@@ -780,11 +782,12 @@ def _decode_at(
             expected=n + cs,
             got=total - start,
         )
+    payload = data[start:end]
     if cs:
         want = int.from_bytes(data[end : end + cs], "big")
         got_sum = sum(data[offset:end]) & (0xFFFF if cs == 2 else 0xFFFFFFFF)
         if want != got_sum:
-            raise DecodeError(
+            exc = DecodeError(
                 f"message #{mtype}: bad checksum",
                 offset=end,
                 set_id=f"#{mtype}",
@@ -793,7 +796,13 @@ def _decode_at(
                 expected=f"0x{got_sum:0{2 * cs}X}",
                 got=f"0x{want:0{2 * cs}X}",
             )
-    payload = data[start:end]
+            if strict:
+                raise exc
+            msg = DliMessage(
+                mtype, {}, props >= ACK_BIT, src, dst, seq, (props >> 8) & 0x7F, cs, payload
+            )
+            msg.error = str(exc)
+            return msg, end + cs
     codec = codecs.get(mtype)
     error = None
     if codec is None:

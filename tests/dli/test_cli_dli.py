@@ -63,7 +63,13 @@ def test_decode_errors_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
     assert "bad checksum" in err and "byte" in err
     assert main(["dli", "decode", bad.hex(), "--lenient", "--json"]) == 1
     (g,) = _json(capsys)  # type: ignore[misc]
-    assert g["error"]["field"] == "checksum"
+    first, second = g["messages"]
+    assert "bad checksum" in first["error"] and first["fields"] == {}
+    assert second["type"] == 16002 and "error" not in second
+    truncated = GRAM[:-3].hex()
+    assert main(["dli", "decode", truncated, "--lenient", "--json"]) == 1
+    (g,) = _json(capsys)  # type: ignore[misc]
+    assert g["error"]["field"] == "message_length"
     assert main(["dli", "decode", "not-hex-zz"]) == 1
     assert "neither a file nor hex" in capsys.readouterr().err
 

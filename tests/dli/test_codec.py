@@ -232,3 +232,20 @@ def test_bad_wrapper_values_refused() -> None:
     private = encode_datagram(DliMessage(50001, raw=b"\x01\x02"))
     (back,) = decode_datagram(private, strict=False)
     assert back.type == 50001 and back.raw == b"\x01\x02" and back.error
+
+
+def test_lenient_bad_checksum_keeps_the_other_messages() -> None:
+    msgs = [
+        DliMessage(14000, {"status": 0}, checksum=2),
+        DliMessage(14000, {"status": 1}, checksum=2),
+        DliMessage(16002, {"time_stamp": 2.0}, checksum=4),
+    ]
+    data = bytearray(encode_datagram(msgs))
+    first_len = 16 + 2 + 2
+    data[first_len + 17] ^= 0x01  # a payload byte of the second message
+    with pytest.raises(DecodeError, match="bad checksum"):
+        decode_datagram(bytes(data))
+    a, b, c = decode_datagram(bytes(data), strict=False)
+    assert a.fields == {"status": 0} and a.error is None
+    assert b.fields == {} and b.error and "bad checksum" in b.error and b.type == 14000
+    assert c.fields == {"time_stamp": 2.0}
