@@ -49,6 +49,9 @@ GEOD = Geod(ellps="WGS84")
 
 #: Densification step of geodesic edges and legs (metres).
 DEFAULT_STEP_M = 5_000.0
+#: Farther than this from the projection centre (metres) an airspace is not checked: the
+#: azimuthal-equidistant frame degenerates towards the antipode (20,000 km).
+MAX_PROJECTED_M = 10_000_000.0
 #: Angular step of circle and arc boundaries (degrees).
 ARC_STEP_DEG = 5.0
 
@@ -295,6 +298,9 @@ def airspace_shape(
         return AirspaceShape(None, True, f"unsupported geometry {type(g).__name__}")
     if geom is None or geom.is_empty:
         return AirspaceShape(None, areal, "degenerate geometry")
+    xy = shapely.get_coordinates(geom)
+    if not np.isfinite(xy).all() or float(np.abs(xy).max()) > MAX_PROJECTED_M:
+        return AirspaceShape(None, areal, "too far from the plan for its local projection")
     if buffer_m > 0 and areal:
         geom = geom.buffer(buffer_m, quad_segs=4)
     return AirspaceShape(geom, areal)

@@ -222,3 +222,11 @@ def test_lateral_buffer_widens_shapes() -> None:
     plan = leg_plan((0, -1), (0, 1))  # passes 11.06 km south of the centre
     assert check_plan(plan, [space]) == []
     assert len(check_plan(plan, [space], buffer_m=2_000)) == 1
+
+
+def test_airspace_at_the_antipode_is_skipped_not_a_crash() -> None:
+    far = airspace(Circle(centre=GeoPoint(lat=0.0, lon=180.0), radius_m=50_000), Shape.CIRCLE)
+    near = airspace(Circle(centre=ORIGIN, radius_m=10_000), Shape.CIRCLE, name="NEAR")
+    rep = deconflict(leg_plan((0, -1), (0, 1)), [far, near])
+    assert [c.airspace_name for c in rep.conflicts] == ["NEAR"]
+    assert rep.skipped == [("A1", "too far from the plan for its local projection")]
