@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from gateway.adatp3.decode import decode
 from gateway.adatp3.encode import encode
 from gateway.adatp3.generator import format_message
+from gateway.adatp3.outbound import validate_strict
 from gateway.adatp3.parser import parse
 from gateway.errors import ParseError, ValidationError
 from gateway.model import (
@@ -252,6 +253,7 @@ def test_examples_decode_strictly_and_round_trip(name: str) -> None:
     msg = parse((EXAMPLES / name).read_text(), source=name, strict=True)
     a = decode(msg, strict=True)
     assert isinstance(a, AirspaceControlOrder) and msg.warnings == []
+    validate_strict(msg)  # the catalogue's strict rules (NATO code lists)
     b = round_trip(a)
     assert comparable(b) == comparable(a) and kept_sets(b) == kept_sets(a)
 
@@ -265,7 +267,7 @@ def test_demo_aco_values() -> None:
         ("FALCON", "ROZ", "CIRCLE", ["UAV", "RECCE"]),
         ("VIPER", "CORRTE", "CORRIDOR", ["UAV"]),
         ("ORBIT BRAVO", "ROZ", "ORBIT", ["UAV"]),
-        ("RADAR NORTH", "ROA", "RADARC", ["UAV"]),
+        ("RADAR NORTH", "ROZ", "RADARC", ["UAV"]),
         ("RANGE GATE", "ADAREA", "POLYARC", ["BDZ"]),
         ("IP KILO", "REFPT", "POINT", ["UAV"]),
         ("SAFE LANE", "CORRTE", "LINE", ["SL"]),

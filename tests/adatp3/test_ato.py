@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from gateway.adatp3.decode import decode
 from gateway.adatp3.encode import encode
 from gateway.adatp3.generator import format_message
+from gateway.adatp3.outbound import validate_strict
 from gateway.adatp3.parser import parse
 from gateway.errors import EncodeError, ParseError
 from gateway.model import (
@@ -244,6 +245,7 @@ def test_demo_ato_from_text() -> None:
     msg = parse((EXAMPLES / "demo_ato.txt").read_text(), source="demo_ato.txt", strict=True)
     a = decode(msg, strict=True)
     assert isinstance(a, AirTaskingOrder) and msg.warnings == []
+    validate_strict(msg)
     assert [m.mission_number for m in a.missions] == ["UA101", "UA102", "UA201", "UA202"]
     assert a.header.acknowledge and a.header.classification is not None
     m1, m2, m3, m4 = a.missions
