@@ -290,3 +290,41 @@ def test_wide_types_from_a_custom_table(tmp_path: Path) -> None:
     assert decode_datagram(data, db=db)[0].fields == back
     lua = generate(db)
     assert "ProtoField.int64" in lua and "r:int64():tonumber()" in lua
+
+
+_TYPE_TOKEN = re.compile(
+    r"(Unsigned|Integer|Character|Float|Unsi\S+ned)"
+    r"(?:[ ,]*(?:n bytes)?\s*\|?\s*(\d+)(?![\d.])(?!\s*(?:Pascals|Metres|Seconds|Percent|Kelvin)))?"
+)
+
+
+@pytest.mark.skipif(not SEED.is_file(), reason=f"seed {SEED} is absent")
+def test_printed_types_follow_the_seed() -> None:
+    """The printed types of each table (PV first), in order, are a subsequence of the type
+    words of the message's seed lines; where the wire type differs from the printed one a
+    decision says why."""
+    lines = SEED.read_text(encoding="utf-8", errors="replace").split("\n")
+    for m in DB:
+        assert m.seed_lines
+        a, b = m.seed_lines
+        seq = [(w[0], d) for w, d in _TYPE_TOKEN.findall("\n".join(lines[a - 1 : b]))]
+        want = [("U", str(m.pv_bytes))]
+        for f in m.fields:
+            if f.assumed:
+                continue
+            pm = re.match(r"(\w)\w*\s*(\d+)?", f.printed_type)
+            assert pm
+            want.append((pm.group(1), pm.group(2) or ""))
+            printed_size = pm.group(2)
+            if f.kind != "text" and printed_size and int(printed_size) != f.size:
+                assert f.decision, (m.type, f.key)
+            if f.printed_type.split()[0] == "Integer" and not f.signed and f.kind != "id":
+                assert f.decision, (m.type, f.key)
+        i = 0
+        for w in want:
+            while i < len(seq) and not (
+                seq[i][0] == w[0] and (seq[i][1] == w[1] or "" in (seq[i][1], w[1]))
+            ):
+                i += 1
+            assert i < len(seq), (m.type, w)
+            i += 1
