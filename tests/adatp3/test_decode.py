@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from pathlib import Path
 
 import pytest
 from _semantics_util import M
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from gateway.adatp3.decode import classification_from_text, decode, decode_acmreq, decode_header
-from gateway.errors import ParseError, ValidationError
+from gateway.adatp3.parser import parse
+from gateway.errors import GatewayError, ParseError, ValidationError
 from gateway.model import (
     AirspaceControlOrder,
     AirTask,
@@ -150,3 +154,41 @@ def test_field_errors_name_position_and_rule() -> None:
         "dtg-format",
     )
     assert str(e).startswith("bad.ato:4:9: [AMSNLOC/field 1]")
+
+
+# ----------------------------------------------------------------------------- robustness
+
+_EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+_TEXTS = [(_EXAMPLES / n).read_text() for n in ("demo_ato.txt", "demo_aco.txt", "demo_aco_chg.txt")]
+_ALPHABET = "/-:.0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ NSEWZ\n"
+
+
+@st.composite
+def _mutated(draw: st.DrawFn) -> str:
+    text = draw(st.sampled_from(_TEXTS))
+    for _ in range(draw(st.integers(1, 8))):
+        i = draw(st.integers(0, len(text) - 1))
+        op = draw(st.sampled_from(["replace", "delete", "insert", "duplicate"]))
+        c = draw(st.sampled_from(_ALPHABET))
+        if op == "replace":
+            text = text[:i] + c + text[i + 1 :]
+        elif op == "delete":
+            text = text[:i] + text[i + 1 :]
+        elif op == "insert":
+            text = text[:i] + c + text[i:]
+        else:
+            j = min(len(text), i + draw(st.integers(1, 40)))
+            text = text[:j] + text[i:j] + text[j:]
+    return text
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(text=_mutated(), strict=st.booleans())
+def test_mutated_messages_decode_or_raise_gateway_errors(text: str, strict: bool) -> None:
+    try:
+        msg = parse(text, source="mutated.txt")
+        model = decode(msg, strict=strict)
+    except GatewayError as exc:
+        assert exc.rule or exc.message
+        return
+    assert model.header.identifier
