@@ -4,6 +4,7 @@ Public names are re-exported here; implementations live in the modules beside th
 """
 
 from ._syntax import Field, Message, Set, SetKind, Warning_
+from .catalogue import Catalogue, load_catalogue
 from .decode import decode, decode_acmreq, decode_header
 from .encode import encode
 from .generator import format_message, message_key
@@ -12,5 +13,6 @@ from .parser import parse, split_messages
 
 __all__ = ["Field", "Message", "Set", "SetKind", "Warning_"]
 __all__ += ["format_message", "message_key", "parse", "split_messages"]
+__all__ += ["Catalogue", "load_catalogue"]  # validate(): gateway.adatp3.validate.validate
 __all__ += ["acmreq", "decode", "decode_acmreq", "decode_header", "encode", "misrep", "reply"]
 __all__ += ["roz_around"]

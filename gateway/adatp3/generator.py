@@ -137,12 +137,14 @@ def _wrap_tokens(tokens: list[str], width: int = MAX_LINE) -> list[str]:
             # a field longer than a line: break inside it between two non-blank characters
             rest = t
             room = width - cur_len
+            tail = 2 if t.endswith("//") else 1  # the separator stays with the last piece
             while len(rest) > room:
-                cut = room
+                most = max(min(room, len(rest) - tail - 1), 1)
+                cut = most
                 while cut > 1 and (rest[cut - 1] == " " or rest[cut] == " "):
                     cut -= 1
                 if cut <= 1:
-                    cut = room
+                    cut = most
                 piece = rest[:cut]
                 lines.append("".join(cur) + piece)
                 cur, cur_len = [], 0
@@ -159,7 +161,7 @@ def _wrap_tokens(tokens: list[str], width: int = MAX_LINE) -> list[str]:
     return lines
 
 
-def _format_linear(s: Set, fields: list[Field]) -> list[str]:
+def _format_linear(s: Set, fields: list[Field], glue_first: bool = False) -> list[str]:
     sid = s.set_id
     end = len(fields)
     while end and _is_empty(fields[end - 1]):
@@ -170,12 +172,15 @@ def _format_linear(s: Set, fields: list[Field]) -> list[str]:
     for pos in range(1, end + 1):
         tokens.append(_token(s, pos, fields[pos - 1]) + "/")
     tokens[-1] += "/"
+    if glue_first:
+        # a digit-led identifier alone on its line would read back as a columnar set
+        tokens[0:2] = [tokens[0] + tokens[1]]
     return _wrap_tokens(tokens)
 
 
 def _format_columnar(s: Set) -> list[str]:
     if not s.heading and not s.rows and s.fields:
-        return _format_linear(s, s.fields)
+        return _format_linear(s, s.fields, glue_first=True)
     heading = []
     for pos, name in enumerate(s.heading, 1):
         h = name.strip()
@@ -233,20 +238,27 @@ def _format_columnar(s: Set) -> list[str]:
     return [s.set_id, *body]
 
 
-def _wrap_text_line(line: str, width: int) -> list[str]:
+def _wrap_text_line(line: str, width: int, last: bool, lo: int = 1) -> list[str]:
     """Break one line of free text to ``width``, at the last blank that fits (the blank is
-    replaced by the line break), else after a ``/``, else hard."""
+    replaced by the line break), else after a ``/``, else hard. On the ``last`` line (the one
+    that ends in ``//``) no cut falls inside the closing marker, and no cut falls before
+    ``lo`` (the set identifier and a GENTEXT heading stay whole on the first line)."""
     out: list[str] = []
     while len(line) > width:
-        cut = line.rfind(" ", 1, width + 1)
+        hi = min(width, len(line) - 3) if last else width
+        cut = line.rfind(" ", max(lo, 1), min(width, len(line) - 2 if last else width) + 1)
         if cut > 0:
             out.append(line[:cut])
             line = line[cut + 1 :]
+            lo = 1
             continue
-        cut = line.rfind("/", 1, width)
-        cut = cut + 1 if cut > 0 else width
+        cut = line.rfind("/", max(lo - 1, 1), hi)
+        cut = cut + 1 if cut > 0 else hi
+        if cut < 1:
+            break
         out.append(line[:cut])
         line = line[cut:]
+        lo = 1
     out.append(line)
     return out
 
@@ -304,13 +316,14 @@ def _format_free_text(s: Set) -> list[str]:
                 expected=f"<= {MAX_LINE - len(prefix) - 1} characters",
                 got=len(h),
             )
+        h = h or "-"
         if not text:
             return [prefix + h + "//"]
         prefix += h + "/"
     src = (prefix + text + "//").split("\n")
     out: list[str] = []
-    for ln in src:
-        out.extend(_wrap_text_line(ln, MAX_LINE))
+    for k, ln in enumerate(src):
+        out.extend(_wrap_text_line(ln, MAX_LINE, k == len(src) - 1, len(prefix) if k == 0 else 1))
     for k, ln in enumerate(out):
         if (k and ln.startswith(HEADER_STARTS)) or (
             k < len(out) - 1 and ln.rstrip().endswith("//")
@@ -412,9 +425,9 @@ def set_key(s: Set) -> tuple[object, ...]:
         if text is None:
             text = " ".join(f.text for f in s.fields)
         if s.set_id in HEADED_FREE_TEXT_SETS:
-            heading = s.fields[0].value if s.fields else ""
+            heading = (s.fields[0].value if s.fields else "") or "-"
         return (s.set_id, s.kind.value, heading, "".join(text.split()))
-    if s.kind is SetKind.COLUMNAR and (s.heading or s.rows or not s.fields):
+    if s.kind is SetKind.COLUMNAR and (s.heading or s.rows):
         return (
             s.set_id,
             s.kind.value,

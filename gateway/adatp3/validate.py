@@ -1,0 +1,403 @@
+"""Catalogue validation of a parsed message: set order, occurrence, segments, field rules.
+
+``validate(msg, strict=...)`` checks ``msg`` against the catalogue (``gateway.adatp3.catalogue``)
+and returns the rules it breaks as :class:`~gateway.adatp3.Warning_` (also recorded on
+``msg.warnings``); ``strict=True`` raises :class:`gateway.errors.ValidationError` instead, naming
+the first problem (source, line, column, set, field position, rule) and carrying all of them in
+``err.problems``. Rule identifiers are listed in docs/adatp3_grammar.md.
+"""
+
+from __future__ import annotations
+
+from gateway.errors import ValidationError
+
+from ._syntax import Message, Set, SetKind, Warning_
+from .catalogue import (
+    DEFAULT_DIALECT,
+    Catalogue,
+    Group,
+    Item,
+    MessageDef,
+    Ref,
+    load_catalogue,
+    structure_ids,
+)
+
+R_SET_MISSING = "ADATP3-SET-MISSING"
+R_SET_ORDER = "ADATP3-SET-ORDER"
+R_SET_REPEAT = "ADATP3-SET-REPEAT"
+R_SET_UNKNOWN = "ADATP3-SET-UNKNOWN"
+R_MESSAGE_UNKNOWN = "ADATP3-MESSAGE-UNKNOWN"
+R_FIELD_MISSING = "ADATP3-FIELD-MISSING"
+R_FIELD_COUNT = "ADATP3-FIELD-COUNT"
+R_FIELD_DESCRIPTOR = "ADATP3-FIELD-DESCRIPTOR"
+R_FIELD_CODE = "ADATP3-FIELD-CODE"
+R_FIELD_LENGTH = "ADATP3-FIELD-LENGTH"
+R_FIELD_CLASS = "ADATP3-FIELD-CLASS"
+
+
+def _first_ids(item: Item) -> frozenset[str]:
+    if isinstance(item, Ref):
+        return item.ids
+    if item.opener:
+        return _first_ids(item.items[0])
+    out: set[str] = set()
+    for it in item.items:
+        out |= _first_ids(it)
+    return frozenset(out)
+
+
+class _Frame:
+    __slots__ = ("counts", "items", "k", "unordered")
+
+    def __init__(self, items: tuple[Item, ...], unordered: bool) -> None:
+        self.items = items
+        self.unordered = unordered
+        self.k = 0
+        self.counts = [0] * len(items)
+
+    def find(self, sid: str) -> int | None:
+        items = self.items
+        if self.unordered:
+            for j in range(len(items)):
+                if sid in _first_ids(items[j]):
+                    return j
+            return None
+        for j in range(self.k, len(items)):
+            it = items[j]
+            if sid in _first_ids(it) and (self.counts[j] == 0 or it.repeat):
+                return j
+        return None
+
+
+class _Checker:
+    def __init__(self, msg: Message, cat: Catalogue, dialect: str) -> None:
+        self.msg = msg
+        self.cat = cat
+        self.dialect = dialect
+        self.sets = msg.sets
+        self.n = len(msg.sets)
+        self.problems: list[Warning_] = []
+        self.stack: list[_Frame] = []
+        self.mdef: MessageDef | None = None
+        self.known: frozenset[str] = frozenset()
+
+    def add(
+        self,
+        message: str,
+        rule: str,
+        s: Set | None,
+        field: int | None = None,
+        column: int | None = None,
+        line: int | None = None,
+    ) -> None:
+        if s is not None:
+            f = s.get(field) if field else None
+            line = line or (f.line if f is not None else s.line)
+            column = column or (f.column if f is not None else s.column)
+        self.problems.append(
+            Warning_(
+                message=message,
+                rule=rule,
+                line=line,
+                column=column,
+                set_id=s.set_id if s is not None else None,
+                field=field,
+            )
+        )
+
+    # -- structure -------------------------------------------------------------------
+
+    def run_structure(self, mdef: MessageDef) -> None:
+        assert mdef.structure is not None
+        self.mdef = mdef
+        self.known = structure_ids(mdef.structure)
+        pos = self.match(_Frame(mdef.structure, False), 0, top=True)
+        assert pos >= self.n
+
+    def _ancestor_accepts(self, sid: str) -> bool:
+        for fr in self.stack:
+            j = fr.find(sid)
+            if j is not None:
+                return True
+        return False
+
+    def _missing(self, item: Item, at: Set | None) -> None:
+        what = item.label if isinstance(item, Ref) else f"{item.name} segment ({_label(item)})"
+        if at is not None:
+            self.add(f"mandatory set {what} is missing before {at.set_id}", R_SET_MISSING, at)
+        else:
+            last = self.sets[-1] if self.sets else None
+            self.add(
+                f"mandatory set {what} is missing",
+                R_SET_MISSING,
+                None,
+                line=(last.end_line + 1) if last else 1,
+                column=1,
+            )
+
+    def _stray(self, s: Set, fr: _Frame) -> None:
+        sid = s.set_id
+        for f2 in [fr, *reversed(self.stack)]:
+            for j, it in enumerate(f2.items):
+                if sid in _first_ids(it) and f2.counts[j] and not it.repeat:
+                    self.add(f"{sid} repeated where it may appear once", R_SET_REPEAT, s)
+                    return
+        if sid in self.known:
+            self.add(f"{sid} is out of order here", R_SET_ORDER, s)
+        elif not (self.mdef and self.mdef.open):
+            ident = self.mdef.identifier if self.mdef else "?"
+            self.add(f"{sid} is not a set of {ident}", R_SET_UNKNOWN, s)
+
+    def match(self, fr: _Frame, pos: int, top: bool = False) -> int:
+        sets = self.sets
+        floating = self.cat.floating
+        items = fr.items
+        while pos < self.n:
+            s = sets[pos]
+            sid = s.set_id
+            if sid in floating and fr.find(sid) is None:
+                pos += 1
+                continue
+            j = fr.find(sid)
+            if j is None:
+                if not top and self._ancestor_accepts(sid):
+                    break
+                self._stray(s, fr)
+                pos += 1
+                continue
+            it = items[j]
+            if fr.unordered:
+                if fr.counts[j] and not it.repeat and not (isinstance(it, Group) and it.opener):
+                    self.add(f"{sid} repeated where it may appear once", R_SET_REPEAT, s)
+            else:
+                for m in range(fr.k, j):
+                    if fr.counts[m] == 0 and items[m].occ == "M":
+                        self._missing(items[m], s)
+                fr.k = j if it.repeat else j + 1
+            fr.counts[j] += 1
+            if isinstance(it, Ref):
+                pos += 1
+                continue
+            self.stack.append(fr)
+            try:
+                pos = self.match_group(it, pos)
+            finally:
+                self.stack.pop()
+        at = sets[pos] if pos < self.n else None
+        if fr.unordered:
+            for m, it in enumerate(items):
+                if fr.counts[m] == 0 and it.occ == "M":
+                    self._missing(it, at)
+        else:
+            for m in range(fr.k, len(items)):
+                if fr.counts[m] == 0 and items[m].occ == "M":
+                    self._missing(items[m], at)
+        return pos
+
+    def match_group(self, g: Group, pos: int) -> int:
+        """Match one instance of ``g`` starting at ``pos`` (whose set opens it)."""
+        fr = _Frame(g.items, g.unordered)
+        if g.opener:
+            opener = g.items[0]
+            fr.counts[0] = 1
+            fr.k = 1
+            if isinstance(opener, Group):  # a segment opened by a segment: descend first
+                self.stack.append(fr)
+                try:
+                    pos = self.match_group(opener, pos)
+                finally:
+                    self.stack.pop()
+            else:
+                pos += 1
+            if g.unordered:
+                # the opener cannot come again inside this instance: a new one starts
+                fr.items = (Ref(frozenset(), "", "O", False), *g.items[1:])
+        return self.match(fr, pos)
+
+    # -- fields ----------------------------------------------------------------------
+
+    def run_fields(self) -> None:
+        sets_def = self.cat.sets
+        for s in self.sets:
+            sd = sets_def.get(s.set_id)
+            if sd is None or s.kind is not SetKind.LINEAR:
+                continue
+            fields = s.fields
+            last = len(fields)
+            while last and fields[last - 1].empty and fields[last - 1].descriptor is None:
+                last -= 1
+            for fd in sd.fields:
+                if fd.occ == "M" and (fd.pos > last or fields[fd.pos - 1].empty):
+                    self.add(
+                        f"mandatory field {fd.pos} ({fd.name}) has no data",
+                        R_FIELD_MISSING,
+                        s,
+                        field=fd.pos if fd.pos <= len(fields) else None,
+                        line=s.end_line if fd.pos > len(fields) else None,
+                    )
+            for pos in range(1, last + 1):
+                f = fields[pos - 1]
+                fd = sd.field(pos)
+                if fd is None:
+                    if sd.complete:
+                        self.add(
+                            f"{s.set_id} has {last} fields; its rule lists {len(sd.fields)}",
+                            R_FIELD_COUNT,
+                            s,
+                            field=pos,
+                        )
+                        break
+                    continue
+                if f.empty and f.descriptor is None:
+                    continue
+                if fd.descriptors:
+                    if f.descriptor not in fd.descriptors:
+                        want = "/".join(d + ":" for d in fd.descriptors)
+                        got = f"{f.descriptor}:" if f.descriptor else "no descriptor"
+                        self.add(
+                            f"field {pos} ({fd.name}) needs {want}, has {got}",
+                            R_FIELD_DESCRIPTOR,
+                            s,
+                            field=pos,
+                        )
+                        continue
+                elif f.descriptor is not None and fd.codes:
+                    self.add(
+                        f"field {pos} ({fd.name}) takes no descriptor, has {f.descriptor}:",
+                        R_FIELD_DESCRIPTOR,
+                        s,
+                        field=pos,
+                    )
+                    continue
+                v = f.value
+                if fd.codes:
+                    codes = self.cat.code_list(fd.codes, self.dialect)
+                    if v not in codes:
+                        self.add(
+                            f"field {pos} ({fd.name}): {v!r} is not a code of {fd.codes} "
+                            f"(dialect {self.dialect})",
+                            R_FIELD_CODE,
+                            s,
+                            field=pos,
+                        )
+                        continue
+                if fd.max_len is not None and len(v) > fd.max_len:
+                    self.add(
+                        f"field {pos} ({fd.name}) is {len(v)} characters, at most {fd.max_len}",
+                        R_FIELD_LENGTH,
+                        s,
+                        field=pos,
+                    )
+                if fd.cls is not None and not _in_class(v, fd.cls):
+                    self.add(
+                        f"field {pos} ({fd.name}): {v!r} is not of class {fd.cls} "
+                        f"({_CLASS_TEXT.get(fd.cls, fd.cls)})",
+                        R_FIELD_CLASS,
+                        s,
+                        field=pos,
+                    )
+
+
+_CLASS_TEXT = {
+    "N": "digits",
+    "A": "upper-case letters",
+    "AN": "upper-case letters and digits",
+    "AB": "upper-case letters and blanks",
+    "ID": "upper-case letters, digits, blanks and full stops",
+}
+
+
+def _in_class(v: str, cls: str) -> bool:
+    if not v.isascii():
+        return False
+    if cls == "N":
+        return v.isdigit()
+    if cls == "A":
+        return v.isalpha() and v.isupper()
+    if cls == "AN":
+        return v.isalnum() and v == v.upper()
+    if cls == "AB":
+        return v.replace(" ", "").isalpha() and v.isupper()
+    if cls == "ID":
+        t = v.replace(" ", "").replace(".", "")
+        return bool(t) and t.isalnum() and v == v.upper()
+    return True
+
+
+def _label(g: Group) -> str:
+    return "|".join(sorted(_first_ids(g))) or (g.name or "group")
+
+
+def check(
+    msg: Message, *, catalogue: Catalogue | None = None, dialect: str = DEFAULT_DIALECT
+) -> list[Warning_]:
+    """The catalogue problems of ``msg``, in message order (no recording, no raising)."""
+    cat = catalogue or load_catalogue()
+    if dialect not in cat.dialects:
+        raise ValidationError(
+            f"unknown dialect {dialect!r} (known: {', '.join(sorted(cat.dialects))})",
+            source=msg.source,
+            rule="ADATP3-DIALECT",
+            got=dialect,
+        )
+    ck = _Checker(msg, cat, dialect)
+    ident = msg.identifier
+    mdef = cat.message(ident)
+    if ident is not None and mdef is None:
+        s = msg.first("MSGID")
+        ck.add(
+            f"message {ident!r} is not in the catalogue (Attachment B2-2); checked as a "
+            "generic message",
+            R_MESSAGE_UNKNOWN,
+            s,
+            field=1,
+        )
+    sdef = cat.structure_for(ident)
+    if sdef is not None and sdef.structure is not None:
+        ck.run_structure(sdef)
+    ck.run_fields()
+    ck.problems.sort(key=lambda w: (w.line or 0, w.column or 0))
+    return ck.problems
+
+
+def validate(
+    msg: Message,
+    *,
+    strict: bool = False,
+    catalogue: Catalogue | None = None,
+    dialect: str = DEFAULT_DIALECT,
+) -> list[Warning_]:
+    """Check ``msg`` against the catalogue.
+
+    Lenient (``strict=False``): return the problems as warnings and record them on
+    ``msg.warnings`` (each once, however often ``validate`` runs). Strict: raise
+    :class:`ValidationError` for the first problem (its location, set, field position and rule),
+    with every problem in ``err.problems``; return ``[]`` when there is none.
+    ``dialect`` selects the code lists (``nato``, ``usmtf`` or ``any``).
+    """
+    problems = check(msg, catalogue=catalogue, dialect=dialect)
+    if strict and problems:
+        p = problems[0]
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        err = ValidationError(
+            p.message + more,
+            source=msg.source,
+            line=p.line,
+            column=p.column,
+            set_id=p.set_id,
+            field=p.field,
+            rule=p.rule,
+        )
+        err.problems = problems  # type: ignore[attr-defined]
+        raise err
+    seen = {(w.rule, w.line, w.column, w.set_id, w.field, w.message) for w in msg.warnings}
+    for w in problems:
+        key = (w.rule, w.line, w.column, w.set_id, w.field, w.message)
+        if key not in seen:
+            msg.warnings.append(w)
+            seen.add(key)
+    return problems
+
+
+__all__ = ["check", "validate"]
