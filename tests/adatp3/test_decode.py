@@ -192,3 +192,36 @@ def test_mutated_messages_decode_or_raise_gateway_errors(text: str, strict: bool
         assert exc.rule or exc.message
         return
     assert model.header.identifier
+
+
+def _corpus_texts() -> list[str]:
+    from conftest import CORPORA
+
+    names = ("esri_monterey_strike_ato.txt", "esri_monterey_strike_aco.txt")
+    return [
+        (CORPORA / "adatp3" / n).read_text() for n in names if (CORPORA / "adatp3" / n).is_file()
+    ]
+
+
+_REAL = _corpus_texts()
+
+
+@pytest.mark.skipif(not _REAL, reason="corpora/adatp3 is absent")
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), strict=st.booleans())
+def test_mutated_real_messages_decode_or_raise_gateway_errors(
+    data: st.DataObject, strict: bool
+) -> None:
+    text = data.draw(st.sampled_from(_REAL))
+    for _ in range(data.draw(st.integers(1, 6))):
+        i = data.draw(st.integers(0, len(text) - 1))
+        c = data.draw(st.sampled_from(_ALPHABET + ""))
+        text = (
+            text[:i] + c + text[i + 1 :] if data.draw(st.booleans()) else text[:i] + text[i + 1 :]
+        )
+    try:
+        model = decode(parse(text, source="mutated-real.txt"), strict=strict)
+    except GatewayError as exc:
+        assert exc.rule or exc.message
+        return
+    assert model.header.identifier
