@@ -328,3 +328,16 @@ def test_printed_types_follow_the_seed() -> None:
                 i += 1
             assert i < len(seq), (m.type, w)
             i += 1
+
+
+@pytest.mark.skipif(not SEED.is_file(), reason=f"seed {SEED} is absent")
+def test_lsbs_are_printed_at_their_rows() -> None:
+    lines = SEED.read_text(encoding="utf-8", errors="replace").split("\n")
+    n = 0
+    for m in DB:
+        for f in m.fields:
+            if f.kind == "scaled" and f.seed_line:
+                window = " ".join(lines[f.seed_line - 2 : f.seed_line + 8])
+                assert f"{f.lsb:g}" in window, (m.type, f.key, f.lsb)
+                n += 1
+    assert n >= 40
