@@ -50,12 +50,21 @@ def default_db_url() -> str:
 
 @event.listens_for(Engine, "connect")
 def _sqlite_pragmas(dbapi_connection, connection_record):  # type: ignore[no-untyped-def]
-    """Foreign keys on and WAL journal for SQLite connections; no effect elsewhere."""
+    """Foreign keys on and WAL journal for SQLite connections; no effect elsewhere.
+
+    WAL lets readers work while an ingest writes; with ``synchronous=NORMAL`` a commit does
+    not wait for an fsync (the database stays consistent; a power cut may lose the last
+    commits, never corrupt the file)."""
     module = type(dbapi_connection).__module__
     if module.startswith("sqlite3"):
         cur = dbapi_connection.cursor()
         cur.execute("PRAGMA foreign_keys=ON")
         cur.execute("PRAGMA busy_timeout=30000")
+        cur.execute("PRAGMA journal_mode")
+        row = cur.fetchone()
+        if row and str(row[0]).lower() in ("delete", "truncate", "persist"):
+            cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA synchronous=NORMAL")
         cur.close()
 
 
