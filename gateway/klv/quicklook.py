@@ -70,7 +70,17 @@ def _text(img: np.ndarray, lines: list[str], x: int, y: int, scale: float = 0.4)
 
     for k, line in enumerate(lines):
         yy = y + int(k * 16 * scale / 0.4)
-        cv2.putText(img, line, (x, yy), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
+        for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):  # a dark outline, same glyph advance
+            cv2.putText(
+                img,
+                line,
+                (x + dx, yy + dy),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                scale,
+                (0, 0, 0),
+                1,
+                cv2.LINE_AA,
+            )
         cv2.putText(
             img, line, (x, yy), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA
         )
@@ -156,11 +166,14 @@ def quicklook(
         lon0, lon1 = pts_all[:, 1].min(), pts_all[:, 1].max()
         coslat = max(math.cos(math.radians((lat0 + lat1) / 2)), 1e-6)
         span = max((lon1 - lon0) * coslat, lat1 - lat0, 1e-9)
-        m = 24
-        scale = min(TRACK_W - 2 * m, H - 2 * m - 40) / span
+        m, top = 24, 60
+        avail_w, avail_h = TRACK_W - 2 * m, H - top - m
+        scale = min(avail_w, avail_h) / span
+        ox = m + (avail_w - (lon1 - lon0) * coslat * scale) / 2
+        oy = top + (avail_h - (lat1 - lat0) * scale) / 2
 
         def xy(lat: float, lon: float) -> tuple[int, int]:
-            return (int(m + (lon - lon0) * coslat * scale), int(H - m - (lat - lat0) * scale))
+            return (int(ox + (lon - lon0) * coslat * scale), int(oy + (lat1 - lat) * scale))
 
         for arr, color in ((sen, (200, 80, 0)), (fc, (0, 0, 220))):
             if arr.shape[0] > 1:
@@ -181,9 +194,7 @@ def quicklook(
                     1,
                     cv2.LINE_AA,
                 )
-        _text(
-            panel, [f"lat {lat0:.4f}..{lat1:.4f}", f"lon {lon0:.4f}..{lon1:.4f}"], 6, H - 26, 0.35
-        )
+        _text(panel, [f"lat {lat0:.4f}..{lat1:.4f}", f"lon {lon0:.4f}..{lon1:.4f}"], 6, 32, 0.35)
     else:
         cv2.putText(
             panel,
