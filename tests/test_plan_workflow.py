@@ -268,3 +268,17 @@ def test_hostile_crd_is_refused_and_nothing_stored(
     assert rc == 1 and "hostile.xml" in err
     rc, out, _ = run(db, "plan", "list", "--json", capsys=capsys)
     assert rc == 0 and json.loads(out) == []
+
+
+def test_places_file(db: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _ingest(db)
+    places = tmp_path / "places.csv"
+    places.write_text("# ICAO, lat, lon\nKINS, 36.5872, -115.6733\n")
+    rc, out, _ = run(
+        db, "plan", "from-mission", "UA101", "--places", str(places), "--json", capsys=capsys
+    )
+    assert rc == 0
+    assert not any("KINS" in n for n in json.loads(out)["notes"])
+    places.write_text("KINS, north, -115.6\n")
+    rc, _, err = run(db, "plan", "from-mission", "UA101", "--places", str(places), capsys=capsys)
+    assert rc == 1 and "places.csv:1" in err

@@ -92,6 +92,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="NAME=LAT,LON",
         help="position of a DEPLOC/ARRLOC place (repeatable), e.g. ETAR=49.4369,7.6003",
     )
+    fm.add_argument(
+        "--places",
+        metavar="FILE",
+        help="positions of places: CSV lines NAME,LAT,LON (or a JSON object NAME: [LAT, LON])",
+    )
     _user(fm)
     add_json_flag(fm)
     fm.set_defaults(func=run_from_mission)
@@ -203,13 +208,58 @@ def _parse_place(text: str) -> tuple[str, Any]:
         ) from None
 
 
+def _read_places(path: str) -> dict[str, Any]:
+    """NAME,LAT,LON lines (``#`` comments) or a JSON object NAME -> [LAT, LON]."""
+    import json
+    from pathlib import Path
+
+    from gateway.model import GeoPoint
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValidationError(f"cannot read places file: {exc}", source=path) from None
+    out: dict[str, Any] = {}
+    if text.lstrip().startswith("{"):
+        try:
+            data = json.loads(text)
+            for name, (lat, lon) in data.items():
+                out[str(name).upper()] = GeoPoint(lat=float(lat), lon=float(lon))
+        except (ValueError, TypeError) as exc:
+            raise ValidationError(
+                f"bad places JSON: {exc}", source=path, rule="object NAME: [LAT, LON]"
+            ) from None
+        return out
+    for ln, line in enumerate(text.splitlines(), start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = [x.strip() for x in line.split(",")]
+        try:
+            if len(parts) != 3:
+                raise ValueError(f"{len(parts)} fields")
+            out[parts[0].upper()] = GeoPoint(lat=float(parts[1]), lon=float(parts[2]))
+        except ValueError as exc:
+            raise ValidationError(
+                f"bad places line: {exc}",
+                source=path,
+                line=ln,
+                rule="NAME,LAT,LON in decimal degrees",
+                got=line,
+            ) from None
+    return out
+
+
 def run_from_mission(args: argparse.Namespace) -> int:
     from gateway.app import plans
     from gateway.model import FT, KT
     from gateway.model.time import utc
     from gateway.planning.from_tasking import PlanningDefaults
 
-    d = PlanningDefaults(places=dict(_parse_place(p) for p in args.place))
+    places = _read_places(args.places) if args.places else {}
+    places.update(_parse_place(p) for p in args.place)
+    d = PlanningDefaults(places=places)
     if args.speed_kt is not None:
         d.speed_mps = args.speed_kt * KT
     if args.altitude_ft is not None:

@@ -248,6 +248,12 @@ def build_kml(
             f"altitude {c.lower_m:.0f} - {c.upper_m:.0f} m"
             + ("\n" + "; ".join(c.notes) if c.notes else ""),
         )
+        if c.time_start is not None or c.time_end is not None:
+            span = _sub(pm, "TimeSpan")
+            if c.time_start is not None:
+                _sub(span, "begin", _iso(c.time_start))
+            if c.time_end is not None:
+                _sub(span, "end", _iso(c.time_end))
         _sub(pm, "styleUrl", f"#conflict-{c.severity}")
         z = (c.lower_m + c.upper_m) / 2.0
         geom = scene.lonlat(sc.shape)

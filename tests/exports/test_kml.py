@@ -76,3 +76,11 @@ def test_conflicts_folder(root) -> None:  # type: ignore[no-untyped-def]
     styles = [p.find("k:styleUrl", NS).text for p in pms]
     assert styles == [f"#conflict-{c.severity}" for c in conflicts]
     assert "#conflict-blocking" in styles and "#conflict-admitted" in styles
+
+
+def test_conflicts_carry_their_time_span(root) -> None:  # type: ignore[no-untyped-def]
+    _, _, conflicts = scene()
+    spans = root.findall(".//k:Folder/k:Placemark/k:TimeSpan", NS)
+    assert len(spans) == len(conflicts)
+    first = conflicts[0]
+    assert spans[0].find("k:begin", NS).text == first.time_start.isoformat().replace("+00:00", "Z")
