@@ -194,7 +194,17 @@ def quicklook(
                     1,
                     cv2.LINE_AA,
                 )
-        _text(panel, [f"lat {lat0:.4f}..{lat1:.4f}", f"lon {lon0:.4f}..{lon1:.4f}"], 6, 32, 0.35)
+        for k, line in enumerate([f"lat {lat0:.4f}..{lat1:.4f}", f"lon {lon0:.4f}..{lon1:.4f}"]):
+            cv2.putText(
+                panel,
+                line,
+                (6, 32 + 14 * k),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.35,
+                (60, 60, 60),
+                1,
+                cv2.LINE_AA,
+            )
     else:
         cv2.putText(
             panel,
