@@ -122,20 +122,13 @@ def run_validate(args: argparse.Namespace) -> int:
 
 
 def run_convert(args: argparse.Namespace) -> int:
-    from gateway.crd import dump_string, load_file
-    from gateway.crd.interop import load_qgc_plan, load_waypoints
+    from gateway.crd import dump_string
+    from gateway.crd.interop import load_path
 
     src: Path = args.input
-    suffix = src.suffix.lower()
-    warnings: list[str] = []
-    if suffix == ".plan":
-        plan, warnings = load_qgc_plan(src.read_bytes(), source=str(src), plan_id=args.plan_id)
-    elif suffix in (".waypoints", ".txt", ".wpl"):
-        plan, warnings = load_waypoints(src.read_bytes(), source=str(src), plan_id=args.plan_id)
-    else:
-        plan = load_file(src, flatten_transitions=args.flatten_transitions)
-        if args.plan_id:
-            plan.plan_id = args.plan_id
+    plan, warnings = load_path(
+        src, plan_id=args.plan_id, flatten_transitions=args.flatten_transitions
+    )
     text = dump_string(plan, validate=not args.no_validate)
     args.output.write_text(text, encoding="utf-8")
     summary = _summary(plan) | {"input": str(src), "output": str(args.output), "warnings": warnings}

@@ -363,16 +363,29 @@ def load_waypoints(
     return b.build(items, None), b.warnings
 
 
-def load_path(path: str | Path) -> tuple[MissionPlan, list[str]]:
-    """Import by file suffix: ``.plan`` (QGroundControl) or ``.waypoints``/``.txt`` (WPL)."""
+def load_path(
+    path: str | Path, *, plan_id: str | None = None, flatten_transitions: bool = False
+) -> tuple[MissionPlan, list[str]]:
+    """Import any plan file by suffix: ``.plan`` (QGroundControl), ``.waypoints``/``.txt``
+    (WPL 110) or ``.crd``/``.xml`` (CRD). ``plan_id`` overrides the imported id."""
     p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix in (".crd", ".xml"):
+        from .reader import load_file
+
+        plan = load_file(p, flatten_transitions=flatten_transitions)
+        if plan_id:
+            plan.plan_id = plan_id
+        return plan, []
+    if p.stat().st_size > MAX_BYTES:
+        raise LimitError("plan file over the size limit", source=str(p), rule="max-bytes")
     data = p.read_bytes()
-    if p.suffix.lower() == ".plan":
-        return load_qgc_plan(data, source=str(p))
-    if p.suffix.lower() in (".waypoints", ".txt", ".wpl"):
-        return load_waypoints(data, source=str(p))
+    if suffix == ".plan":
+        return load_qgc_plan(data, source=str(p), plan_id=plan_id)
+    if suffix in (".waypoints", ".txt", ".wpl"):
+        return load_waypoints(data, source=str(p), plan_id=plan_id)
     raise ValidationError(
-        "unknown plan file type (expected .plan, .waypoints or .txt)",
+        "unknown plan file type (expected .crd, .xml, .plan, .waypoints or .txt)",
         source=str(p),
         rule="file-type",
         got=p.suffix,

@@ -142,6 +142,10 @@ def intent_properties(el: etree._Element) -> dict[str, Any]:
     return d
 
 
+_STATE_EXT_ORDER = {k.EXT_INTENT: 0, k.EXT_TRANSITION: 1, k.EXT: 2}
+_MISSION_EXT_ORDER = {k.EXT_INTENT: 0, k.EXT_VEHICLE: 1, k.EXT: 2}
+
+
 class _Reader:
     def __init__(self, source: str | None, flatten: bool) -> None:
         self.source = source
@@ -180,6 +184,12 @@ class _Reader:
     def opt_float(self, el: etree._Element, name: str) -> float | None:
         v = el.get(name)
         return None if v is None else self.float_(v, el, name)
+
+    def opt_nonneg(self, el: etree._Element, name: str) -> float | None:
+        v = self.opt_float(el, name)
+        if v is not None and v < 0:
+            raise self.err("must not be negative", el, name, rule="range", expected=">= 0", got=v)
+        return v
 
     def int_(
         self, text: str | None, el: etree._Element, field: str, lo: int = 0, hi: int | None = None
@@ -280,6 +290,8 @@ class _Reader:
                 plan.extensions.append((k.EXT, _tostring(c)))
         if plan.tasking is None and actm is not None:
             plan.tasking = self.actm(actm)
+        if len(plan.extensions) > 1:  # canonical order: VEHICLE/INTENT, VEHICLE, end of MISSION
+            plan.extensions.sort(key=lambda e: _MISSION_EXT_ORDER.get(e[0], 3))
         return plan
 
     def classification(self, c: etree._Element) -> Classification:
@@ -376,6 +388,8 @@ class _Reader:
                 if factor is None:
                     raise self.err("unknown speed units", c, "UNITS", rule="enumeration", got=units)
                 v = self.float_(c.text, c, "SPEED")
+                if v < 0:
+                    raise self.err("speed must not be negative", c, "SPEED", rule="range", got=v)
                 wp_kw["speed_mps"] = v * factor if factor != 1.0 else v
             elif tag == k.ARRIVAL_TIME:
                 wp_kw["arrival_time"] = self.dt(c.text, c, "ARRIVAL_TIME")
@@ -438,6 +452,8 @@ class _Reader:
         )
         if intent_el is not None:
             self.waypoint_intents(intent_el, wp, pa_ids)
+        if len(wp.extensions) > 1:  # canonical order: INTENT, TRANSITION, end of STATE
+            wp.extensions.sort(key=lambda e: _STATE_EXT_ORDER.get(e[0], 3))
         out.append(wp)
         if nested:
             # Flattened: the vehicle flies the nested states, then goes where the transition
@@ -452,13 +468,13 @@ class _Reader:
         d = c.get("DIRECTION")
         return Loiter(
             type=self.enum_(LoiterType, self.req(c, "TYPE"), c, "TYPE"),
-            radius_m=self.opt_float(c, "RADIUS"),
-            length_m=self.opt_float(c, "LENGTH"),
+            radius_m=self.opt_nonneg(c, "RADIUS"),
+            length_m=self.opt_nonneg(c, "LENGTH"),
             bearing_deg=self.opt_float(c, "BEARING"),
             direction=self.enum_(LoiterDirection, d, c, "DIRECTION")
             if d is not None
             else LoiterDirection.VEHICLE_DEPENDENT,
-            duration_s=self.opt_float(c, "DURATION"),
+            duration_s=self.opt_nonneg(c, "DURATION"),
             loops=self.opt_int(c, "LOOPS", 0, 65535),
             crd_type=c.get("CRD_TYPE"),
         )

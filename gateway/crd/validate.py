@@ -99,6 +99,11 @@ def _convert(err: Any, source: str | None, schema: Any = None) -> ValidationErro
     where = _schema_location(decl) if decl is not None else None
     if where is None:
         where = _schema_location(getattr(err, "validator", None))
+    if where is not None and decl is not None and getattr(decl, "name", None):
+        local = str(decl.name).rsplit("}", 1)[-1]
+        tname = getattr(getattr(decl, "type", None), "name", None)
+        tlocal = str(tname).rsplit("}", 1)[-1] if tname else "anonymous type"
+        where += f" element {local} ({tlocal})"
     return ValidationError(
         reason,
         source=source,

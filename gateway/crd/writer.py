@@ -50,7 +50,10 @@ _ID_KINDS = ("COLLECTION_INTENT", "COMMS_INTENT", "DISSEMINATION_INTENT")
 
 def dump_element(plan: MissionPlan) -> etree._Element:
     """The plan as an lxml ``CRD`` element (not yet indented)."""
-    return _Writer(plan).build()
+    try:
+        return _Writer(plan).build()
+    except (ValueError, TypeError) as exc:  # lxml: text not XML-compatible, bad names ...
+        raise EncodeError(f"plan cannot be written as XML: {exc}", rule="xml-chars") from None
 
 
 def dump_string(plan: MissionPlan, *, validate: bool = False) -> str:

@@ -122,7 +122,30 @@ emergency = st.builds(
     st.just("E1"),
     st.just("R1"),
 )
-intents = st.one_of(iff, comms)
+# Custom intents that map onto no model action, so they stay generic at a waypoint.
+spiral = st.integers(0, 2**31 - 1).map(
+    lambda n: Intent(
+        kind="COLLECTION_INTENT",
+        properties={
+            "ID": str(n),
+            "PATTERN": {
+                "PATTERN_TYPE": "SPIRAL",
+                "TRACK_SPACING": {"@UNITS": "feet", "#text": "500"},
+            },
+        },
+    )
+)
+lights_mode_only = st.sampled_from(["ON", "OFF"]).map(
+    lambda m: Intent(kind="LIGHTS_INTENT", properties={"@mode": m})
+)
+dissemination = st.integers(0, 2**31 - 1).map(
+    lambda n: Intent(
+        kind="DISSEMINATION_INTENT",
+        properties={"ID": str(n), "OUTPUT_DESTINATION": {"@ITEM_ID": "R1", "#text": "RECORDER"}},
+    )
+)
+intents = st.one_of(iff, comms, spiral, lights_mode_only, dissemination)
+OTHER = "urn:example:other"
 
 
 @st.composite
@@ -153,6 +176,7 @@ def waypoints(draw: st.DrawFn, number: int) -> Waypoint:
                     [
                         ("crd", '<x:note xmlns:x="urn:example:other">kept</x:note>'),
                         ("crd/transition", '<x:hint xmlns:x="urn:example:other" k="1"/>'),
+                        ("crd/intent", '<x:why xmlns:x="urn:example:other"><x:a>1</x:a></x:why>'),
                     ]
                 ),
                 max_size=2,
@@ -238,6 +262,9 @@ def plans(draw: st.DrawFn, max_waypoints: int = 6) -> MissionPlan:
                 route_id=f"R{i}",
                 type=draw(st.sampled_from(RouteType)),
                 waypoints=[draw(waypoints(next(numbers))) for _ in range(count)],
+                extensions=draw(
+                    st.lists(st.just(("crd", f'<y:leg xmlns:y="{OTHER}" n="{i}"/>')), max_size=1)
+                ),
             )
         )
     return MissionPlan(
@@ -252,4 +279,20 @@ def plans(draw: st.DrawFn, max_waypoints: int = 6) -> MissionPlan:
         tasking=draw(st.none() | taskings),
         classification=draw(st.none() | classifications),
         created=draw(st.none() | times),
+        extensions=draw(
+            st.lists(
+                st.sampled_from(
+                    [
+                        ("crd/intent", f'<z:i xmlns:z="{OTHER}"/>'),
+                        ("crd/vehicle", f'<z:v xmlns:z="{OTHER}">fuel 80%</z:v>'),
+                        ("crd", f'<z:m xmlns:z="{OTHER}" a="b"><z:c/></z:m>'),
+                    ]
+                ),
+                max_size=3,
+                unique=True,
+            ).map(lambda xs: sorted(xs, key=lambda e: _PLAN_EXT_ORDER.index(e[0])))
+        ),
     )
+
+
+_PLAN_EXT_ORDER = ("crd/intent", "crd/vehicle", "crd")

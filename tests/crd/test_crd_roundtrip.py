@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from crd_strategies import plans
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from lxml import etree
 
 from gateway.crd import NS, actm_problems, dump_string, load_string
@@ -166,6 +167,8 @@ def test_import_export_import_from_foreign_custom_tags() -> None:
     xml = f"""<?xml version="1.0"?>
 <crd:CRD xmlns:crd="{NS}" VERSION="1" xmlns:o="urn:other">
  <crd:MISSION ID="X">
+  <o:early/>
+  <crd:VEHICLE><o:fuel>80</o:fuel></crd:VEHICLE>
   <crd:ROUTE ID="r" TYPE="CONTINGENCY_A"><crd:PATH>
    <crd:STATE NUMBER="7">
     <crd:ROUTE_POINT LAT="10" LON="20"/>
@@ -181,6 +184,7 @@ def test_import_export_import_from_foreign_custom_tags() -> None:
       <IFF_INTENT><MODE3_CODE>7000</MODE3_CODE></IFF_INTENT>
     </UAV></crd:INTENT>
     <o:extra a="1"><o:deep>text</o:deep></o:extra>
+    <crd:TRANSITION TURN="FLYOVER"><o:inside/></crd:TRANSITION>
    </crd:STATE>
   </crd:PATH></crd:ROUTE>
   <o:missionNote>keep me</o:missionNote>
@@ -314,3 +318,35 @@ def test_bench_plan_round_trips_small(capsys: pytest.CaptureFixture[str]) -> Non
     spec.loader.exec_module(mod)
     assert mod.main(["--waypoints", "60", "--repeat", "1", "--json"]) == 0
     assert '"round_trip_identical": true' in capsys.readouterr().out
+
+
+@settings(max_examples=100, deadline=None)
+@given(plans(max_waypoints=4), st.data())
+def test_random_attribute_values_load_or_raise_project_errors(
+    plan: MissionPlan, data: st.DataObject
+) -> None:
+    """Well-formed documents with hostile attribute values: a model or a GatewayError."""
+    root = parse(dump_string(plan))
+    elements = [e for e in root.iter() if e.attrib]
+    el = data.draw(st.sampled_from(elements))
+    name = data.draw(st.sampled_from(sorted(el.attrib)))
+    el.set(
+        name,
+        data.draw(
+            st.text(
+                alphabet=st.characters(codec="utf-8", exclude_categories=("Cs", "Cc")), max_size=12
+            )
+        ),
+    )
+    xml = etree.tostring(root, encoding="unicode")
+    try:
+        again = load_string(xml)
+    except GatewayError as exc:
+        assert exc.message and exc.line is not None
+    else:
+        assert isinstance(again, MissionPlan)
+        try:
+            text = dump_string(again)
+        except GatewayError:
+            return
+        assert load_string(text) == again
