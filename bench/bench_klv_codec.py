@@ -58,16 +58,6 @@ VALUES: dict[int, Any] = {
 }
 
 
-def _rate(fn: Callable[[], object], n: int, repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        best = min(best, time.perf_counter() - t0)
-    return n / best
-
-
 def _batch_columns(rows: int) -> dict[int, Any]:
     rng = np.random.default_rng(1)
     return {
@@ -107,20 +97,21 @@ def run(n: int, rows: int, repeat: int) -> dict[str, Any]:
         "rows": rows,
     }
     ours_vals = decode_packet(pkt).values
-    # warm the generated fast paths exactly as a stream would
-    for _ in range(3):
+    for _ in range(3):  # warm the generated fast paths exactly as a stream would
         decode_packet(pkt)
-    res["ours_encode"] = _rate(lambda: encode_packet(VALUES), n, repeat)
-    res["ours_decode_all_values"] = _rate(lambda: decode_packet(pkt).values, n, repeat)
-    res["ours_decode_lazy"] = _rate(lambda: decode_packet(pkt), n, repeat)
+    cases: dict[str, tuple[Callable[[], object], int]] = {
+        "ours_encode": (lambda: encode_packet(VALUES), n),
+        "ours_decode_all_values": (lambda: decode_packet(pkt).values, n),
+        "ours_decode_lazy": (lambda: decode_packet(pkt), n),
+    }
     try:
         from tstrans import klv as tk
 
         rec = tk.decode_uas_datalink(pkt)
         assert abs(rec.sensor_lat_deg - ours_vals[13]) < 1e-9
-        res["tstrans_encode"] = _rate(lambda: tk.encode_uas_datalink(rec), n, repeat)
-        res["tstrans_decode"] = _rate(lambda: tk.decode_uas_datalink(pkt), n, repeat)
         assert decode_packet(tk.encode_uas_datalink(rec))[13] == ours_vals[13]
+        cases["tstrans_encode"] = (lambda: tk.encode_uas_datalink(rec), n)
+        cases["tstrans_decode"] = (lambda: tk.decode_uas_datalink(pkt), n)
     except ImportError:
         res["tstrans"] = "not installed"
     try:
@@ -128,15 +119,26 @@ def run(n: int, rows: int, repeat: int) -> dict[str, Any]:
             warnings.simplefilter("ignore")
             from stanag4609.st0601 import decode_uas_local_set, encode_uas_local_set
 
-            sv = dict(VALUES)
-            m = max(200, n // 20)
-            dec = decode_uas_local_set(pkt)
-            assert dec is not None
-            res["stanag4609_encode"] = _rate(lambda: encode_uas_local_set(sv), m, repeat)
-            res["stanag4609_decode"] = _rate(lambda: decode_uas_local_set(pkt), m, repeat)
-            assert decode_packet(encode_uas_local_set(sv))[13] == ours_vals[13]
+        sv = dict(VALUES)
+        assert decode_uas_local_set(pkt) is not None
+        assert decode_packet(encode_uas_local_set(sv))[13] == ours_vals[13]
+        m = max(200, n // 20)
+        cases["stanag4609_encode"] = (lambda: encode_uas_local_set(sv), m)
+        cases["stanag4609_decode"] = (lambda: decode_uas_local_set(pkt), m)
     except ImportError:
         res["stanag4609"] = "not installed"
+    # interleaved: every repeat runs every case once, so load changes hit all of them alike
+    best = dict.fromkeys(cases, float("inf"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for _ in range(repeat):
+            for name, (fn, count) in cases.items():
+                t0 = time.perf_counter()
+                for _ in range(count):
+                    fn()
+                best[name] = min(best[name], (time.perf_counter() - t0) / count)
+    for name, per in best.items():
+        res[name] = 1.0 / per
     cols = _batch_columns(rows)
     best_e = best_d = float("inf")
     batch = None
@@ -164,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="bench.bench_klv_codec", description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20000, help="packets per single-packet run")
     ap.add_argument("--rows", type=int, default=1_000_000, help="rows for the batch path")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     res = run(a.n, a.rows, a.repeat)

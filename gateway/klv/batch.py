@@ -399,9 +399,17 @@ def decode_columns(
     uniform = bool(np.all(lens == L) and np.all(offs[:-1] == offs[0] + L * np.arange(n)))
     items = first._items
     spans = [(0, items[0][1])] + [(toff, voff) for _t, toff, voff, _n in items]
-    tmpl = np.frombuffer(first.data, dtype=np.uint8)
-    sp = np.concatenate([np.arange(s0, s1) for s0, s1 in spans])
-    tsp = tmpl[sp]
+    # the structure bytes (key, BER length, every tag and length) as void fields, compared
+    # with the first packet's in one memcmp per field and chunk
+    sdtype = np.dtype(
+        {
+            "names": [f"s{j}" for j in range(len(spans))],
+            "formats": [f"V{s1 - s0}" for s0, s1 in spans],
+            "offsets": [s0 for s0, _s1 in spans],
+            "itemsize": L,
+        }
+    )
+    svals = [np.frombuffer(first.data[s0:s1], dtype=f"V{s1 - s0}")[0] for s0, s1 in spans]
     match = np.zeros(n, dtype=bool)  # rows decoded by the vectorised path
     values: dict[int, npt.NDArray[Any]] = {}
     ck_ok = np.ones(n, dtype=bool)
@@ -425,24 +433,33 @@ def decode_columns(
             and f[2] in (1, 2, 4, 8)
             and (spec.fixed_len == f[2] or spec.family is Family.IMAPB)
         ]
-        names = [f"f{i}" for i in range(len(vec))]
+        rest_f = [f for f in fields if f not in vec and f[2] > 0]
+        allf = vec + rest_f
+        names = [f"f{i}" for i in range(len(allf))]
         dtype = np.dtype(
             {
                 "names": names,
-                "formats": [f"V{ln}" for (_t, _o, ln) in vec],
-                "offsets": [o for (_t, o, _ln) in vec],
+                "formats": [f"V{ln}" for (_t, _o, ln) in allf],
+                "offsets": [o for (_t, o, _ln) in allf],
                 "itemsize": L,
             }
         )
         m = len(cand)
-        raws = [np.empty(m, dtype=f"V{ln}") for (_t, _o, ln) in vec]
+        raws = [np.empty(m, dtype=f"V{ln}") for (_t, _o, ln) in allf]
+        others = {
+            t: r for (t, _o, _ln), r in zip(allf, raws, strict=True) if (t, _o, _ln) in rest_f
+        }
         ok = np.zeros(m, dtype=bool)
         mm = np.zeros(m, dtype=bool)
         wts = _weights(L)
         step = _CHUNK
         for a in range(0, m, step):
             sub = mat[a : a + step]
-            mm[a : a + step] = ~(sub[:, sp] != tsp).any(axis=1)
+            sview = sub.reshape(-1).view(sdtype)
+            ok_rows = sview["s0"] == svals[0]
+            for j in range(1, len(spans)):
+                ok_rows &= sview[f"s{j}"] == svals[j]
+            mm[a : a + step] = ok_rows
             computed = np.einsum("ij,j->i", sub, wts) & 0xFFFF
             stored = (sub[:, L - 2].astype(np.uint32) << 8) | sub[:, L - 1]
             ok[a : a + step] = computed == stored
@@ -453,18 +470,25 @@ def decode_columns(
         everything = bool(uniform and mm.all())
         if mm.any():
             where = cand[mm]
-            for (t, _o, ln), r in zip(vec, raws, strict=True):
+            for (t, _o, ln), r in zip(vec, raws[: len(vec)], strict=True):
                 spec = TAGS[t]
                 signed = spec.family in (Family.SMAP, Family.INT)
                 col = _physical(t, r.view(f">{'i' if signed else 'u'}{ln}"))
                 values[t] = col if everything else _scatter(col[mm], where, n)
-            for t, voff, ln in fields:
+            for t, _voff, ln in fields:
                 if t in values:
                     continue
                 col = np.empty(n, dtype=object)
-                sub_b = mat[mm, voff : voff + ln]
-                if (sub_b == sub_b[0]).all():
-                    col[where] = [first[t]] * len(where)
+                if ln:
+                    u = others[t].view(np.uint8).reshape(m, ln)
+                    const = bool((u[mm] == u[np.argmax(mm)]).all())
+                else:
+                    const = True
+                if const:  # a constant item (strings, sets): the first packet's value
+                    if everything:
+                        col.fill(first[t])
+                    else:
+                        col[where] = [first[t]] * len(where)
                 else:
                     for i in np.flatnonzero(mm).tolist():
                         col[cand[i]] = decode_packet(mat[i].tobytes(), strict=False)[t]

@@ -153,3 +153,18 @@ def test_range_edges_agree_with_single_packet_codec() -> None:
         encode_columns({2: np.arange(1), 5: np.array([360 + step5])})
     with pytest.raises(EncodeError):
         encode_packet({5: 360 + step5}, timestamp=0)
+
+
+def test_same_length_other_layout_is_not_misread() -> None:
+    a = encode_packet({5: 10.0, 6: 1.0}, timestamp=1)
+    b = encode_packet({5: 20.0, 7: -3.0}, timestamp=2)
+    assert len(a) == len(b)
+    dec = decode_columns([a, a, b, a])
+    assert dec.values[6][2] != dec.values[6][2]  # NaN: row 2 has no tag 6
+    assert dec.values[7][2] == pytest.approx(decode_packet(b)[7])
+    assert dec.values[5].tolist()[:3] == [
+        decode_packet(a)[5],
+        decode_packet(a)[5],
+        decode_packet(b)[5],
+    ]
+    assert dec.values[2].tolist() == [1, 1, 2, 1]
