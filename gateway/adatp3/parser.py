@@ -717,3 +717,31 @@ def split_messages(text: str | bytes, *, source: str | None = None) -> list[tupl
             continue
         out.append((s + 1, "\n".join(lines[s : e + 1]) + "\n"))
     return out
+
+
+def shift_lines(msg: Message, offset: int) -> Message:
+    """Add ``offset`` to every line number of ``msg`` (sets, fields, rows, warnings), e.g. to
+    refer to the file a message was cut from by :func:`split_messages` (``offset`` = its start
+    line - 1). Returns ``msg``."""
+    if not offset:
+        return msg
+    for s in msg.sets:
+        lazy = isinstance(s, _LineSet)
+        if lazy:
+            try:
+                _get_fields(s)
+            except AttributeError:
+                s.line += offset  # its fields take their line from the set when first read
+                s.end_line += offset
+                continue
+        s.line += offset
+        s.end_line += offset
+        for f in s.fields:
+            f.line += offset
+        for row in s.rows:
+            for f in row:
+                f.line += offset
+    for w in msg.warnings:
+        if w.line is not None:
+            w.line += offset
+    return msg
