@@ -106,7 +106,10 @@ def message_properties(ack: bool, version: int = IDD_VERSION_ED3, checksum_lengt
 # --------------------------------------------------------------------------------------------
 # per-message compiled codec
 
-_CACHE_LIMIT = 4096
+#: compiled encoders kept per message (patterns come from our own callers)
+_CACHE_LIMIT = 1024
+#: compiled decoders per message; further patterns (from the wire) are decoded generically
+_DECODE_CACHE_LIMIT = 256
 _SIGN24 = 0x800000
 _SIGN40 = 0x8000000000
 
@@ -260,6 +263,10 @@ class MessageCodec:
             ) from None
         entry = self._dec.get(pv)
         if entry is None:
+            if len(self._dec) >= _DECODE_CACHE_LIMIT:
+                # a peer cycling through presence vectors must not make us compile (or keep)
+                # a function per pattern: interpret this one
+                return self._decode_generic(payload, pv, base)
             entry = self._compile_decoder(pv, base)
         fn, size = entry
         if len(payload) != size:
@@ -357,20 +364,7 @@ class MessageCodec:
         return fn
 
     def _compile_decoder(self, pv: int, base: int = 0) -> tuple[Any, int]:
-        if pv & ~self.all_bits:
-            extra = pv & ~self.all_bits
-            first = (extra & -extra).bit_length()
-            raise DecodeError(
-                f"{self.defn.title}: presence vector 0x{pv:0{2 * self.pv_bytes}X} sets bit "
-                f"{first - 1} (field {first}) but the message has {len(self.defn.fields)} fields",
-                offset=base,
-                set_id=f"#{self.defn.type}",
-                field="presence_vector",
-                rule="seed L4376-4383",
-            )
-        if len(self._dec) >= _CACHE_LIMIT:
-            self._dec.clear()
-        fields = self._present(pv)
+        fields = self._check_pv(pv, base)
         parts = "".join(_wire_parts(f) for f in fields)
         st = struct.Struct(">" + parts)
         ns: dict[str, Any] = {"_unpack_from": st.unpack_from, "_cstr": _cstr}
@@ -481,19 +475,62 @@ class MessageCodec:
         if isinstance(v, bool) or not isinstance(v, int):
             raise bad("expected an integer")
 
+    def _check_pv(self, pv: int, base: int) -> list[FieldDef]:
+        if pv & ~self.all_bits:
+            extra = pv & ~self.all_bits
+            first = (extra & -extra).bit_length()
+            raise DecodeError(
+                f"{self.defn.title}: presence vector 0x{pv:0{2 * self.pv_bytes}X} sets bit "
+                f"{first - 1} (field {first}) but the message has {len(self.defn.fields)} fields",
+                offset=base,
+                set_id=f"#{self.defn.type}",
+                field="presence_vector",
+                rule="seed L4376-4383",
+            )
+        return self._present(pv)
+
+    def _decode_generic(self, payload: bytes | bytearray | memoryview, pv: int, base: int) -> dict:
+        """Field-by-field decoding, for presence vectors beyond the compiled cache."""
+        fields = self._check_pv(pv, base)
+        size = self.pv_bytes + sum(f.size for f in fields)
+        if len(payload) != size:
+            self._length_error(pv, len(payload), base)
+        out: dict[str, Any] = {}
+        off = self.pv_bytes
+        for f in fields:
+            chunk = bytes(payload[off : off + f.size])
+            k = f.kind
+            if k == "text":
+                try:
+                    out[f.key] = _cstr(chunk)
+                except UnicodeDecodeError:
+                    return self._decode_slow(payload, pv, base)
+            elif f.type in ("f32", "f64"):
+                out[f.key] = struct.unpack(">f" if f.type == "f32" else ">d", chunk)[0]
+            else:
+                raw = int.from_bytes(chunk, "big", signed=f.signed)
+                if k == "time":
+                    out[f.key] = raw / 1000.0
+                elif k in ("scaled", "bam"):
+                    out[f.key] = raw * f.lsb  # type: ignore[operator]
+                else:
+                    out[f.key] = raw
+            off += f.size
+        return out
+
     def _length_error(self, pv: int, got: int, base: int) -> None:
         off = self.pv_bytes
+        need = self.pv_bytes + sum(f.size for f in self._present(pv))
         for f in self._present(pv):
             if off + f.size > got:
                 raise DecodeError(
                     f"{self.defn.title}: payload of {got} bytes ends inside {f.name} "
-                    f"(presence vector 0x{pv:0{2 * self.pv_bytes}X} needs "
-                    f"{self._dec[pv][1]} bytes)",
+                    f"(presence vector 0x{pv:0{2 * self.pv_bytes}X} needs {need} bytes)",
                     offset=base + got,
                     set_id=f"#{self.defn.type}",
                     field=f.key,
                     rule="Message Length vs presence vector (seed L4265, L4376)",
-                    expected=self._dec[pv][1],
+                    expected=need,
                     got=got,
                 )
             off += f.size

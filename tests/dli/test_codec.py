@@ -249,3 +249,25 @@ def test_lenient_bad_checksum_keeps_the_other_messages() -> None:
     assert a.fields == {"status": 0} and a.error is None
     assert b.fields == {} and b.error and "bad checksum" in b.error and b.type == 14000
     assert c.fields == {"time_stamp": 2.0}
+
+
+def test_many_presence_vectors_decode_generically() -> None:
+    """Beyond the compiled-decoder cache, patterns are decoded field by field, identically."""
+    import random
+
+    from gateway.dli_upload import codec as C
+
+    m = DB.by_type(21101)
+    c = C.MessageCodec(m)  # a private codec: the shared one keeps its cache
+    rng = random.Random(7)
+    vals = {f.key: (f.raw_min or 0) if f.kind not in ("text",) else "" for f in m.fields}
+    vals = {k: (v * m.by_key[k].lsb if m.by_key[k].lsb else v) for k, v in vals.items()}
+    payloads = []
+    for _ in range(C._DECODE_CACHE_LIMIT + 50):
+        keys = [f.key for f in m.fields if rng.random() < 0.5]
+        payloads.append(c.encode({k: vals[k] for k in keys}))
+    for p in payloads:
+        assert c.decode(p) == C.MessageCodec(m).decode(p)  # generic == freshly compiled
+    assert len(c._dec) == C._DECODE_CACHE_LIMIT
+    with pytest.raises(DecodeError, match=r"ends inside|after the last"):
+        c.decode(payloads[-1] + b"\x00")
