@@ -264,6 +264,7 @@ def run_dump(args: argparse.Namespace) -> int:
         head = f.read(1)
     rows: list[dict[str, Any]] = []
     errors: dict[str, Any] | None = None
+    units: list[tuple[int | None, str | None, int | None, int | None, int | None, int, bytes]]
     if head == b"\x06":  # a .bin of KLV packets
         with open(path, "rb") as f:
             buf = f.read()

@@ -247,9 +247,9 @@ def check_stream(
                 continue
             inside = offs[(offs >= pcr_off[0]) & (offs <= pcr_off[-1])]
             if inside.size >= 1 and stream_s > 2 * MAX_PSI_INTERVAL_S:
-                t = _time_at(pcr_off, pcr_t, inside)
-                t = np.concatenate(([pcr_t[0]], t, [pcr_t[-1]]))
-                worst = float(np.diff(t).max())
+                at = _time_at(pcr_off, pcr_t, inside)
+                at = np.concatenate(([pcr_t[0]], at, [pcr_t[-1]]))
+                worst = float(np.diff(at).max())
                 rep.summary[f"{label.lower()}_max_interval_s"] = round(worst, 3)
                 if worst > MAX_PSI_INTERVAL_S + 0.02:
                     rep.add(
@@ -285,8 +285,8 @@ def check_stream(
             "no KLV stream in the video program",
         )
     pes_by_pid: dict[int, list[Any]] = {}
-    for u in dem.pes_units:
-        pes_by_pid.setdefault(u.pid, []).append(u)
+    for pu in dem.pes_units:
+        pes_by_pid.setdefault(pu.pid, []).append(pu)
     units_by_pid = r.by_pid()
     streams_summary = []
     for s in klv_streams:
@@ -526,7 +526,7 @@ def check_stream(
     ]
     if len(sync_units) > 2:
         drift = []
-        base = None
+        ref: tuple[int, int] | None = None
         for u in sync_units:
             try:
                 p = decode_packet(u.data, strict=False)
@@ -534,11 +534,11 @@ def check_stream(
                 continue
             if p.timestamp is None or u.pts is None:
                 continue
-            if base is None:
-                base = (p.timestamp, u.pts)
+            if ref is None:
+                ref = (p.timestamp, u.pts)
                 continue
-            dt_klv = (p.timestamp - base[0]) / 1e6
-            dt_pts = pts_diff(u.pts, base[1]) / PTS_CLOCK
+            dt_klv = (p.timestamp - ref[0]) / 1e6
+            dt_pts = pts_diff(u.pts, ref[1]) / PTS_CLOCK
             drift.append(abs(dt_klv - dt_pts))
         if drift:
             worst = max(drift)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import os
 from bisect import bisect_right
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -114,7 +114,7 @@ def quicklook(
         tset = set(targets)
         for k, fr in enumerate(c.decode(vs)):
             if k in tset:
-                img = fr.to_ndarray(format="bgr24")
+                img = cast("av.VideoFrame", fr).to_ndarray(format="bgr24")
                 h, w = img.shape[:2]
                 img = cv2.resize(
                     img, (TILE_W, max(int(h * TILE_W / w), 1)), interpolation=cv2.INTER_AREA
@@ -141,8 +141,8 @@ def quicklook(
     nrows = math.ceil(len(tiles) / ncols)
     grid = np.zeros((nrows * th, ncols * TILE_W, 3), np.uint8)
     for idx, (_k, img, _v) in enumerate(tiles):
-        r, c = divmod(idx, ncols)
-        grid[r * th : (r + 1) * th, c * TILE_W : (c + 1) * TILE_W] = img
+        row, col = divmod(idx, ncols)
+        grid[row * th : (row + 1) * th, col * TILE_W : (col + 1) * TILE_W] = img
     # the track panel
     H = max(grid.shape[0], 240)
     panel = np.full((H, TRACK_W, 3), 245, np.uint8)

@@ -28,7 +28,7 @@ import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, BinaryIO, Literal
+from typing import Any, BinaryIO, Literal, cast
 
 import numpy as np
 
@@ -318,10 +318,10 @@ def read_klv(source: str | os.PathLike[str] | bytes, *, name: str | None = None)
             by_pts.setdefault(f.pts, f)
     asm: dict[int, KlvAssembler] = {}
     units: list[KlvUnit] = []
-    klv = {}
+    klv: dict[int, ElementaryStream] = {}
     for prog in dem.programs.values():
-        for s in prog.klv_streams:
-            klv[s.pid] = s
+        for es in prog.klv_streams:
+            klv[es.pid] = es
     for pes in dem.pes_units:
         s = klv.get(pes.pid)
         if s is None:
@@ -521,7 +521,7 @@ class KlvInserter:
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
         self._t_wrap = 0
         self._frame_ticks: int | None = None
-        self._next_klv_t: int | None = None
+        self._next_klv_t: float | None = None
         self._pts_delay: int | None = None
         self._checker = ContinuityChecker()
         if layout is not None:
@@ -778,7 +778,7 @@ class KlvInserter:
                 when = (dts + (self._pts_delay or 0)) % PTS_MODULO
             else:
                 when = pts if pts is not None else (t % PTS_MODULO if t is not None else 0)
-        klv = self.packet_for_frame(index, when)
+        klv = self.packet_for_frame(index, when if when is not None else 0)
         if klv:
             out += self._klv_packets(bytes(klv), pts)
         return out
@@ -970,8 +970,8 @@ def insert_klv(
     t0 = time.perf_counter()
     own_in = not hasattr(src, "read")
     own_out = not hasattr(dst, "write")
-    fin: BinaryIO = open(os.fspath(src), "rb") if own_in else src  # type: ignore[arg-type]  # noqa: SIM115
-    name = os.fspath(src) if own_in else getattr(src, "name", None)
+    fin: BinaryIO = open(os.fspath(cast("str", src)), "rb") if own_in else cast("BinaryIO", src)  # noqa: SIM115
+    name = os.fspath(cast("str", src)) if own_in else getattr(src, "name", None)
     try:
         head = fin.read(probe_bytes)
         perrs = ErrorLog()
@@ -988,7 +988,11 @@ def insert_klv(
             layout=guessed,
             used_pids=seen,
         )
-        fout: BinaryIO = open(os.fspath(dst), "wb") if own_out else dst  # type: ignore[arg-type]  # noqa: SIM115
+        fout: BinaryIO = (
+            open(os.fspath(cast("str", dst)), "wb")  # noqa: SIM115
+            if own_out
+            else cast("BinaryIO", dst)
+        )
         try:
             total_in = 0
             total_out = 0
@@ -1012,7 +1016,7 @@ def insert_klv(
         except (OSError, AttributeError):
             report.input_bytes = total_in
         report.output_bytes = total_out
-        report.output = os.fspath(dst) if own_out else getattr(dst, "name", None)
+        report.output = os.fspath(cast("str", dst)) if own_out else getattr(dst, "name", None)
         report.elapsed_s = time.perf_counter() - t0
         if ins.video_pid is None:
             raise ValidationError(

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from fractions import Fraction
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -60,7 +60,8 @@ def draw_frame(
     img = np.dstack([b, g, r]).clip(0, 255).astype(np.uint8)
     if noise and rng is not None:
         img = np.clip(
-            img.astype(np.int16) + rng.integers(-noise, noise + 1, img.shape, dtype=np.int16),
+            img.astype(np.int16)
+            + rng.integers(-int(noise), int(noise) + 1, img.shape, dtype=np.int16),
             0,
             255,
         ).astype(np.uint8)
@@ -131,14 +132,14 @@ def synth_video(
     rng = np.random.default_rng(seed)
     info = SynthInfo(out_path, frames, width, height, float(fps), codec)
     with av.open(out_path, "w", format="mpegts") as out:
-        vs = out.add_stream(CODECS[codec], rate=fps)
+        vs = cast("av.VideoStream", out.add_stream(CODECS[codec], rate=fps))
         vs.width = width
         vs.height = height
         vs.pix_fmt = "yuv420p"
         opts: dict[str, str] = {"g": str(gop)}
         if CODECS[codec] == "libx264":
             opts.update(
-                {"bframes": str(bframes), "preset": "ultrafast", "x264-params": "log-level=error"}
+                {"preset": "ultrafast", "bf": str(bframes), "x264-params": "log-level=error"}
             )
         elif CODECS[codec] == "libx265":
             opts.update(
@@ -148,7 +149,7 @@ def synth_video(
             opts.update({"bf": str(bframes)})
         if bitrate:
             vs.bit_rate = bitrate
-        vs.options = opts
+        vs.options = cast("dict[str, object]", opts)
         ds = out.add_data_stream("klv") if klv is not None else None
         tb = Fraction(1, 90000)
         for i in range(frames):
