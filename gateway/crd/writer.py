@@ -584,8 +584,8 @@ def _actm(m: etree._Element, t: TaskingTrace) -> None:
         dc = sub(md, "DisseminationControl")
         if t.dissemination_controls:
             sub(dc, "Marking").text = "/".join(t.dissemination_controls)
-        for r in c.releasable_to:
-            sub(dc, "RelTo").text = r
+        for code in c.releasable_to:
+            sub(dc, "RelTo").text = code
     if t.declassification is not None:
         sub(md, "DeclassificationInformation").text = t.declassification or None
     if t.created is not None:
