@@ -59,6 +59,24 @@ TIMEFRAM/FROM:020600ZAUG2026/TO:030559ZAUG2026/-//
 AMSNDAT/N/UAV201/-/-/-/-/ISR/-/-/-/DEPLOC:ETNS/029900ZAUG/ARRLOC:ETNS/022200ZAUG//
 """
 
+ACO_CHG = """\
+MSGID/ACO/CAOC7/3/AUG/CHG/1//
+ACOID/NSEA/02A//
+GEODATUM/W84//
+PERIOD/020600ZAUG2026/030559ZAUG2026//
+ACMSTAT/CHANGE//
+ACMID/ACM:ROZ/NAME:ROZ HAWK/CIRCLE/USE:UAV//
+CIRCLE/LATM:5435N00940E/12NM//
+EFFLEVEL/FLFL:FL050-FL150//
+APERIOD/DISCRETE/020800ZAUG/022000ZAUG//
+ACMSTAT/ADD//
+ACMID/ACM:ROZ/NAME:ROZ OWL/CIRCLE/USE:UAV//
+CIRCLE/LATM:5500N01000E/5NM//
+EFFLEVEL/FLFL:FL020-FL080//
+APERIOD/DISCRETE/021000ZAUG/021400ZAUG//
+ACMSTAT/DELETE/TRAINING BOX//
+"""
+
 CANX = """\
 MSGID/MSGCORRCANX/CAOC7/20/AUG//
 REF/A/ATO/CAOC7/020500ZAUG2026/12//
@@ -316,3 +334,22 @@ def test_same_key_ini_is_kept_with_a_warning(
     assert any(w.get("rule") == "MSGID identity" for w in m["warnings"])
     shown = run_json(capsys, "--db", db_url, "missions", "show", "UAV101")
     assert shown["targets"][0]["tot"] == "2026-08-02T11:00:00Z"  # type: ignore[index]
+
+
+def test_aco_change_applies_acm_by_acm(
+    db_url: str, files: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    chg = tmp_path / "aco_chg.txt"
+    chg.write_text(ACO_CHG)
+    run(capsys, "--db", db_url, "ingest", str(files["aco"]))
+    code, out, _ = run(capsys, "--db", db_url, "ingest", str(chg))
+    assert code == 0 and ": amended ACO CAOC7 3" in out
+    data = run_json(capsys, "--db", db_url, "airspaces", "list")
+    by_name = {a["name"]: a for a in data}  # type: ignore[union-attr]
+    assert set(by_name) == {"ROZ HAWK", "ROZ OWL"}  # TRAINING BOX deleted, OWL added
+    assert by_name["ROZ HAWK"]["radius_m"] == pytest.approx(12 * 1852.0)
+    assert by_name["ROZ HAWK"]["periods"][0]["end"] == "2026-08-02T20:00:00Z"
+    assert {a["message_id"] for a in data} == {by_name["ROZ OWL"]["message_id"]}  # type: ignore[union-attr]
+    every = run_json(capsys, "--db", db_url, "airspaces", "list", "--all")
+    old = [a for a in every if a["status"] == "superseded"]  # type: ignore[union-attr]
+    assert sorted(a["name"] for a in old) == ["ROZ HAWK", "TRAINING BOX"]

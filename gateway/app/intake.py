@@ -19,6 +19,7 @@ reported as ``duplicate``.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from collections.abc import Callable, Iterable, Iterator
@@ -31,7 +32,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from gateway.errors import GatewayError, LimitError, ParseError, StoreError
-from gateway.model import MessageHeader, Qualifier
+from gateway.model import AirspaceControlOrder, MessageHeader, Qualifier
 from gateway.store import repository as repo
 from gateway.store.messages import MessageRow
 
@@ -113,26 +114,22 @@ class IngestResult:
 def adatp3_decoder(
     text: str, source: str | None, strict: bool, max_bytes: int
 ) -> tuple[Any, list[dict[str, Any]]]:
-    """The ADatP-3 engine: parse, validate (strict mode) and decode one message."""
+    """The ADatP-3 engine: parse, validate against the catalogue and decode one message.
+
+    Lenient mode records every departure (grammar, catalogue, field formats) as a warning;
+    strict mode raises the first as the project's own error."""
     from gateway.adatp3.decode import decode
     from gateway.adatp3.parser import parse
 
     msg = parse(text, source=source, strict=strict, max_bytes=max_bytes)
-    warnings = [w.to_dict() for w in msg.warnings]
-    if strict:
-        try:
-            from gateway.adatp3.validate import validate
-        except ImportError:  # pragma: no cover - validation not installed
-            validate = None  # type: ignore[assignment]
-        if validate is not None:
-            found = validate(msg, strict=True)
-            warnings += [w.to_dict() for w in (found or []) if hasattr(w, "to_dict")]
+    try:
+        from gateway.adatp3.validate import validate
+    except ImportError:  # pragma: no cover - catalogue validation not available
+        validate = None  # type: ignore[assignment]
+    if validate is not None:
+        validate(msg, strict=strict)
     decoded = decode(msg, strict=strict)
-    warnings += [
-        w.to_dict() if hasattr(w, "to_dict") else dict(w)
-        for w in getattr(decoded, "warnings", None) or []
-    ]
-    return decoded, warnings
+    return decoded, [w.to_dict() for w in msg.warnings]
 
 
 def _header_of(text: str, source: str | None) -> MessageHeader | None:
@@ -163,18 +160,30 @@ def _shift(d: dict[str, Any], start_line: int) -> dict[str, Any]:
     return d
 
 
-def _error_dict(exc: BaseException, source: str | None, start_line: int) -> dict[str, Any]:
+def _error_dicts(exc: BaseException, source: str | None, start_line: int) -> list[dict[str, Any]]:
+    """The error as objects: a :class:`GatewayError` with its location (made file-relative),
+    followed by the further problems a strict validation found; anything else as an
+    ``InternalError`` (a fault of the gateway, still kept with the message)."""
     if isinstance(exc, GatewayError):
         d = exc.to_dict()
         if source and "source" not in d:
             d["source"] = source
-        return _shift(d, start_line)
-    return {
-        "error": "InternalError",
-        "message": f"{type(exc).__name__}: {exc}",
-        "source": source,
-        "rule": "the gateway failed on this message; it is kept as a rejection",
-    }
+        out = [_shift(d, start_line)]
+        for p in list(getattr(exc, "problems", None) or [])[1:]:
+            if hasattr(p, "to_dict"):
+                extra = {"error": type(exc).__name__, **p.to_dict()}
+                if source:
+                    extra.setdefault("source", source)
+                out.append(_shift(extra, start_line))
+        return out
+    return [
+        {
+            "error": "InternalError",
+            "message": f"{type(exc).__name__}: {exc}",
+            "source": source,
+            "rule": "the gateway failed on this message; it is kept as a rejection",
+        }
+    ]
 
 
 def format_error(d: dict[str, Any]) -> str:
@@ -260,6 +269,23 @@ def _duplicate(row_id: int, header: MessageHeader | None, **kw: Any) -> IngestRe
         qualifier=header.qualifier.value if header and header.qualifier else None,
         **kw,
     )
+
+
+def _apply_airspace_changes(s: Session, decoded: Any, warnings: list[dict[str, Any]]) -> Any:
+    """An amending ACO with ACMSTAT words is applied ACM by ACM to the version in force, so
+    the stored new version holds the whole resulting airspace picture."""
+    header: MessageHeader = decoded.header
+    q = header.qualifier.value if header.qualifier else None
+    if not isinstance(decoded, AirspaceControlOrder) or q not in repo.AMENDING_QUALIFIERS:
+        return decoded
+    if not any(a.status for a in decoded.airspaces):
+        return decoded  # a full re-issue: it replaces the earlier version as a whole
+    previous = repo.current_versions(s, header.identifier, header.originator, header.serial, -1)
+    if not previous:
+        return decoded
+    merged, notes = repo.merge_airspace_changes(s, previous[-1].id, decoded.airspaces)
+    warnings.extend(notes)
+    return dataclasses.replace(decoded, airspaces=merged)
 
 
 def _apply_qualifier(s: Session, row: MessageRow, decoded: Any) -> tuple[str, int | None]:
@@ -357,7 +383,7 @@ def ingest_message(
         return _reject(
             engine,
             text,
-            [_error_dict(exc, source, start_line)],
+            _error_dicts(exc, source, start_line),
             source=source,
             start_line=start_line,
             sha=sha,
@@ -367,6 +393,7 @@ def ingest_message(
     warnings = [_shift(w, start_line) for w in warnings]
     try:
         with Session(engine) as s, s.begin():
+            decoded = _apply_airspace_changes(s, decoded, warnings)
             row = repo.save_message(
                 s,
                 decoded,
@@ -403,7 +430,7 @@ def ingest_message(
         return _reject(
             engine,
             text,
-            [_error_dict(err, source, start_line)],
+            _error_dicts(err, source, start_line),
             source=source,
             start_line=start_line,
             sha=sha,
@@ -413,7 +440,7 @@ def ingest_message(
         return _reject(
             engine,
             text,
-            [_error_dict(exc, source, start_line)],
+            _error_dicts(exc, source, start_line),
             source=source,
             start_line=start_line,
             sha=sha,
@@ -496,7 +523,7 @@ def iter_ingest_text(
         yield _reject(
             engine,
             text,
-            [_error_dict(exc, source, 1)],
+            _error_dicts(exc, source, 1),
             source=source,
             start_line=1,
             sha=repo.sha256_text(text),

@@ -403,6 +403,55 @@ def supersede_previous(session: Session, row: MessageRow) -> MessageRow | None:
     return latest
 
 
+#: ACMSTAT / CMSTAT words of an ACO change: what each ACM does to the version in force.
+ACM_ADD, ACM_CHANGE, ACM_DELETE = "ADD", "CHANGE", "DELETE"
+
+
+def merge_airspace_changes(
+    session: Session, previous_message_id: int, changes: list[Airspace]
+) -> tuple[list[Airspace], list[dict[str, Any]]]:
+    """The airspaces of an ACO change applied to the version in force.
+
+    An amending ACO (CHG / UPD / AMP) whose ACMs carry ACMSTAT / CMSTAT words changes the
+    earlier version ACM by ACM: ``CHANGE`` replaces the ACM of the same name, ``ADD`` adds one,
+    ``DELETE`` removes the named ACM; ACMs it does not name are carried over unchanged (their
+    verbatim sets stay with the earlier message). Returns the merged list and warnings for
+    names that do not match."""
+    merged = list_airspaces(session, message_id=previous_message_id, include_superseded=True)
+    for a in merged:
+        a.raw_sets = []
+    index = {a.name.upper(): i for i, a in enumerate(merged)}
+    warnings: list[dict[str, Any]] = []
+    deleted: set[int] = set()
+    for a in changes:
+        word = (a.status or ACM_ADD).upper()
+        key = a.name.upper()
+        if word == ACM_DELETE:
+            if key in index:
+                deleted.add(index[key])
+            else:
+                warnings.append(_acm_warning(a.name, "DELETE", previous_message_id))
+        elif word == ACM_CHANGE and key in index:
+            merged[index[key]] = a
+        else:
+            if word == ACM_CHANGE:
+                warnings.append(_acm_warning(a.name, "CHANGE", previous_message_id))
+            if key in index:
+                merged[index[key]] = a
+            else:
+                index[key] = len(merged)
+                merged.append(a)
+    return [a for i, a in enumerate(merged) if i not in deleted], warnings
+
+
+def _acm_warning(name: str, word: str, msg_id: int) -> dict[str, Any]:
+    return {
+        "message": f"ACMSTAT {word} names ACM {name!r}, which message #{msg_id} does not hold",
+        "rule": "ACMSTAT",
+        "set_id": "ACMSTAT",
+    }
+
+
 def find_referenced(session: Session, ref: MessageReference) -> MessageRow | None:
     """The newest stored message a REF points at (type, originator and serial when given)."""
     if not ref.message_type or not ref.originator:
