@@ -298,6 +298,7 @@ def encode_columns(
 
 
 _CHUNK = 4096
+_DECODE_CHUNK = 8192
 
 
 def _weights(L: int) -> npt.NDArray[Any]:
@@ -452,7 +453,7 @@ def decode_columns(
         ok = np.zeros(m, dtype=bool)
         mm = np.zeros(m, dtype=bool)
         wts = _weights(L)
-        step = _CHUNK
+        step = _DECODE_CHUNK
         for a in range(0, m, step):
             sub = mat[a : a + step]
             sview = sub.reshape(-1).view(sdtype)
@@ -481,7 +482,9 @@ def decode_columns(
                 col = np.empty(n, dtype=object)
                 if ln:
                     u = others[t].view(np.uint8).reshape(m, ln)
-                    const = bool((u[mm] == u[np.argmax(mm)]).all())
+                    if not everything:
+                        u = u[mm]
+                    const = bool((u == u[0]).all())
                 else:
                     const = True
                 if const:  # a constant item (strings, sets): the first packet's value
