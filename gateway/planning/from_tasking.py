@@ -174,15 +174,23 @@ class _Places:
 
 
 def _area_loiter(points: list[GeoPoint], d: PlanningDefaults) -> tuple[GeoPoint, float]:
+    """Centre and radius of a circular loiter inside the area ``points`` bound. A degenerate
+    area (repeated or collinear points) gets a circle about its middle, of half its extent."""
     proj = LocalProjection.around(points)
     xy = [proj.point(p) for p in points]
     poly = shapely.Polygon(xy)
     if not poly.is_valid:
-        poly = shapely.make_valid(poly).convex_hull
-    c = poly.centroid
-    if not poly.contains(c):
-        c = poly.representative_point()
-    radius = max(d.min_area_radius_m, float(poly.exterior.distance(c)))
+        poly = shapely.make_valid(poly)
+    if poly.geom_type != "Polygon" or poly.area < 1.0:
+        poly = shapely.MultiPoint(xy).convex_hull
+    if poly.geom_type == "Polygon" and poly.area >= 1.0:
+        c = poly.centroid
+        if not poly.contains(c):
+            c = poly.representative_point()
+        radius = max(d.min_area_radius_m, float(poly.exterior.distance(c)))
+    else:  # a point or a line
+        c = poly.centroid
+        radius = max(d.min_area_radius_m, float(poly.length) / 2.0)
     lon, lat = proj.inv([c.x], [c.y])
     return GeoPoint(lat=round(float(lat[0]), 7), lon=round(float(lon[0]), 7)), radius
 

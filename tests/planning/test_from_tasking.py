@@ -215,3 +215,14 @@ def test_nothing_located_is_a_validation_error() -> None:
     assert exc.value.set_id == "AMSNDAT" and exc.value.got == "1234A"
     with pytest.raises(ValidationError):
         plan_from_mission(mission(), defaults=PlanningDefaults(speed_mps=0))
+
+
+def test_degenerate_area_gets_a_circle_about_its_middle() -> None:
+    line = MissionLocation(
+        name="LINE", points=[GeoPoint(lat=0, lon=a) for a in (0.0, 0.05, 0.1)]
+    )  # collinear: no area
+    plan = plan_from_mission(mission(locations=[line]), defaults=PLACES)
+    wp = plan.route(RouteType.FLIGHT)[0].waypoints[0]
+    assert wp.position.lon == pytest.approx(0.05, abs=1e-6)
+    assert wp.loiter is not None
+    assert wp.loiter.radius_m == pytest.approx(11_131.95 / 2, rel=1e-3)
