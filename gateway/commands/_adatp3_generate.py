@@ -101,6 +101,9 @@ def mission_from_json(d: dict[str, Any]) -> Mission:
                 type=str(a.get("type", "")),
                 type_descriptor=a.get("type_descriptor") or "ACTYP",
                 callsign=a.get("callsign"),
+                primary_config=a.get("primary_config"),
+                secondary_config=a.get("secondary_config"),
+                datalink=[str(x) for x in a.get("datalink") or []],
                 iff=IffCodes(
                     **{k: iff.get(k) for k in ("mode1", "mode2", "mode3", "mode4", "mode5")}
                 ),
@@ -122,12 +125,20 @@ def mission_from_json(d: dict[str, Any]) -> Mission:
     for t in d.get("targets") or []:
         m.targets.append(
             Target(
+                designator=t.get("designator"),
                 name=t.get("name"),
                 id=t.get("id"),
+                category=t.get("category"),
                 tot=_dt(t.get("tot")),
                 net=_dt(t.get("net")),
                 nlt=_dt(t.get("nlt")),
+                dmpi_id=t.get("dmpi_id"),
+                dmpi_description=t.get("dmpi_description"),
                 dmpi=_pt(t.get("dmpi")),
+                datum=t.get("datum"),
+                elevation_ft=t.get("elevation_ft"),
+                priority=t.get("priority"),
+                objective=t.get("objective"),
             )
         )
     return m

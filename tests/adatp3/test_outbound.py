@@ -226,3 +226,17 @@ def test_mission_from_json_list_shape() -> None:
     strict_text(misrep(m, originator="UCS", serial=1))
     with pytest.raises(GatewayError):
         mission_from_json({"name": "x"})
+
+
+def test_mission_from_json_of_a_decoded_mission(demo_ato: AirTaskingOrder) -> None:
+    for m in demo_ato.missions:
+        back = mission_from_json(json.loads(json.dumps(to_jsonable(m))))
+        assert (back.aircraft, back.targets, back.departure, back.recovery) == (
+            m.aircraft,
+            m.targets,
+            m.departure,
+            m.recovery,
+        )
+        assert [(x.name, x.start, x.points) for x in back.locations] == [
+            (x.name, x.start, x.points) for x in m.locations
+        ]
