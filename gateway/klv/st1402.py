@@ -523,6 +523,9 @@ class KlvInserter:
         self._frame_ticks: int | None = None
         self._next_klv_t: float | None = None
         self._pts_delay: int | None = None
+        self._split: Any = None
+        self._pending = b""
+        self._fed = 0
         self._checker = ContinuityChecker()
         if layout is not None:
             self.report.synthesized_psi = True
@@ -879,6 +882,28 @@ class KlvInserter:
             r.video_packets += int((pid == self.video_pid).sum())
         r.output_packets += sum(len(x) for x in pieces) // TS_PACKET_SIZE
         return pieces
+
+    def feed(self, data: bytes, *, final: bool = False, trust_boundaries: bool = False) -> bytes:
+        """Streaming convenience (live input): raw bytes in (any split, e.g. one UDP datagram
+        at a time), output bytes out. A partial packet at the end waits for the next call;
+        ``final`` flushes it (counted as truncated). The last whole packet is held back until
+        the next sync byte confirms it, unless ``trust_boundaries`` (packet-aligned datagrams:
+        no added latency)."""
+        from .ts import SplitState, split_packets
+
+        if self._split is None:
+            self._split = SplitState()
+        buf = self._pending + data if self._pending else data
+        last = final or (trust_boundaries and len(buf) % TS_PACKET_SIZE == 0)
+        block, used = split_packets(
+            buf, base_offset=self._fed, errors=self.errors, final=last, state=self._split
+        )
+        self._pending = buf[used:]
+        self._fed += used
+        self.report.input_bytes += used
+        out = b"".join(self.process(block)) if block.count else b""
+        self.report.output_bytes += len(out)
+        return out
 
     def finish(self) -> InsertReport:
         self.report.errors = self.errors.to_dict()

@@ -439,3 +439,32 @@ def test_pts_wrap_mid_stream(tmp_path: Path, mode: str) -> None:
     assert 25 <= len(dem.psi_offsets[0]) <= 40
     chk = check_stream(out)
     assert [f for f in chk.errors if not f.rule.startswith("ST 0902")] == []
+
+
+def test_streaming_feed_equals_file_insertion(tmp_path: Path) -> None:
+    from gateway.klv.st1402 import KlvInserter
+
+    src = synth("h264")
+    data = src.read_bytes()
+    out = tmp_path / "file.ts"
+    insert_klv(src, out, frame_packet, mode="sync")
+    ins = KlvInserter(frame_packet, mode="sync")
+    got = b"".join(ins.feed(data[i : i + 1316]) for i in range(0, len(data), 1316))
+    got += ins.feed(b"", final=True)
+    rep = ins.finish()
+    assert got == out.read_bytes()
+    assert rep.klv_packets == 45 and rep.input_bytes == len(data) and rep.output_bytes == len(got)
+    # odd splits too (datagrams that cut packets)
+    ins = KlvInserter(frame_packet, mode="sync")
+    got2 = b"".join(ins.feed(data[i : i + 1000]) for i in range(0, len(data), 1000)) + ins.feed(
+        b"", final=True
+    )
+    assert got2 == got
+    # packet-aligned datagrams: nothing held back between calls
+    ins = KlvInserter(frame_packet, mode="sync")
+    first = ins.feed(data[:1316], trust_boundaries=True)
+    assert len(first) >= 1316
+    rest = b"".join(
+        ins.feed(data[i : i + 1316], trust_boundaries=True) for i in range(1316, len(data), 1316)
+    )
+    assert first + rest == got
