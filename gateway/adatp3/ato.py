@@ -777,6 +777,16 @@ def template(
     return out
 
 
+def _text_fld(text: str | None) -> Field:
+    """A field given as its text, ``KEY:value`` split into descriptor and value."""
+    if text is None:
+        return fld()
+    key, sep, val = text.partition(":")
+    if sep and key.isalnum() and key.isascii() and key.isupper() and key[0].isalpha():
+        return fld(val, key)
+    return fld(text)
+
+
 def _tree_sets(m: Mission, prev: Mission | None) -> list[Set]:
     """Tasking-tree sets needed before ``m`` when its path differs from ``prev``'s."""
     path = (m.task_grouping, m.country, m.service, m.unit, m.unit_location)
@@ -796,7 +806,7 @@ def _tree_sets(m: Mission, prev: Mission | None) -> list[Set]:
         out.append(
             linear(
                 "TASKUNIT",
-                [fld(m.country), fld(m.service), fld(m.unit, "UIC"), fld(m.unit_location)],
+                [fld(m.country), fld(m.service), fld(m.unit, "UIC"), _text_fld(m.unit_location)],
             )
         )
         return out
@@ -805,7 +815,7 @@ def _tree_sets(m: Mission, prev: Mission | None) -> list[Set]:
     if m.service is not None and (prev is None or out or prev.service != m.service):
         out.append(linear("SVCTASK", [fld(m.service)]))
     if m.unit is not None:
-        out.append(linear("TASKUNIT", [fld(m.unit), fld(m.unit_location)]))
+        out.append(linear("TASKUNIT", [fld(m.unit), _text_fld(m.unit_location)]))
     return out
 
 

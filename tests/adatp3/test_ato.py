@@ -393,6 +393,7 @@ _place = st.builds(
 @st.composite
 def _missions(draw: st.DrawFn) -> list[Mission]:
     out = []
+    newer = draw(st.booleans())  # TSKGRPG/TASKUNIT (newer) or TSKCNTRY/SVCTASK/TASKUNIT
     for i in range(draw(st.integers(1, 4))):
         m = Mission(
             mission_number=f"M{i}{draw(_word)}",
@@ -413,6 +414,9 @@ def _missions(draw: st.DrawFn) -> list[Mission]:
             route=draw(_route),
             remarks=draw(st.lists(_name, max_size=2)),
         )
+        m.unit_location = draw(st.none() | st.sampled_from(["MONTEREY", "ICAO:KINS"]))
+        if newer:
+            m.task_grouping = ("UNIT", m.unit or "")
         out.append(m)
     return out
 
