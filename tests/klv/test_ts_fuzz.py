@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -27,7 +28,12 @@ from gateway.klv.ts import (
 
 SMALL = synth("h264", frames=10)
 BASE = SMALL.read_bytes()
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: GATEWAY_FUZZ_EXAMPLES=2000 for a long run
+FUZZ = settings(
+    max_examples=int(os.environ.get("GATEWAY_FUZZ_EXAMPLES", "60")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 
 @FUZZ
