@@ -188,9 +188,9 @@ def _area_loiter(points: list[GeoPoint], d: PlanningDefaults) -> tuple[GeoPoint,
         if not poly.contains(c):
             c = poly.representative_point()
         radius = max(d.min_area_radius_m, float(poly.exterior.distance(c)))
-    else:  # a point or a line
-        c = poly.centroid
-        radius = max(d.min_area_radius_m, float(poly.length) / 2.0)
+    else:  # a point or a line (or a sliver): the circle that bounds it
+        c = shapely.minimum_bounding_circle(poly).centroid
+        radius = max(d.min_area_radius_m, float(shapely.minimum_bounding_radius(poly)))
     lon, lat = proj.inv([c.x], [c.y])
     return GeoPoint(lat=round(float(lat[0]), 7), lon=round(float(lon[0]), 7)), radius
 
