@@ -30,6 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     v.add_argument("file", metavar="FILE", type=Path)
+    _limit_flags(v)
     add_json_flag(v)
     v.set_defaults(func=run_validate)
 
@@ -52,6 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="turn nested TRANSITION paths of a CRD input into waypoints",
     )
     c.add_argument("--no-validate", action="store_true", help="do not schema-check the output")
+    _limit_flags(c)
     add_json_flag(c)
     c.set_defaults(func=run_convert)
 
@@ -60,6 +62,31 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         return 2
 
     p.set_defaults(func=run_help)
+
+
+def _limit_flags(p: argparse.ArgumentParser) -> None:
+    from gateway.crd import DEFAULT_LIMITS
+
+    p.add_argument(
+        "--max-bytes",
+        type=int,
+        default=DEFAULT_LIMITS.max_bytes,
+        help=f"refuse XML input over this size (default {DEFAULT_LIMITS.max_bytes})",
+    )
+    p.add_argument(
+        "--max-depth",
+        type=int,
+        default=DEFAULT_LIMITS.max_depth,
+        help=f"refuse XML nested deeper than this (default {DEFAULT_LIMITS.max_depth})",
+    )
+
+
+def _limits(args: argparse.Namespace) -> Any:
+    from gateway.crd import DEFAULT_LIMITS, Limits
+
+    return Limits(
+        max_bytes=args.max_bytes, max_depth=args.max_depth, max_elements=DEFAULT_LIMITS.max_elements
+    )
 
 
 def _summary(plan: Any) -> dict[str, Any]:
@@ -84,7 +111,7 @@ def run_validate(args: argparse.Namespace) -> int:
     source = str(path)
     report: dict[str, Any] = {"file": source, "valid": False, "errors": []}
     try:
-        root = parse(path.read_bytes(), source=source)
+        root = parse(path.read_bytes(), source=source, limits=_limits(args))
         errors = validate_element(root, source=source)
         report["errors"] = [e.to_dict() for e in errors]
         plan = None
@@ -127,7 +154,10 @@ def run_convert(args: argparse.Namespace) -> int:
 
     src: Path = args.input
     plan, warnings = load_path(
-        src, plan_id=args.plan_id, flatten_transitions=args.flatten_transitions
+        src,
+        plan_id=args.plan_id,
+        flatten_transitions=args.flatten_transitions,
+        limits=_limits(args),
     )
     text = dump_string(plan, validate=not args.no_validate)
     args.output.write_text(text, encoding="utf-8")

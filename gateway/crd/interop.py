@@ -184,7 +184,7 @@ def _num(v: Any) -> float:
 def _item_lines(text: str) -> list[int]:
     """Line numbers of the elements of ``mission.items`` (best effort, [] if not found)."""
     dec = json.JSONDecoder()
-    at = text.find('"items"')
+    at = text.find('"items"', max(text.find('"mission"'), 0))
     if at < 0:
         return []
     pos = text.find("[", at)
@@ -364,20 +364,28 @@ def load_waypoints(
 
 
 def load_path(
-    path: str | Path, *, plan_id: str | None = None, flatten_transitions: bool = False
+    path: str | Path,
+    *,
+    plan_id: str | None = None,
+    flatten_transitions: bool = False,
+    limits: Any = None,
 ) -> tuple[MissionPlan, list[str]]:
     """Import any plan file by suffix: ``.plan`` (QGroundControl), ``.waypoints``/``.txt``
     (WPL 110) or ``.crd``/``.xml`` (CRD). ``plan_id`` overrides the imported id."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix in (".crd", ".xml"):
+        from ._xml import DEFAULT_LIMITS
         from .reader import load_file
 
-        plan = load_file(p, flatten_transitions=flatten_transitions)
+        plan = load_file(
+            p, flatten_transitions=flatten_transitions, limits=limits or DEFAULT_LIMITS
+        )
         if plan_id:
             plan.plan_id = plan_id
         return plan, []
-    if p.stat().st_size > MAX_BYTES:
+    max_bytes = limits.max_bytes if limits is not None else MAX_BYTES
+    if p.stat().st_size > max_bytes:
         raise LimitError("plan file over the size limit", source=str(p), rule="max-bytes")
     data = p.read_bytes()
     if suffix == ".plan":

@@ -178,3 +178,18 @@ def test_cli_convert_and_validate(tmp_path: Path, capsys: pytest.CaptureFixture[
     evil.write_text('<!DOCTYPE a [<!ENTITY x SYSTEM "file:///etc/passwd">]><a>&x;</a>')
     assert main(["crd", "validate", str(evil)]) == 1
     assert "xml-no-dtd" in capsys.readouterr().err
+
+
+def test_cli_limits(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    deep = tmp_path / "deep.crd"
+    deep.write_text("<a>" * 20 + "</a>" * 20)
+    assert main(["crd", "validate", str(deep), "--max-depth", "10", "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["errors"][0]["rule"] == "xml-max-depth"
+    big = tmp_path / "big.plan"
+    big.write_text(QGC)
+    assert (
+        main(["crd", "convert", str(big), "-o", str(tmp_path / "o.crd"), "--max-bytes", "100"]) == 1
+    )
+    assert "size limit" in capsys.readouterr().err
+    assert not (tmp_path / "o.crd").exists()
