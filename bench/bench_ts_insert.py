@@ -11,7 +11,7 @@ times, on the same file, best of ``--repeat`` runs:
 Targets (issue 5): insertion >= 1x the PyAV remux throughput, and >= 100x real time for an
 8 Mbit/s stream.
 
-Run: ``.venv/bin/python -m bench.bench_ts_insert [--seconds 20] [--repeat 3]``
+Run: ``.venv/bin/python -m bench.bench_ts_insert [--seconds 10] [--repeat 3]``
 """
 
 from __future__ import annotations

@@ -93,3 +93,15 @@ def test_multicast_ttl_socket_options() -> None:
         assert s.getsockopt(socket.IPPROTO_IP, socket.IP_TTL) == 9
     finally:
         s.close()
+
+
+def test_publish_without_pcr_warns_and_sends_everything() -> None:
+    from gateway.klv.ts import packetize, pat_section
+
+    pkts, _ = packetize(0, b"\x00" + pat_section(1, 0, {1: 0x1000}), 0, stuff_psi=True)
+    data = pkts * 20
+    with UdpReceiver(timeout=5, idle_timeout=0.5) as rx:
+        rep = publish(data, f"udp://127.0.0.1:{rx.port}")
+        rx.wait(3)
+    assert rx.data() == data
+    assert any("no PCR" in w for w in rep.warnings)
