@@ -83,7 +83,7 @@ def main(argv: list[str]) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ap.add_argument(
-        "--seconds", type=int, default=20, help="length of the synthetic stream (default 20 s)"
+        "--seconds", type=int, default=10, help="length of the synthetic stream (default 10 s)"
     )
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=720)
