@@ -100,8 +100,9 @@ def spaces(draw):  # type: ignore[no-untyped-def]
     return out
 
 
-def _reference_pairs(plan, spaces_, proj, frame, samples=400):  # type: ignore[no-untyped-def]
-    """(from, to, airspace) triples found by sampling each leg densely (untimed, 3-D)."""
+def _reference_pairs(plan, spaces_, proj, frame, samples=400, timed=False):  # type: ignore[no-untyped-def]
+    """(from, to, airspace) triples found by sampling each leg densely (3-D, or 4-D when
+    ``timed``: the airspace must be active at the sample's time)."""
     found = set()
     wps = plan.routes[0].waypoints
     for a, b in itertools.pairwise(wps):
@@ -119,7 +120,12 @@ def _reference_pairs(plan, spaces_, proj, frame, samples=400):  # type: ignore[n
                 continue
             lo, hi, _ = frame.band(sp)
             inside = shapely.contains_xy(g, shapely.get_x(pts), shapely.get_y(pts))
-            if np.any(inside & (z >= lo) & (z <= hi)):
+            hit = inside & (z >= lo) & (z <= hi)
+            if timed and sp.periods:
+                dt = (b.arrival_time - a.arrival_time).total_seconds()
+                ts = [a.arrival_time + timedelta(seconds=float(x) * dt) for x in f]
+                hit &= np.array([any(p.contains(t) for p in sp.periods) for t in ts])
+            if np.any(hit):
                 found.add((a.number, b.number, sp.name))
     return found
 
@@ -131,6 +137,9 @@ def test_check_agrees_with_brute_force_and_respects_bands(plan, spaces_) -> None
     proj = LocalProjection.around([w.position for w in plan.waypoints()])
     # untimed comparison: drop the periods for the reference, keep a copy with them
     rep = deconflict(plan, spaces_, proj=proj)
+    timed_ref = _reference_pairs(plan, spaces_, proj, frame, timed=True)
+    timed_got = {(c.leg.from_waypoint, c.leg.to_waypoint, c.airspace_name) for c in rep.conflicts}
+    assert timed_ref <= timed_got
     by_name = {s.name: s for s in spaces_}
     for c in rep.conflicts:
         lo, hi, _ = frame.band(by_name[c.airspace_name])
