@@ -117,10 +117,33 @@ def iter_errors(
     root: etree._Element, *, source: str | None = None, schema: Any = None
 ) -> list[ValidationError]:
     s = schema or core_schema()
-    return [
-        _convert(e, source, s)
-        for e in s.iter_errors(etree.ElementTree(root), use_location_hints=False)
+    out = []
+    for e in s.iter_errors(etree.ElementTree(root), use_location_hints=False):
+        err = _convert(e, source, s)
+        _locate_idref(err, root)
+        out.append(err)
+    return out
+
+
+_IDREF = re.compile(r"IDREF '([^']*)' not found")
+
+
+def _locate_idref(err: ValidationError, root: etree._Element) -> None:
+    """xmlschema reports an unresolved IDREF at the document root; point at the reference."""
+    m = _IDREF.search(err.message)
+    if m is None:
+        return
+    value = m.group(1)
+    hits = [
+        el
+        for el in root.iter()
+        if isinstance(el.tag, str) and not len(el) and (el.text or "").strip() == value
     ]
+    # IDREFs live in the custom tags (no namespace), e.g. ACTM Tasks/EEI_ID.
+    hits.sort(key=lambda el: str(el.tag).startswith("{"))
+    if hits:
+        err.line = hits[0].sourceline
+        err.field = hits[0].getroottree().getpath(hits[0])
 
 
 def validate_element(root: etree._Element, *, source: str | None = None) -> list[ValidationError]:

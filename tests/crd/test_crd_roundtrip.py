@@ -350,3 +350,12 @@ def test_random_attribute_values_load_or_raise_project_errors(
         except GatewayError:
             return
         assert load_string(text) == again
+
+
+def test_unresolved_eei_reference_points_at_the_reference() -> None:
+    xml = dump_string(_plan()).replace('<crd:EEI ID="EEI_1"/>', "")
+    errors = validate_string(xml, source="e.crd")
+    assert len(errors) == 1
+    assert "EEI_1" in errors[0].message
+    assert errors[0].line is not None
+    assert "<EEI_ID>EEI_1</EEI_ID>" in xml.splitlines()[errors[0].line - 1]
