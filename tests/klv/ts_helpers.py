@@ -3,7 +3,9 @@ access, and independent reads through PyAV."""
 
 from __future__ import annotations
 
+import atexit
 import functools
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -11,6 +13,7 @@ from gateway.klv.synth import synth_video
 from gateway.klv.ts import TS_PACKET_SIZE, TsDemuxer, packet_pids
 
 _DIR = Path(tempfile.mkdtemp(prefix="gw-ts-tests-"))
+atexit.register(shutil.rmtree, _DIR, ignore_errors=True)
 TS0 = 1_797_163_200_000_000  # 2026-12-13T12:00:00Z in MISP microseconds
 
 
