@@ -38,6 +38,7 @@ from ._syntax import Field, Message, Set, SetKind
 from .decode import (
     R_MANDATORY,
     Ctx,
+    descriptors,
     field_pos,
     free_text,
     gentext_heading,
@@ -165,9 +166,9 @@ def _new_mission(t: _Tree, number: str) -> Mission:
 
 def amsndat_shape(ctx: Ctx, s: Set) -> int:
     """9, 12 or 14: by the DEPLOC:/ARRLOC: positions, else the field count, else f1."""
-    dep, arr = s.first("DEPLOC"), s.first("ARRLOC")
-    dpos = field_pos(s, dep) if dep is not None else None
-    apos = field_pos(s, arr) if arr is not None else None
+    ds = descriptors(s)
+    dpos = ds["DEPLOC"][0] if "DEPLOC" in ds else None
+    apos = ds["ARRLOC"][0] if "ARRLOC" in ds else None
     for shape, pos in AMSNDAT_SHAPES.items():
         if (dpos is not None and dpos == pos["dep"]) or (apos is not None and apos == pos["arr"]):
             return shape
@@ -372,12 +373,13 @@ def _gtgtloc(ctx: Ctx, s: Set) -> Target:
     if t.designator is not None and t.designator.upper() not in ("P", "A"):
         ctx.warn(f"target designator {t.designator!r} is not P or A", "ADATP3-SEM-TGT-DESIG",
                  s, 1, s.get(1))  # fmt: skip
+    ds = descriptors(s)
     for key in ("TOT", "NET", "NLT"):
-        f = s.first(key)
-        if f is not None:
-            setattr(t, key.lower(), ctx.dtg(s, field_pos(s, f), f))
+        if key in ds:
+            pos, f = ds[key]
+            setattr(t, key.lower(), ctx.dtg(s, pos, f))
     t.name = plain("name")
-    idf = s.first("ID")
+    idf = ds["ID"][1] if "ID" in ds else None
     t.id = idf.value if idf is not None and not idf.empty else None
     cat = s.get(7)
     if cat is not None and not cat.empty:
@@ -402,14 +404,8 @@ def _gtgtloc(ctx: Ctx, s: Set) -> Target:
         )
     t.objective = plain("obj")
     if t.net and t.nlt and t.nlt < t.net:
-        f = s.first("NLT")
-        ctx.warn(
-            "target NLT is before its NET",
-            "ADATP3-SEM-TGT-WINDOW",
-            s,
-            field_pos(s, f) if f else None,
-            f,
-        )
+        pos, f = ds["NLT"]
+        ctx.warn("target NLT is before its NET", "ADATP3-SEM-TGT-WINDOW", s, pos, f)
     return t
 
 

@@ -163,9 +163,15 @@ class Ctx:
             raise self.fail(str(exc), R_FIELD, s, pos, f, got=f.value) from None
 
     def dtg(self, s: Set, pos: int | None, f: Field | None) -> datetime | None:
-        if f is None or f.empty:
+        if f is None:
             return None
-        return self.typed(s, pos, f, F.parse_dtg, reference=self.reference, warn=None)
+        v = f.value
+        if v == "-" or not v or v.isspace():
+            return None
+        try:
+            return F.parse_dtg(v, reference=self.reference)
+        except GatewayError as exc:
+            raise self.locate(exc, s, pos, f) from None
 
     def position(self, s: Set, pos: int | None, f: Field | None):  # type: ignore[no-untyped-def]
         if f is None or f.empty:
@@ -179,6 +185,16 @@ def field_pos(s: Set, f: Field) -> int:
         if g is f:
             return i + 1
     return 0
+
+
+def descriptors(s: Set) -> dict[str, tuple[int, Field]]:
+    """The first field of each descriptor in ``s`` with its 1-based position (one pass)."""
+    out: dict[str, tuple[int, Field]] = {}
+    for i, f in enumerate(s.fields, start=1):
+        d = f.descriptor
+        if d is not None and d not in out:
+            out[d] = (i, f)
+    return out
 
 
 def value(s: Set, pos: int) -> str | None:
@@ -459,6 +475,7 @@ __all__ = [
     "decode_generic",
     "decode_header",
     "decode_reference",
+    "descriptors",
     "free_text",
     "raw_set",
 ]
