@@ -148,6 +148,12 @@ def test_check_agrees_with_brute_force_and_respects_bands(plan, spaces_) -> None
         assert spans, c  # the reported overlap lies in an activation
         assert c.time_start is not None and c.time_end is not None
         assert c.time_start <= c.time_end
+        # no spurious conflicts: where the leg enters and leaves is in (or on) the airspace
+        g = airspace_shape(by_name[c.airspace_name], proj).geometry
+        assert g is not None
+        for p in (c.entry, c.exit):
+            assert p is not None
+            assert g.buffer(1.0).contains(shapely.Point(*proj.point(p))), c
     for s in spaces_:
         s.periods = []
     got = {
