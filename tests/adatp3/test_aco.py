@@ -389,3 +389,34 @@ def test_hypothesis_aco_round_trip(airspaces: list[Airspace]) -> None:
     assert (b.area, b.aco_serial, b.datum) == (a.area, a.aco_serial, a.datum)
     c = round_trip(b)
     assert comparable(c) == comparable(b) and kept_sets(c) == kept_sets(b)
+
+
+def test_newer_generation_round_trip_keeps_its_set_names() -> None:
+    text = "\n".join(
+        [
+            "MSGID/ACO/CAOC7/44/DEC//",
+            "ACOID/SLNTHAWK/13B//",
+            "PERIOD/130600ZDEC2026/140559ZDEC2026//",
+            "CMSTAT/ADD//",
+            "CMID/ACM:ROZ/NAME:KESTREL/CIRCLE/USE:UAV//",
+            "CIRCLE/LATS:362000N1154000W/10NM//",
+            "EFFLEVEL/BRRA:GL-100AGL//",
+            "PERIOD/131000ZDEC/131200ZDEC//",
+            "RPERIOD/140600ZDEC/UFN/DAILY/2HR//",
+            "GENTEXT/PURPOSE/UAS LAUNCH AND RECOVERY//",
+        ]
+    )
+    a = decode(parse(text + "\n", strict=True), strict=True)
+    assert isinstance(a, AirspaceControlOrder)
+    [k] = a.airspaces
+    assert (k.status, k.upper, len(k.periods)) == (
+        "ADD",
+        VerticalLimit(value=10000.0, unit=LengthUnit.FT, reference=AltitudeReference.AGL),
+        2,
+    )
+    out = format_message(encode(a))
+    for line in ("CMSTAT/ADD//", "CMID/ACM:ROZ/NAME:KESTREL/CIRCLE/USE:UAV//", "PERIOD/131000ZDEC/131200ZDEC//",
+                 "RPERIOD/140600ZDEC/UFN/DAILY/2HR//"):  # fmt: skip
+        assert line in out.splitlines()
+    b = round_trip(a)
+    assert comparable(b) == comparable(a) and kept_sets(b) == kept_sets(a)

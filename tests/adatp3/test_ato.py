@@ -442,3 +442,33 @@ def test_hypothesis_ato_round_trip(missions: list[Mission], ack: bool) -> None:
     assert comparable(b.header) == comparable(a.header)
     c = round_trip(b)
     assert comparable(c) == comparable(b) and kept_sets(c) == kept_sets(b)
+
+
+def test_newer_header_generation_and_airtask_round_trip() -> None:
+    text = "\n".join(
+        [
+            "OPER/NOBLE EAGLE//",
+            "MSGID/ATO/CAOC7/43/DEC/CHG/2//",
+            "AKNLDG/YES//",
+            "PERIOD/130600ZDEC2026/140559ZDEC2026//",
+            "TSKGRPG/UNIT/GBF0039//",
+            "TASKUNIT/GB/F/UIC:GBF0039/WADDINGTON//",
+            "AMSNDAT/N/UA301/-/-/-/ISR/-/-/DEPLOC:EGXW/131000ZDEC/ARRLOC:EGXW/",
+            "131800ZDEC//",
+            "MSNACFT/1/ACTYP:MQ9B/PROTECTOR 1/EOIR//",
+            "AMSNLOC/131100ZDEC/131700ZDEC/ORBIT DELTA/200/1/ORBIT/",
+            "LATS:530000N0003000W//",
+        ]
+    )
+    msg = parse(text + "\n", strict=True)
+    a = decode(msg, strict=True)
+    assert isinstance(a, AirTaskingOrder)
+    assert a.header.operation == "NOBLE EAGLE" and a.header.qualifier_serial == 2
+    assert a.header.period_start == T0 and a.missions[0].unit_location == "WADDINGTON"
+    out = format_message(encode(a))
+    assert "\nPERIOD/130600ZDEC2026/140559ZDEC2026//\n" in out and "TIMEFRAM" not in out
+    assert comparable(round_trip(a)) == comparable(a)
+    task = decode(parse(text.replace("MSGID/ATO/", "MSGID/FRAGO/") + "\n", strict=True))
+    assert type(task).__name__ == "AirTask" and task.missions[0].mission_number == "UA301"
+    back = round_trip(task)
+    assert comparable(back) == comparable(task) and kept_sets(back) == kept_sets(task)
