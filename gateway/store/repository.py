@@ -163,8 +163,7 @@ def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
         cur.close()
 
 
-def _json_text(v: Any) -> str:
-    return json.dumps(v, ensure_ascii=False, separators=(",", ":"))
+_json_text = json.JSONEncoder(ensure_ascii=False, separators=(",", ":")).encode
 
 
 _CONVERTERS: dict[tuple[str, str, tuple[str, ...]], list[Any]] = {}
@@ -183,7 +182,7 @@ def _converters(tbl: Any, names: list[str], dialect: Any) -> list[Any]:
             out.append(_json_text)
         elif isinstance(t, UtcDateTime):
             if dialect.name == "sqlite":
-                out.append(t.bind_processor(dialect))
+                out.append(t.dialect_impl(dialect).bind_processor(dialect))
             else:
                 out.append(lambda v, _t=t, _d=dialect: _t.process_bind_param(v, _d))
         else:
