@@ -10,6 +10,7 @@ other item stay raw in :attr:`VmtiLocalSet.items`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -120,7 +121,7 @@ def decode_vmti(data: bytes | bytearray | memoryview, *, base_offset: int = 0) -
             setattr(out, name, _text(v))  # type: ignore[arg-type]
         elif t in (11, 12) and 1 <= n <= 8:
             fv = imapb(0.0, 180.0, n).decode_int(int.from_bytes(v, "big"), v)
-            if isinstance(fv, float):
+            if isinstance(fv, float) and math.isfinite(fv):
                 setattr(out, name, fv)  # type: ignore[arg-type]
         pos = j + n
     return out

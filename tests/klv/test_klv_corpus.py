@@ -183,6 +183,12 @@ def test_kwiver_all_tags_packet() -> None:
     assert p.raw(48) == b"" and p.raw(74) == b""  # empty nested sets carried
     assert p.datetime == datetime(2008, 10, 24, 0, 13, 29, 913000, tzinfo=UTC)
     assert encode_packet(p) == data  # byte-exact re-encode
+    d = json.loads(json.dumps(p.to_dict(), allow_nan=False))
+    assert (
+        d["checksum_ok"]
+        and len(d["items"]) == 142
+        and d["time"] == "2008-10-24T00:13:29.913000+00:00"
+    )
 
 
 def test_kwiver_in_stream_packet() -> None:
@@ -339,3 +345,26 @@ def test_vmti_standalone_header_and_carriage() -> None:
     p = decode_packet(encode_packet({74: bare}, timestamp=1))
     assert p.raw(74) == bare and p[74].system_name == "Example Targeting System"
     assert p[74].to_bytes() == bare
+
+
+def test_mutated_corpus_packets_only_raise_decode_error() -> None:
+    import random
+
+    from gateway.klv._checksum import packet_checksum as ck
+
+    seeds = [
+        _read("kwiver_h264_klv_frame1_0601.bin"),
+        _read("klvdata_DynamicConstantMISMMSPacketData.bin"),
+    ]
+    rng = random.Random(5)
+    for _ in range(400):
+        buf = bytearray(rng.choice(seeds))
+        for _ in range(rng.randint(1, 4)):
+            buf[rng.randrange(18, len(buf) - 2)] = rng.randrange(256)
+        for data in (bytes(buf), bytes(buf[:-2]) + ck(bytes(buf)).to_bytes(2, "big")):
+            for strict in (True, False):
+                try:
+                    p = decode_packet(data, strict=strict)
+                    json.dumps(p.to_dict(), allow_nan=False)
+                except DecodeError:
+                    pass

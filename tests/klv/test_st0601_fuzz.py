@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from hypothesis import given, settings
@@ -30,7 +31,7 @@ def _touch(p: Packet) -> None:
     for it in p.items:
         str(it.value)
     p.values  # noqa: B018
-    p.to_dict()
+    json.dumps(p.to_dict(), allow_nan=False)  # what `gateway klv dump --json` prints
 
 
 def _decode_all(data: bytes, strict: bool) -> None:
