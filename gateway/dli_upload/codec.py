@@ -159,6 +159,7 @@ class MessageCodec:
     __slots__ = (
         "_by_len",
         "_dec",
+        "_dec_b",
         "_enc",
         "_key_bits",
         "_pv_struct",
@@ -175,6 +176,8 @@ class MessageCodec:
         self._enc: dict[int, Any] = {}
         self._by_len: dict[int, Any] = {}
         self._dec: dict[int, tuple[Any, int]] = {}
+        #: the same decoders keyed by the PV bytes as on the wire (the datagram fast path)
+        self._dec_b: dict[bytes, tuple[Any, int]] = {}
         self._pv_struct = struct.Struct(">" + _pv_parts(defn.pv_bytes))
 
     # -- public -----------------------------------------------------------------------------
@@ -272,7 +275,7 @@ class MessageCodec:
         if len(payload) != size:
             self._length_error(pv, len(payload), base)
         try:
-            return fn(payload)  # type: ignore[no-any-return]
+            return fn(payload, 0)  # type: ignore[no-any-return]
         except (UnicodeDecodeError, ValueError):
             return self._decode_slow(payload, pv, base)
 
@@ -393,14 +396,15 @@ class MessageCodec:
             else:
                 val = raw
             items.append(f"{f.key!r}: {val}")
-        lines = ["def _dec(b, _unpack_from=_unpack_from, _cstr=_cstr):"]
+        lines = ["def _dec(b, o, _unpack_from=_unpack_from, _cstr=_cstr):"]
         if names:
             tgt = ", ".join(names) + ("," if len(names) == 1 else "")
-            lines.append(f"    {tgt} = _unpack_from(b, {self.pv_bytes})")
+            lines.append(f"    {tgt} = _unpack_from(b, o + {self.pv_bytes})")
         lines.append("    return {" + ", ".join(items) + "}")
         exec("\n".join(lines), ns)  # generated from the table only, never from input
         entry = (ns["_dec"], self.pv_bytes + st.size)
         self._dec[pv] = entry
+        self._dec_b[pv.to_bytes(self.pv_bytes, "big")] = entry
         return entry
 
     # -- errors and slow paths ----------------------------------------------------------------
@@ -855,13 +859,26 @@ def _decode_at(
         fields: dict[str, Any] = {}
         error = f"unknown message type {mtype}"
     else:
+        # fast path: a compiled decoder for these PV bytes, reading the datagram in place
+        entry = codec._dec_b.get(data[start : start + codec.pv_bytes])
         try:
-            fields = codec.decode(payload, start)
+            if entry is not None and entry[1] == n:
+                fields = entry[0](data, start)
+            else:
+                fields = codec.decode(payload, start)
         except DecodeError as exc:
             if strict:
                 raise
             fields = {}
             error = str(exc)
+        except (UnicodeDecodeError, ValueError):  # text: let the payload decoder say where
+            try:
+                fields = codec.decode(payload, start)
+            except DecodeError as exc:
+                if strict:
+                    raise
+                fields = {}
+                error = str(exc)
     return (
         DliMessage(
             mtype,
