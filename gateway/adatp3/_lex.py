@@ -69,46 +69,44 @@ def ends_set(line: str) -> bool:
     return False
 
 
+def scan_one(lines: list[str], i: int) -> tuple[int, int, int]:
+    """The chunk ``(kind, first_index, last_index)`` that starts at ``lines[i]``."""
+    n = len(lines)
+    line = lines[i]
+    if line.endswith("//") and set_start(line) is not None:
+        return (SET, i, i)  # the common case: one set on one line
+    if not line or line.isspace():
+        return (BLANK, i, i)
+    if set_start(line) is None:
+        return (STRAY, i, i)
+    if ends_set(line):
+        return (SET, i, i)
+    j = i + 1
+    kind = SET_OPEN
+    while j < n:
+        nxt = lines[j]
+        if nxt.startswith(HEADER_STARTS):
+            break
+        if ends_set(nxt):
+            kind = SET
+            j += 1
+            break
+        j += 1
+    if kind == SET_OPEN:
+        # drop trailing blank lines from an unterminated set
+        while j - 1 > i and (not lines[j - 1] or lines[j - 1].isspace()):
+            j -= 1
+    return (kind, i, j - 1)
+
+
 def scan(lines: list[str], start: int = 0) -> list[tuple[int, int, int]]:
     """Cut ``lines[start:]`` into chunks ``(kind, first_index, last_index)`` (0-based indexes
     into ``lines``, inclusive)."""
     out: list[tuple[int, int, int]] = []
-    append = out.append
     n = len(lines)
     i = start
     while i < n:
-        line = lines[i]
-        if line.endswith("//") and set_start(line) is not None:
-            append((SET, i, i))  # the common case: one set on one line
-            i += 1
-            continue
-        if not line or line.isspace():
-            append((BLANK, i, i))
-            i += 1
-            continue
-        if set_start(line) is None:
-            append((STRAY, i, i))
-            i += 1
-            continue
-        if ends_set(line):
-            append((SET, i, i))
-            i += 1
-            continue
-        j = i + 1
-        kind = SET_OPEN
-        while j < n:
-            nxt = lines[j]
-            if nxt.startswith(HEADER_STARTS):
-                break
-            if ends_set(nxt):
-                kind = SET
-                j += 1
-                break
-            j += 1
-        if kind == SET_OPEN:
-            # drop trailing blank lines from an unterminated set
-            while j - 1 > i and (not lines[j - 1] or lines[j - 1].isspace()):
-                j -= 1
-        append((kind, i, j - 1))
-        i = j
+        chunk = scan_one(lines, i)
+        out.append(chunk)
+        i = chunk[2] + 1
     return out

@@ -16,7 +16,19 @@ from bisect import bisect_right
 
 from gateway.errors import LimitError, ParseError
 
-from ._lex import BLANK, HEADER_STARTS, SET, SET_OPEN, TRAILER_LINES, scan, set_start
+from ._lex import (
+    BLANK,
+    HEADER_STARTS,
+    SET,
+    SET_OPEN,
+    STRAY,
+    TRAILER_LINES,
+    ends_set,
+    scan,
+    scan_one,
+    set_start,
+    valid_set_id,
+)
 from ._syntax import Field, Message, Set, SetKind, Warning_
 
 #: Sets whose content is free text (may hold ``/`` and ``:``; runs up to the closing ``//``).
@@ -82,19 +94,29 @@ class _Sink:
         )
 
 
+_new = object.__new__
+
+
 def _field(text: str, line: int, column: int) -> Field:
     """One field: ``KEY:value`` when the part before the first ``:`` (blanks around the field
     ignored) is a descriptor (upper-case letters and digits, starting with a letter), else a
-    plain value."""
+    plain value. (Built without the dataclass ``__init__``: this is the hot path of reading
+    fields; every attribute of :class:`Field` is set.)"""
+    f = _new(Field)
+    f.text = text
+    f.line = line
+    f.column = column
     t = text.strip()
     c = t.find(":")
     if c > 0:
         key = t[:c]
         if key.isalnum() and key.isascii() and key.isupper() and key[0].isalpha():
-            return Field(
-                text=text, value=t[c + 1 :].strip(), descriptor=key, line=line, column=column
-            )
-    return Field(text=text, value=t, line=line, column=column)
+            f.value = t[c + 1 :].strip()
+            f.descriptor = key
+            return f
+    f.value = t
+    f.descriptor = None
+    return f
 
 
 _fields_slot = Set.fields  # the slot descriptor of Set.fields
@@ -110,11 +132,51 @@ def _split_line(line: str, k: int, lineno: int) -> list[Field]:
     if end > k + 1:
         col = k + 2
         add = fields.append
+        new = _new
         for p in line[k + 1 : end].split("/"):
             if ":" in p:
                 add(_field(p, lineno, col))
             else:
-                add(Field(text=p, value=p.strip(), line=lineno, column=col))
+                f = new(Field)
+                f.text = p
+                f.value = p.strip()
+                f.descriptor = None
+                f.line = lineno
+                f.column = col
+                add(f)
+            col += len(p) + 1
+    return fields
+
+
+def _split_lines(ls: list[str], line0: int, k: int, closed: bool) -> list[Field] | None:
+    """Fields of a linear set over the lines ``ls`` when every line break falls right after a
+    ``/`` (the canonical layout), line by line without joining; None otherwise (the caller then
+    joins, :func:`_join_fields`). ``k``: the index of the first ``/`` on the first line."""
+    fields: list[Field] = []
+    add = fields.append
+    last = len(ls) - 1
+    for idx, ln in enumerate(ls):
+        body = ln.rstrip()
+        if idx == 0:
+            start = k + 1
+        else:
+            if not body:
+                return None
+            start = len(ln) - len(ln.lstrip())
+        if idx < last:
+            if body[-1:] != "/":
+                return None
+            end = len(body) - 1
+        else:
+            end = len(body) - 2 if closed else len(body)
+        if end < start:
+            if idx == 0:
+                continue
+            return None
+        col = start + 1
+        lineno = line0 + idx
+        for p in body[start:end].split("/"):
+            add(_field(p, lineno, col))
             col += len(p) + 1
     return fields
 
@@ -135,7 +197,9 @@ class _LineSet(Set):
                 f = _split_line(self.text, self._k, self.line)
             else:
                 ls = self.text.split("\n")
-                f = _join_fields(ls, 0, len(ls) - 1, self.line, self._k, 0, self._closed)
+                f = _split_lines(ls, self.line, self._k, self._closed)
+                if f is None:
+                    f = _join_fields(ls, 0, len(ls) - 1, self.line, self._k, 0, self._closed)
             _set_fields(self, f)
             return f
 
@@ -195,6 +259,22 @@ def _lines(text: str) -> list[str]:
     return lines
 
 
+#: set identifier -> 1 linear set, 2 free-text or columnar set, 0 not a set identifier
+_ID_KINDS: dict[str, int] = {}
+
+
+def _classify(sid: str) -> int:
+    if not valid_set_id(sid):
+        kd = 0
+    elif sid in FREE_TEXT_SETS or sid[0].isdigit():
+        kd = 2
+    else:
+        kd = 1
+    if len(_ID_KINDS) < 4096:
+        _ID_KINDS[sid] = kd
+    return kd
+
+
 def _envelope_end(lines: list[str]) -> int:
     """Index of the first set line when the lines before it form a transmission envelope (the
     first set is EXER, OPER or MSGID and no line before it starts a set); else 0."""
@@ -251,49 +331,88 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
     warn = _Sink(source, strict)
     env_end = _envelope_end(lines)
     envelope = [ln.rstrip() for ln in lines[:env_end] if ln.strip()]
-    chunks = scan(lines, env_end)
-
+    n = len(lines)
     sets: list[Set] = []
     append = sets.append
     blanks: list[int] = []
     stray: list[int] = []
     msgid_seen = False
-    free_sets = FREE_TEXT_SETS
     new = object.__new__
     linear = SetKind.LINEAR
-    for kind, a, b in chunks:
-        if kind == SET and a == b:
-            line = lines[a]
-            if len(line) > MAX_LINE:
-                warn(
-                    f"line of {len(line)} characters is longer than {MAX_LINE}",
-                    R_LINE_LENGTH,
-                    a + 1,
-                    MAX_LINE + 1,
-                )
-            if not (line.isascii() and line.isprintable()) or "\\" in line or "`" in line:
-                _charset(warn, line, a + 1)
+    kinds = _ID_KINDS
+    i = env_end
+    while i < n:
+        line = lines[i]
+        k = line.find("/")
+        kd = 0
+        if k > 0:
+            sid = line[:k]
+            kd = kinds.get(sid, -1)
+            if kd < 0:
+                kd = _classify(sid)
+        if kd == 1:
+            # a linear set (the hot path): its fields are split when first read
             if blanks or stray:
                 _flush_gap(warn, lines, blanks, stray)
-            k = line.find("/")
-            sid = line[:k]
-            first = sid[:1]
-            if first in (" ", "\t") or first.isdigit() or sid in free_sets:
-                s = _build(lines, a, b, True, warn)
+            if line.endswith("//"):
+                j = i
+                closed = True
             else:
-                # hot path: one linear set on one line; its fields are split on first use
-                s = new(_LineSet)
-                s.set_id = sid
-                s.kind = linear
-                s.heading = []
-                s.rows = []
-                s.free_text = None
-                s.line = s.end_line = a + 1
-                s.column = 1
+                j = i
+                closed = ends_set(line)
+                if not closed:
+                    j = i + 1
+                    while j < n:
+                        nxt = lines[j]
+                        if nxt.startswith(HEADER_STARTS):
+                            break
+                        if nxt.endswith("//") or ends_set(nxt):
+                            closed = True
+                            break
+                        j += 1
+                    if not closed:
+                        j -= 1
+                        while j > i and (not lines[j] or lines[j].isspace()):
+                            j -= 1
+            for idx in range(i, j + 1):
+                ln = lines[idx]
+                if len(ln) > MAX_LINE:
+                    warn(
+                        f"line of {len(ln)} characters is longer than {MAX_LINE}",
+                        R_LINE_LENGTH,
+                        idx + 1,
+                        MAX_LINE + 1,
+                    )
+                if not (ln.isascii() and ln.isprintable()) or "\\" in ln or "`" in ln:
+                    _charset(warn, ln, idx + 1)
+            s = new(_LineSet)
+            s.set_id = sid
+            s.kind = linear
+            s.heading = []
+            s.rows = []
+            s.free_text = None
+            s.line = i + 1
+            s.end_line = j + 1
+            s.column = 1
+            s._k = k
+            s._closed = closed
+            if j == i:
                 s.text = line
-                s._k = k
-                s._closed = True
-        elif kind in (SET, SET_OPEN):
+                if not closed:
+                    _linear_checks(sid, lines, i, j, closed, warn)
+            else:
+                s.text = "\n".join(lines[i : j + 1])
+                _linear_checks(sid, lines, i, j, closed, warn)
+            i = j + 1
+        else:
+            kind, a, b = scan_one(lines, i)
+            i = b + 1
+            if kind == BLANK:
+                blanks.append(a)
+                continue
+            if kind == STRAY:
+                stray.append(a)
+                continue
             if blanks or stray:
                 _flush_gap(warn, lines, blanks, stray)
             for idx in range(a, b + 1):
@@ -307,32 +426,7 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
                     )
                 if not (ln.isascii() and ln.isprintable()) or "\\" in ln or "`" in ln:
                     _charset(warn, ln, idx + 1)
-            first_line = lines[a]
-            k = first_line.find("/")
-            sid = first_line[:k] if k > 0 else ""
-            if sid and sid[0].isalpha() and sid not in free_sets and set_start(first_line):
-                # a linear set over several lines: checked now, fields split on first use
-                _linear_checks(sid, lines, a, b, kind == SET, warn)
-                s = new(_LineSet)
-                s.set_id = sid
-                s.kind = linear
-                s.heading = []
-                s.rows = []
-                s.free_text = None
-                s.line = a + 1
-                s.end_line = b + 1
-                s.column = 1
-                s.text = "\n".join(lines[a : b + 1])
-                s._k = k
-                s._closed = kind == SET
-            else:
-                s = _build(lines, a, b, kind == SET, warn)
-        elif kind == BLANK:
-            blanks.append(a)
-            continue
-        else:
-            stray.append(a)
-            continue
+            s = _build(lines, a, b, kind == SET, warn)
         if s.set_id == "MSGID":
             if msgid_seen:
                 warn(
