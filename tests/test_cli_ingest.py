@@ -179,6 +179,10 @@ def test_ingest_folder_json(
     assert data["summary"]["rejected"] == 1 and data["ok"] is False
     for m in data["messages"]:
         assert m["source"].startswith(str(files["ato"].parent))
+    code, out, _ = run(
+        capsys, "--db", db_url, "ingest", "--pattern", "a*.txt", str(files["ato"].parent)
+    )
+    assert code == 0 and len(out.splitlines()) == 2 and out.count(": duplicate") == 2
 
 
 def test_missions_list_json_has_the_issue_keys(

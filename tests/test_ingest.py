@@ -307,7 +307,8 @@ def test_concurrent_processes_store_each_message_once(db_url: str) -> None:
         f"MSGID/ATO/CAOC/{i}/JUL/INI//\nAMSNDAT/C{i}/0900//\nAMSNDAT/D{i}/0930//\n"
         for i in range(n_msgs)
     )
-    ctx = multiprocessing.get_context("spawn")
+    # fork: the children start at once with the parent's imports (no engine is open here)
+    ctx = multiprocessing.get_context("fork")
     q = ctx.Queue()
     barrier = ctx.Barrier(4)
     procs = [ctx.Process(target=_worker, args=(db_url, text, q, barrier)) for _ in range(4)]

@@ -593,17 +593,17 @@ def ingest_bytes(
     return ingest_text(engine, text, source=source, strict=strict, max_bytes=limit, decoder=decoder)
 
 
-def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
-    """Files named, and the files under folders named (recursively, sorted, hidden ones
-    skipped). A path that does not exist raises a :class:`~gateway.errors.GatewayError`
-    naming it."""
+def expand_paths(paths: Iterable[str | Path], *, pattern: str = "*") -> list[Path]:
+    """Files named, and the files under folders named whose name matches ``pattern``
+    (recursively, sorted, hidden ones skipped). A path that does not exist raises a
+    :class:`~gateway.errors.GatewayError` naming it."""
     out: list[Path] = []
     for p in paths:
         path = Path(p)
         if path.is_dir():
             out += sorted(
                 f
-                for f in path.rglob("*")
+                for f in path.rglob(pattern)
                 if f.is_file()
                 and not any(part.startswith(".") for part in f.relative_to(path).parts)
             )

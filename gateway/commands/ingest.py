@@ -35,6 +35,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="size limit of one input file in bytes "
         "(default $GATEWAY_MAX_MESSAGE_BYTES, else 64 MiB)",
     )
+    p.add_argument(
+        "--pattern",
+        default="*",
+        metavar="GLOB",
+        help="in folders, only files whose name matches (e.g. '*.txt'; default: all files)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="print only rejected messages")
     add_json_flag(p)
     p.set_defaults(func=run)
@@ -63,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     from gateway.app.intake import expand_paths, format_error, ingest_file
     from gateway.store import open_database
 
-    files = expand_paths(args.paths)
+    files = expand_paths(args.paths, pattern=args.pattern)
     engine = open_database(db_url(args))
     results = []
     try:
