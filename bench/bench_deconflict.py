@@ -8,6 +8,7 @@ Target (issue 3): 1,000 legs against 2,000 airspaces in <= 5 s.
 from __future__ import annotations
 
 import argparse
+import math
 import random
 import sys
 import time
@@ -73,7 +74,18 @@ def make_airspaces(n: int, rng: random.Random) -> list[Airspace]:
         c = _pt(rng)
         geom: object
         if kind == "POLYGON":
-            geom = Polygon(points=[_near(rng, c, 0.15) for _ in range(rng.randint(4, 9))])
+            # a simple (star-shaped) polygon, as real ACMs are: vertices in bearing order
+            n = rng.randint(4, 9)
+            angles = sorted(rng.uniform(0, 2 * math.pi) for _ in range(n))
+            geom = Polygon(
+                points=[
+                    GeoPoint(
+                        lat=c.lat + rng.uniform(0.03, 0.15) * math.sin(t),
+                        lon=c.lon + rng.uniform(0.03, 0.15) * math.cos(t),
+                    )
+                    for t in angles
+                ]
+            )
             shape = Shape.POLYGON
         elif kind == "CIRCLE":
             geom = Circle(centre=c, radius_m=rng.uniform(2_000, 20_000))

@@ -56,7 +56,7 @@ from .geometry import (
     geodesic_path,
     loiter_footprint,
 )
-from .periods import active_spans
+from .periods import active_spans, parse_duration
 
 _EPS = 1e-9
 
@@ -195,6 +195,25 @@ def plan_legs(
     return legs, p0, p1
 
 
+def _envelope(air: Airspace) -> tuple[float, float]:
+    """Epoch seconds from the first activation to the last (infinite when open or always)."""
+    if not air.periods:
+        return (-math.inf, math.inf)
+    lo, hi = math.inf, -math.inf
+    for tw in air.periods:
+        lo = min(lo, tw.start.timestamp())
+        if tw.end is None:
+            return (lo if lo != math.inf else -math.inf, math.inf)
+        end = tw.end.timestamp()
+        if (tw.mode or "DISCRETE").upper() == "INTERVAL" and tw.interval:
+            dur = parse_duration(tw.duration)
+            if dur is None or (tw.stop_qualifier or "").upper() == "UFN":
+                return (lo, math.inf)
+            end = tw.start.timestamp() + dur.total_seconds() + (end - tw.start.timestamp())
+        hi = max(hi, end)
+    return (lo, hi)
+
+
 def _merge_intervals(iv: list[tuple[float, float]]) -> list[tuple[float, float]]:
     iv.sort()
     out: list[tuple[float, float]] = []
@@ -276,6 +295,13 @@ def deconflict(
     tree = shapely.STRtree(air_geoms)
     li, ai = tree.query(leg_geoms, predicate="intersects")
     keep = (leg_hi[li] >= air_lo[ai]) & (leg_lo[li] <= air_hi[ai])
+    # coarse time filter: the leg's window against the airspace's activation envelope
+    env = np.array([_envelope(a) for a in kept])
+    lt0 = np.array([min(leg.t_a, leg.t_b) if leg.timed else p0 for leg in legs])
+    lt1 = np.array([max(leg.t_a, leg.t_b) if leg.timed else p1 for leg in legs])
+    lt0 = np.where(np.isnan(lt0), -np.inf, lt0)
+    lt1 = np.where(np.isnan(lt1), np.inf, lt1)
+    keep &= (lt0[li] <= env[ai, 1]) & (lt1[li] >= env[ai, 0])
     li, ai = li[keep], ai[keep]
     if li.size == 0:
         return report
