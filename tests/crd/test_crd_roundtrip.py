@@ -325,19 +325,19 @@ def test_bench_plan_round_trips_small(capsys: pytest.CaptureFixture[str]) -> Non
 def test_random_attribute_values_load_or_raise_project_errors(
     plan: MissionPlan, data: st.DataObject
 ) -> None:
-    """Well-formed documents with hostile attribute values: a model or a GatewayError."""
+    """Well-formed documents with a hostile attribute value or element text: a model or a
+    GatewayError, and whatever loads writes back and reloads to the same model."""
     root = parse(dump_string(plan))
-    elements = [e for e in root.iter() if e.attrib]
-    el = data.draw(st.sampled_from(elements))
-    name = data.draw(st.sampled_from(sorted(el.attrib)))
-    el.set(
-        name,
-        data.draw(
-            st.text(
-                alphabet=st.characters(codec="utf-8", exclude_categories=("Cs", "Cc")), max_size=12
-            )
-        ),
+    value = data.draw(
+        st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs", "Cc")), max_size=12)
     )
+    leaves = [e for e in root.iter() if e.text and not len(e)]
+    if leaves and data.draw(st.booleans()):
+        data.draw(st.sampled_from(leaves)).text = value
+    else:
+        elements = [e for e in root.iter() if e.attrib]
+        el = data.draw(st.sampled_from(elements))
+        el.set(data.draw(st.sampled_from(sorted(el.attrib))), value)
     xml = etree.tostring(root, encoding="unicode")
     try:
         again = load_string(xml)
