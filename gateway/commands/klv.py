@@ -85,6 +85,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="TIME",
         help="CSV: telemetry time of the first frame (ISO-8601 or POSIX s)",
     )
+    ins.add_argument(
+        "--cbr",
+        action="store_true",
+        help="constant bit rate: carry KLV/PSI in the input's null packets (video keeps its positions)",
+    )
     add_json_flag(ins)
     ins.set_defaults(func=run_insert)
 
@@ -217,6 +222,7 @@ def run_insert(args: argparse.Namespace) -> int:
             replace_existing=not args.keep_existing,
             psi_interval=args.psi_interval,
             progress=bar.update,
+            cbr=args.cbr,
         )
     if args.json:
         print_json(report.to_dict())
@@ -226,6 +232,10 @@ def run_insert(args: argparse.Namespace) -> int:
             f"{r.output}: {r.frames} frames, {r.klv_packets} KLV packets ({r.mode}) on PID 0x{r.klv_pid:04X}, "
             f"video PID 0x{r.video_pid:04X} ({r.video_codec}) copied through: {r.video_packets} packets"
         )
+        if r.cbr:
+            print(
+                f"CBR: {r.null_replaced} null packets reused, {r.cbr_overflow_packets} packets added"
+            )
         if r.replaced_pids:
             print("replaced KLV PIDs: " + ", ".join(f"0x{p:04X}" for p in r.replaced_pids))
         print(

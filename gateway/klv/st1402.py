@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, BinaryIO, Literal, cast
@@ -70,6 +71,12 @@ Mode = Literal["sync", "async"]
 PacketForFrame = Callable[[int, int], "bytes | None"]
 
 # ----------------------------------------------------------------------------- descriptors
+
+#: CBR mode: a queued packet waits at most this many frames for a null slot (ST 1402 wants
+#: synchronous metadata in the decoder for at most 1 s)
+CBR_MAX_WAIT_FRAMES = 10
+#: a null packet (PID 0x1FFF), filler in CBR mode
+NULL_PACKET = bytes((0x47, 0x1F, 0xFF, 0x10)) + b"\xff" * 184
 
 #: registration_descriptor "KLVA" (ST 1402: in the ES loop of the KLV stream)
 KLVA_REGISTRATION = Descriptor(0x05, KLVA)
@@ -410,6 +417,9 @@ class InsertReport:
     psi_sections: int = 0
     psi_ts_packets: int = 0
     dropped_packets: int = 0
+    cbr: bool = False
+    null_replaced: int = 0  #: CBR mode: null packets that now carry KLV/PSI
+    cbr_overflow_packets: int = 0  #: CBR mode: packets added because no null slot came in time
     first_pts: int | None = None
     last_pts: int | None = None
     elapsed_s: float = 0.0
@@ -470,6 +480,7 @@ class KlvInserter:
         source: str | None = None,
         layout: Program | None = None,
         used_pids: set[int] | None = None,
+        cbr: bool = False,
     ) -> None:
         if mode not in ("sync", "async"):
             raise ValidationError(
@@ -486,6 +497,11 @@ class KlvInserter:
                 got=klv_pid,
             )
         self.packet_for_frame = packet_for_frame
+        self.cbr = cbr
+        self._queue: deque[tuple[int, bytes]] = deque()
+        self._psi_ever = False
+        self._pat_passed = False
+        self._first_psi_len = 0  # CBR: the first PSI goes out at once, ahead of any video
         self.mode: Mode = mode
         self.rate = rate
         self.requested_klv_pid = klv_pid
@@ -494,7 +510,7 @@ class KlvInserter:
         self.service_id = service_id
         self.program_number = program_number
         self.errors = ErrorLog(source)
-        self.report = InsertReport(source=source, mode=mode, rate=rate)
+        self.report = InsertReport(source=source, mode=mode, rate=rate, cbr=cbr)
         self.used_pids: set[int] = set(used_pids or ())
         # input tables
         self.tsid = 1
@@ -672,9 +688,9 @@ class KlvInserter:
         self._cc[pid] = cc
         return pkts
 
-    def _psi_packets(self) -> bytes:
+    def _psi_packets(self, *, skip_pat: bool = False) -> bytes:
         out = b""
-        if self._pat_out is not None:
+        if self._pat_out is not None and not skip_pat:
             out += self._emit(PAT_PID, b"\x00" + self._pat_out, psi=True)
             self.report.psi_sections += 1
         if self._pmt_out is not None and self.target is not None:
@@ -682,6 +698,9 @@ class KlvInserter:
             self.report.psi_sections += 1
         self.report.psi_ts_packets += len(out) // TS_PACKET_SIZE
         self._psi_due = False
+        if not self._psi_ever:
+            self._psi_ever = True
+            self._first_psi_len = len(out)
         return out
 
     def _klv_packets(self, klv: bytes, pts: int | None) -> bytes:
@@ -829,6 +848,8 @@ class KlvInserter:
                 mask |= np.isin(sub, list(self.drop))
             if self.video_pid is not None:
                 mask |= (sub == self.video_pid) & pusi[start:]
+                if self.cbr:
+                    mask |= sub == NULL_PID
             idx = np.flatnonzero(mask) + start
             restart = None
             for j in idx.tolist():
@@ -837,18 +858,38 @@ class KlvInserter:
                 if j > last:
                     pieces.append(mv[last * TS_PACKET_SIZE : j * TS_PACKET_SIZE])
                 last = j + 1
+                if p == NULL_PID and self.cbr:
+                    if self._queue:
+                        pieces.append(self._queue.popleft()[1])
+                        r.null_replaced += 1
+                    else:
+                        pieces.append(pkt)
+                    continue
                 if p == self.video_pid and p not in psi_pids:
                     if f.tei[j]:
                         pieces.append(pkt)
                         continue
                     ins = self._frame_start(pkt, int(offsets[j]))
-                    if ins:
+                    if self.cbr:
+                        # packets that waited too long for a null slot go out now (added)
+                        late = self._frame - CBR_MAX_WAIT_FRAMES
+                        if self._queue and self._queue[0][0] <= late:
+                            pieces.append(self._overflow(late))
+                        if self._first_psi_len:
+                            k = self._first_psi_len
+                            pieces.append(ins[:k])
+                            r.cbr_overflow_packets += k // TS_PACKET_SIZE
+                            ins, self._first_psi_len = ins[k:], 0
+                        self._enqueue(ins)
+                    elif ins:
                         pieces.append(ins)
                     pieces.append(pkt)
                     continue
                 if p in psi_pids:
                     if f.tei[j]:
                         r.dropped_packets += 1
+                        if self.cbr:
+                            pieces.append(self._slot())
                         continue
                     old_target = (
                         self.video_pid,
@@ -856,12 +897,38 @@ class KlvInserter:
                         self.target.pmt_pid if self.target else None,
                     )
                     changed = self._input_psi(p, pkt, bool(pusi[j]), int(offsets[j]))
-                    r.dropped_packets += 1
-                    if self.target is not None and (
+                    if (
+                        self.cbr
+                        and self.target is None
+                        and p == PAT_PID
+                        and not self._psi_ever
+                        and self.pat is not None
+                        and self._last_section.get(PAT_PID)
+                        == pat_section(self.tsid, self.pat_version, self.pat)
+                    ):
+                        # CBR, the program not known yet: the input PAT is what ours would be;
+                        # let it through and continue its continuity counter
+                        pieces.append(pkt)
+                        self._cc[PAT_PID] = (pkt[3] + 1) & 15
+                        self._pat_passed = True
+                    elif self.target is not None and (
                         self._psi_due or (changed and self._pmt_out is not None)
                     ):
-                        ins = self._psi_packets()
-                        pieces.append(ins)
+                        r.dropped_packets += 1
+                        ins = self._psi_packets(skip_pat=self._pat_passed and not self._psi_ever)
+                        self._pat_passed = False
+                        self._last_psi_t = self._last_t
+                        if self.cbr:
+                            # our tables take the input's slot (and the next ones at once)
+                            pieces.append(ins)
+                            r.cbr_overflow_packets += max(len(ins) // TS_PACKET_SIZE - 1, 0)
+                            self._first_psi_len = 0
+                        else:
+                            pieces.append(ins)
+                    else:
+                        r.dropped_packets += 1
+                        if self.cbr:
+                            pieces.append(self._slot())
                     new_target = (
                         self.video_pid,
                         tuple(sorted(self.drop)),
@@ -873,6 +940,8 @@ class KlvInserter:
                     continue
                 # a PID being replaced
                 r.dropped_packets += 1
+                if self.cbr:
+                    pieces.append(self._slot())
             if restart is None:
                 break
             start = restart
@@ -882,6 +951,34 @@ class KlvInserter:
             r.video_packets += int((pid == self.video_pid).sum())
         r.output_packets += sum(len(x) for x in pieces) // TS_PACKET_SIZE
         return pieces
+
+    def _enqueue(self, packets: bytes) -> None:
+        f = self._frame
+        self._queue.extend(
+            (f, packets[i : i + TS_PACKET_SIZE]) for i in range(0, len(packets), TS_PACKET_SIZE)
+        )
+
+    def _slot(self) -> bytes:
+        """CBR mode: what fills the place of a dropped input packet (queued, else a null)."""
+        if self._queue:
+            return self._queue.popleft()[1]
+        return NULL_PACKET
+
+    def _overflow(self, upto_frame: int) -> bytes:
+        out = []
+        q = self._queue
+        while q and q[0][0] <= upto_frame:
+            out.append(q.popleft()[1])
+        self.report.cbr_overflow_packets += len(out)
+        return b"".join(out)
+
+    def flush(self) -> bytes:
+        """CBR mode: the queued packets that found no null slot (added at the end)."""
+        out = b"".join(p for _f, p in self._queue)
+        self.report.cbr_overflow_packets += len(self._queue)
+        self.report.output_packets += len(self._queue)
+        self._queue.clear()
+        return out
 
     def feed(self, data: bytes, *, final: bool = False, trust_boundaries: bool = False) -> bytes:
         """Streaming convenience (live input): raw bytes in (any split, e.g. one UDP datagram
@@ -902,6 +999,8 @@ class KlvInserter:
         self._fed += used
         self.report.input_bytes += used
         out = b"".join(self.process(block)) if block.count else b""
+        if final:
+            out += self.flush()
         self.report.output_bytes += len(out)
         return out
 
@@ -986,11 +1085,14 @@ def insert_klv(
     chunk_packets: int = 8192,
     probe_bytes: int = 22_000 * TS_PACKET_SIZE,
     progress: Callable[[int], None] | None = None,
+    cbr: bool = False,
 ) -> InsertReport:
     """Insert KLV into the transport stream ``src``, writing ``dst``; see :class:`KlvInserter`.
 
     ``packet_for_frame(frame_index, pts_90k)`` returns the KLV bytes for a frame (or None for
     none). ``progress`` is called with the number of input bytes read since the last call.
+    ``cbr``: put KLV and PSI into the input's null packets instead of adding packets, so that
+    a constant-bit-rate stream keeps its rate and every video packet its position.
     """
     t0 = time.perf_counter()
     own_in = not hasattr(src, "read")
@@ -1012,6 +1114,7 @@ def insert_klv(
             source=str(name) if name is not None else None,
             layout=guessed,
             used_pids=seen,
+            cbr=cbr,
         )
         fout: BinaryIO = (
             open(os.fspath(cast("str", dst)), "wb")  # noqa: SIM115
@@ -1032,6 +1135,9 @@ def insert_klv(
                 total_in += consumed
                 if progress is not None:
                     progress(consumed)
+            tail = ins.flush()
+            fout.write(tail)
+            total_out += len(tail)
         finally:
             if own_out:
                 fout.close()

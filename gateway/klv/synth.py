@@ -116,8 +116,10 @@ def synth_video(
     noise: float = 0.0,
     klv: Callable[[int], bytes | None] | None = None,
     seed: int = 0,
+    muxrate: int | None = None,
 ) -> SynthInfo:
-    """Write a synthetic MPEG-TS video; ``klv(frame_index)`` adds an FFmpeg-muxed KLV stream."""
+    """Write a synthetic MPEG-TS video; ``klv(frame_index)`` adds an FFmpeg-muxed KLV stream;
+    ``muxrate`` (bit/s) makes a constant-bit-rate stream padded with null packets."""
     import av
 
     if frames < 1 or width < 16 or height < 16 or fps < 1:
@@ -131,7 +133,8 @@ def synth_video(
     out_path = os.fspath(path)
     rng = np.random.default_rng(seed)
     info = SynthInfo(out_path, frames, width, height, float(fps), codec)
-    with av.open(out_path, "w", format="mpegts") as out:
+    mux_opts = {"muxrate": str(muxrate)} if muxrate else {}
+    with av.open(out_path, "w", format="mpegts", options=mux_opts) as out:
         vs = cast("av.VideoStream", out.add_stream(CODECS[codec], rate=fps))
         vs.width = width
         vs.height = height

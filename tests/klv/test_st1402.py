@@ -468,3 +468,38 @@ def test_streaming_feed_equals_file_insertion(tmp_path: Path) -> None:
         ins.feed(data[i : i + 1316], trust_boundaries=True) for i in range(1316, len(data), 1316)
     )
     assert first + rest == got
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_cbr_mode_reuses_null_packets(tmp_path: Path, mode: str) -> None:
+    import numpy as np
+
+    from gateway.klv.synth import synth_video
+    from gateway.klv.ts import NULL_PID, packet_pids
+
+    src = tmp_path / "cbr.ts"
+    synth_video(src, frames=60, muxrate=1_500_000)
+    data = src.read_bytes()
+    pids = packet_pids(data)
+    assert (pids == NULL_PID).sum() > 500  # padded to the mux rate
+    out = tmp_path / "o.ts"
+    rep = insert_klv(src, out, frame_packet, mode=mode, cbr=True)
+    got = out.read_bytes()
+    opids = packet_pids(got)
+    vpid = rep.video_pid
+    # every video packet in the very same place (so PCR timing is exact), same content
+    assert np.array_equal(np.flatnonzero(opids == vpid), np.flatnonzero(pids == vpid))
+    assert pid_packets(got, vpid) == pid_packets(data, vpid)
+    assert rep.null_replaced >= 60 and rep.cbr_overflow_packets <= 2
+    assert len(got) - len(data) == 188 * rep.cbr_overflow_packets
+    r = read_klv(out)
+    assert r.errors.total == 0 and len(r.units) == 60
+    assert sorted(int(decode_packet(u.data)[3][1:]) for u in r.units) == list(range(60))
+    av_out = pyav_read(out)
+    assert (
+        av_out["types"] == ["video", "data"]
+        and av_out["data_packets"] == 60
+        and av_out["decoded_frames"] == 60
+    )
+    chk = check_stream(out)
+    assert [f for f in chk.errors if not f.rule.startswith("ST 0902")] == []
