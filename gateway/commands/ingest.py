@@ -57,7 +57,8 @@ def _line(r) -> str:  # type: ignore[no-untyped-def]
     if r.airspaces:
         extra += f", {r.airspaces} airspaces"
     if r.status == "amended" and r.affected_message_id:
-        extra += f", replaces/corrects message #{r.affected_message_id}"
+        verb = "corrects" if r.identifier == "MSGCORRCANX" else "supersedes"
+        extra += f", {verb} message #{r.affected_message_id}"
     if r.status == "cancelled" and r.affected_message_id:
         extra += f", cancels message #{r.affected_message_id}"
     if r.warnings:
