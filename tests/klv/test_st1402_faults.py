@@ -148,9 +148,10 @@ def test_output_does_not_depend_on_chunking(tmp_path: Path) -> None:
     )
     src = tmp_path / "d.ts"
     src.write_bytes(damaged)
-    outs = []
-    for chunk in (3, 64, 8192):
-        out = tmp_path / f"o{chunk}.ts"
-        rep = insert_klv(src, out, klv, chunk_packets=chunk, probe_bytes=188 * 10)
-        outs.append((out.read_bytes(), rep.errors["counts"]))
-    assert outs[0] == outs[1] == outs[2]
+    for cbr in (False, True):
+        outs = []
+        for chunk in (3, 64, 8192):
+            out = tmp_path / f"o{chunk}.ts"
+            rep = insert_klv(src, out, klv, chunk_packets=chunk, probe_bytes=188 * 10, cbr=cbr)
+            outs.append((out.read_bytes(), rep.errors["counts"]))
+        assert outs[0] == outs[1] == outs[2]

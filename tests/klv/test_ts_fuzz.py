@@ -84,12 +84,16 @@ def damaged(draw: st.DrawFn) -> bytes:
 
 
 @FUZZ
-@given(damaged(), st.sampled_from(["sync", "async"]))
-def test_insertion_survives_damage(data: bytes, mode: str) -> None:
+@given(damaged(), st.sampled_from(["sync", "async"]), st.booleans())
+def test_insertion_survives_damage(data: bytes, mode: str, cbr: bool) -> None:
     out = io.BytesIO()
     try:
         rep = insert_klv(
-            io.BytesIO(data), out, lambda i, pts: b"\x06\x0e\x2b\x34" + bytes(13), mode=mode
+            io.BytesIO(data),
+            out,
+            lambda i, pts: b"\x06\x0e\x2b\x34" + bytes(13),
+            mode=mode,
+            cbr=cbr,
         )  # type: ignore[arg-type]
     except ValidationError as exc:  # only when no video is left to attach to
         assert "no video" in str(exc)
