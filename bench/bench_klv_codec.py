@@ -129,36 +129,46 @@ def run(n: int, rows: int, repeat: int) -> dict[str, Any]:
         res["stanag4609"] = "not installed"
     # interleaved: every repeat runs every case once, so load changes hit all of them alike
     best = dict.fromkeys(cases, float("inf"))
+    best_cpu = dict.fromkeys(cases, float("inf"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for _ in range(repeat):
             for name, (fn, count) in cases.items():
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for _ in range(count):
                     fn()
                 best[name] = min(best[name], (time.perf_counter() - t0) / count)
+                best_cpu[name] = min(best_cpu[name], (time.process_time() - c0) / count)
     for name, per in best.items():
         res[name] = 1.0 / per
+        res[name + "_cpu"] = 1.0 / max(best_cpu[name], 1e-12)
     cols = _batch_columns(rows)
-    best_e = best_d = float("inf")
+    best_e = best_d = cpu_e = cpu_d = float("inf")
     batch = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         batch = encode_columns(cols)
         best_e = min(best_e, time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        cpu_e = min(cpu_e, time.process_time() - c0)
+        t0, c0 = time.perf_counter(), time.process_time()
         dec_cols = decode_columns(batch)
         best_d = min(best_d, time.perf_counter() - t0)
+        cpu_d = min(cpu_d, time.process_time() - c0)
         assert dec_cols.checksum_ok.all()
+        del dec_cols
     assert batch is not None
     assert batch[rows // 2] == encode_packet(
         {t: (v[rows // 2].item() if isinstance(v, np.ndarray) else v) for t, v in cols.items()}
     )
     res["batch_encode"] = rows / best_e
     res["batch_decode"] = rows / best_d
+    res["batch_encode_cpu"] = rows / cpu_e
+    res["batch_decode_cpu"] = rows / cpu_d
     if "tstrans_decode" in res:
         res["decode_vs_tstrans"] = res["ours_decode_all_values"] / res["tstrans_decode"]
         res["encode_vs_tstrans"] = res["ours_encode"] / res["tstrans_encode"]
+        res["decode_vs_tstrans_cpu"] = res["ours_decode_all_values_cpu"] / res["tstrans_decode_cpu"]
+        res["encode_vs_tstrans_cpu"] = res["ours_encode_cpu"] / res["tstrans_encode_cpu"]
     return res
 
 
@@ -173,26 +183,31 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         print(json.dumps(res, indent=2))
         return 0
-    print(f"packet: {res['items']} items, {res['packet_bytes']} bytes; best of {a.repeat}")
-    print(f"{'':24}{'encode pkt/s':>14}{'decode pkt/s':>14}")
     print(
-        f"{'gateway (this project)':24}{res['ours_encode']:>14,.0f}{res['ours_decode_all_values']:>14,.0f}"
+        f"packet: {res['items']} items, {res['packet_bytes']} bytes; best of {a.repeat}; wall (CPU) pkt/s"
     )
-    print(f"{'  lazy decode':24}{'':>14}{res['ours_decode_lazy']:>14,.0f}")
-    if "tstrans_encode" in res:
-        print(f"{'tstrans 0.8':24}{res['tstrans_encode']:>14,.0f}{res['tstrans_decode']:>14,.0f}")
-    if "stanag4609_encode" in res:
-        print(
-            f"{'stanag4609 0.4':24}{res['stanag4609_encode']:>14,.0f}{res['stanag4609_decode']:>14,.0f}"
-        )
-    print(
-        f"{'batch (numpy)':24}{res['batch_encode']:>14,.0f}{res['batch_decode']:>14,.0f}  ({a.rows:,} rows)"
-    )
+    print(f"{'':24}{'encode':>22}{'decode':>22}")
+
+    def row(label: str, enc: str | None, dec: str | None) -> None:
+        def cell(k: str | None) -> str:
+            if k is None or k not in res:
+                return f"{'':>22}"
+            return f"{res[k]:>11,.0f} ({res[k + '_cpu']:>8,.0f})"
+
+        print(f"{label:24}{cell(enc)}{cell(dec)}")
+
+    row("gateway (this project)", "ours_encode", "ours_decode_all_values")
+    row("  lazy decode", None, "ours_decode_lazy")
+    row("tstrans 0.8", "tstrans_encode", "tstrans_decode")
+    row("stanag4609 0.4", "stanag4609_encode", "stanag4609_decode")
+    row(f"batch, {a.rows:,} rows", "batch_encode", "batch_decode")
     if "decode_vs_tstrans" in res:
         print(
-            f"decode {res['decode_vs_tstrans']:.1f}x tstrans (target >= 4x), "
-            f"encode {res['encode_vs_tstrans']:.2f}x tstrans (target >= 1x), "
-            f"batch encode {res['batch_encode'] / 1e6:.2f} M pkt/s (target >= 1 M)"
+            f"decode {res['decode_vs_tstrans']:.1f}x ({res['decode_vs_tstrans_cpu']:.1f}x CPU) tstrans "
+            f"[target >= 4x]; encode {res['encode_vs_tstrans']:.2f}x ({res['encode_vs_tstrans_cpu']:.2f}x CPU) "
+            f"tstrans [>= 1x]; batch encode {res['batch_encode'] / 1e6:.2f} M/s "
+            f"({res['batch_encode_cpu'] / 1e6:.2f} CPU), decode {res['batch_decode'] / 1e6:.2f} M/s "
+            f"({res['batch_decode_cpu'] / 1e6:.2f} CPU) [>= 1 M/s]"
         )
     return 0
 

@@ -342,14 +342,23 @@ def _physical(tag: int, raw: npt.NDArray[Any]) -> npt.NDArray[Any]:
     if spec is None:
         return raw
     f, n = spec.family, raw.dtype.itemsize
+    # in place: one new array per column (fresh memory costs page faults), and the same
+    # arithmetic as the single-packet decoder (raw * span / den), so the results are equal
     if f is Family.UMAP:
-        v = raw.astype(np.float64) * (spec.hi - spec.lo) / ((1 << (8 * n)) - 1)
-        return v + spec.lo if spec.lo else v
+        v = raw.astype(np.float64)
+        v *= spec.hi - spec.lo
+        v /= (1 << (8 * n)) - 1
+        if spec.lo:
+            v += spec.lo
+        return v
     if f is Family.SMAP:
         den = (1 << (8 * n - 1)) - 1
-        r = raw.astype(np.int64)
-        v = r.astype(np.float64) * spec.hi / den
-        v[r == -(den + 1)] = np.nan
+        err = raw == -(den + 1)
+        v = raw.astype(np.float64)
+        v *= spec.hi
+        v /= den
+        if err.any():
+            v[err] = np.nan
         return v
     if f is Family.IMAPB:
         m = imapb(spec.lo, spec.hi, n)
