@@ -26,7 +26,7 @@ from ._util import add_json_flag, print_json, progress
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "klv",
-        help="EG0601 KLV in MPEG-TS: insert, dump, check, quicklook",
+        help="EG0601 KLV in MPEG-TS: insert, dump, check, quicklook, synth, receive",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -157,6 +157,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rx.add_argument("--max-bytes", type=int, default=256 * 1024 * 1024)
     add_json_flag(rx)
     rx.set_defaults(func=run_receive)
+
+    # `klv live` (live insertion from DLI telemetry) lives in its own module when present:
+    # gateway/commands/klv_live.py defining register_subcommand(sub)
+    try:
+        import importlib
+
+        live = importlib.import_module("gateway.commands.klv_live")
+    except ModuleNotFoundError as exc:
+        if exc.name != "gateway.commands.klv_live":
+            raise
+    else:
+        live.register_subcommand(sub)
 
     def _help(args: argparse.Namespace) -> int:
         p.print_help()
