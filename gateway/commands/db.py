@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from gateway.commands._util import add_json_flag, db_url, print_json
 
@@ -122,7 +123,7 @@ def run_rejections(args: argparse.Namespace) -> int:
 
     engine = open_database(db_url(args))
     with Session(engine) as s:
-        rows = [
+        rows: list[dict[str, Any]] = [
             {
                 "rejection_id": r.id,
                 "received_at": iso(r.received_at),
