@@ -303,52 +303,53 @@ class MessageCodec:
         else:
             args.append(str(pv))
         for i, f in enumerate(fields):
-            x = f"x{i}"
             r = f"r{i}"
-            lines.append(f"    {x} = v[{f.key!r}]")
+            get = f"v[{f.key!r}]"
             k = f.kind
             if k == "text":
-                lines.append(f"    {r} = {x}.encode('ascii')")
-                lines.append(f"    if len({r}) >= {f.size} or 0 in {r}: _bad({f.number}, {x})")
+                lines.append(f"    {r} = {get}.encode('ascii')")
+                lines.append(f"    if len({r}) >= {f.size} or 0 in {r}: _bad({f.number}, {get})")
                 args.append(r)
                 continue
             if k == "float":
-                lines.append(f"    {r} = float({x})")
-                lines.append(f"    if {r} != {r}: _bad({f.number}, {x})")
+                lines.append(f"    {r} = float({get})")
+                lines.append(f"    if {r} != {r}: _bad({f.number}, {get})")
                 args.append(r)
                 continue
             if k in ("scaled", "bam", "time"):
                 assert f.lsb is not None and f.min is not None and f.max is not None
                 assert f.raw_min is not None and f.raw_max is not None
                 inv = 1000.0 if k == "time" else 1.0 / f.lsb
-                # accept the limits and whatever the decoder returns for the raw limits
-                # (raw x LSB may land a rounding error beyond a printed limit)
-                tol = f.lsb * 1e-6
-                lo_c = min(f.min, f.raw_min * f.lsb) - tol
-                hi_c = max(f.max, f.raw_max * f.lsb) + tol
+                # Accepted: every value that rounds to a count between the rounded limits
+                # (so also what the decoder returns for the raw limits, which may pass a
+                # printed limit by a rounding error); counts beyond the representable limits
+                # are clamped to them (seed L3584-3586).
                 if k == "bam" and f.max_exclusive:
-                    lo_c, hi_c = f.min - tol, f.max + tol
-                lines.append(f"    if not {lo_c!r} <= {x} <= {hi_c!r}: _bad({f.number}, {x})")
-                lines.append(f"    {r} = round({x} * {inv!r})")
+                    lo_r, hi_r = round(f.min * inv), round(f.max * inv)
+                else:
+                    lo_r = min(round(f.min * inv), f.raw_min)
+                    hi_r = max(round(f.max * inv), f.raw_max)
+                lines.append(f"    {r} = round({get} * {inv!r})")
+                lines.append(f"    if not {lo_r} <= {r} <= {hi_r}: _bad({f.number}, {get})")
                 if k == "bam" and f.max_exclusive:
                     h = 1 << (8 * f.size - 1)
                     lines.append(f"    if {r} >= {h}: {r} = {-h}")
                 else:
-                    if round(hi_c * inv) > f.raw_max:
+                    if hi_r > f.raw_max:
                         lines.append(f"    if {r} > {f.raw_max}: {r} = {f.raw_max}")
-                    if round(lo_c * inv) < f.raw_min:
+                    if lo_r < f.raw_min:
                         lines.append(f"    if {r} < {f.raw_min}: {r} = {f.raw_min}")
             else:  # int-like
-                lines.append(f"    {r} = {x}")
+                lines.append(f"    {r} = {get}")
                 if f.allowed is not None and len(f.allowed) > 1:
                     cond = " or ".join(f"{a} <= {r} <= {b}" for a, b in f.allowed)
-                    lines.append(f"    if not ({cond}): _bad({f.number}, {x})")
+                    lines.append(f"    if not ({cond}): _bad({f.number}, {r})")
                 else:
                     lines.append(
-                        f"    if not {f.raw_min} <= {r} <= {f.raw_max}: _bad({f.number}, {x})"
+                        f"    if not {f.raw_min} <= {r} <= {f.raw_max}: _bad({f.number}, {r})"
                     )
                 if f.bitmask is not None and f.raw_max is not None:
-                    lines.append(f"    if {r} & {~f.bitmask & f.raw_max}: _bad({f.number}, {x})")
+                    lines.append(f"    if {r} & {~f.bitmask & f.raw_max}: _bad({f.number}, {r})")
             n = f.size
             if n == 3:
                 if f.signed:
@@ -622,9 +623,15 @@ def encode_message(
     msg: DliMessage, *, checksum: int | None = None, db: MessageDatabase | None = None
 ) -> bytes:
     """One wrapped message: 16-byte header, payload, optional checksum."""
-    codec = (_codecs(db) if db is not None or _DEFAULT_DB is None else _DEFAULT_DB.codecs).get(
-        msg.type
+    return _encode_one(
+        msg,
+        checksum,
+        _codecs(db) if db is not None or _DEFAULT_DB is None else _DEFAULT_DB.codecs,
     )
+
+
+def _encode_one(msg: DliMessage, checksum: int | None, codecs: dict[int, MessageCodec]) -> bytes:
+    codec = codecs.get(msg.type)
     if codec is not None:
         payload = codec.encode(msg.fields)
     elif msg.raw and not msg.fields:
@@ -715,11 +722,11 @@ def encode_datagram(
     """
     if isinstance(messages, DliMessage):
         messages = (messages,)
+    codecs = _DEFAULT_DB.codecs if db is None and _DEFAULT_DB is not None else _codecs(db)
     if len(messages) == 1:
-        out = encode_message(messages[0], checksum=checksum, db=db)
+        out = _encode_one(messages[0], checksum, codecs)
     else:
-        database = _db(db)
-        out = b"".join(encode_message(m, checksum=checksum, db=database) for m in messages)
+        out = b"".join([_encode_one(m, checksum, codecs) for m in messages])
     if len(out) > MAX_DATAGRAM:
         raise EncodeError(
             f"datagram of {len(out)} bytes",

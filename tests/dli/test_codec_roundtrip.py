@@ -154,3 +154,17 @@ def test_bam_plus_pi_wraps_to_minus_pi() -> None:
     back = m.decode(p)
     assert back["longitude"] == -math.pi and back["psi"] == -math.pi
     assert p[1 + 2 :][:4] == b"\x80\x00\x00\x00"
+
+
+def test_quantisation_tolerance_at_limits() -> None:
+    m = DB.by_type(13002)
+    key = "waypoint_to_altitude"  # -1000..100000 m, LSB 0.02 m (seed L8681)
+    assert m.decode(m.encode({key: 100_000.009}))[key] == pytest.approx(100_000.0)
+    with pytest.raises(EncodeError):
+        m.encode({key: 100_000.011})  # rounds to a count beyond the limit
+    with pytest.raises(EncodeError):
+        m.encode({key: -1000.02})
+    r = DB.by_type(13003)  # 98000 m is not a multiple of 1.5 m: 98000.2 -> 97999.5
+    assert r.decode(r.encode({"loiter_radius": 98000.2}))["loiter_radius"] == 97999.5
+    with pytest.raises(EncodeError):
+        r.encode({"loiter_radius": 98000.8})
