@@ -95,8 +95,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         targets: list[tuple[str, Any]] = []
-        for r in range(args.rounds):
-            targets.append(("sqlite", (f"sqlite:///{Path(tmp) / f'bench{r}.db'}", None)))
+        for i in range(args.rounds):
+            targets.append(("sqlite", (f"sqlite:///{Path(tmp) / f'bench{i}.db'}", None)))
         if args.pg_url:
             for _ in range(args.rounds):
                 targets.append(("postgresql", _pg_schema(args.pg_url)))
