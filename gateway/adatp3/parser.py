@@ -119,7 +119,7 @@ def _field(text: str, line: int, column: int) -> Field:
     return f
 
 
-_fields_slot = Set.fields  # the slot descriptor of Set.fields
+_fields_slot = Set.fields  # type: ignore[misc]  # the slot descriptor of Set.fields
 _get_fields = _fields_slot.__get__  # type: ignore[attr-defined]
 _set_fields = _fields_slot.__set__  # type: ignore[attr-defined]
 
@@ -187,12 +187,15 @@ class _LineSet(Set):
     ``parse`` allocates one object per set instead of one per field)."""
 
     __slots__ = ("_closed", "_k")
+    _closed: bool
+    _k: int
 
     @property  # type: ignore[override]
     def fields(self) -> list[Field]:
         try:
             return _get_fields(self)  # type: ignore[no-any-return]
         except AttributeError:
+            f: list[Field] | None
             if self.end_line == self.line and self._closed:
                 f = _split_line(self.text, self._k, self.line)
             else:
@@ -340,6 +343,7 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
     new = object.__new__
     linear = SetKind.LINEAR
     kinds = _ID_KINDS
+    s: Set
     i = env_end
     while i < n:
         line = lines[i]

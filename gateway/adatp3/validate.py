@@ -238,8 +238,8 @@ class _Checker:
                     )
             for pos in range(1, last + 1):
                 f = fields[pos - 1]
-                fd = sd.field(pos)
-                if fd is None:
+                fdp = sd.field(pos)
+                if fdp is None:
                     if sd.complete:
                         self.add(
                             f"{s.set_id} has {last} fields; its rule lists {len(sd.fields)}",
@@ -249,6 +249,7 @@ class _Checker:
                         )
                         break
                     continue
+                fd = fdp
                 if f.empty and f.descriptor is None:
                     continue
                 if fd.descriptors:

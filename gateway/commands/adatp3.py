@@ -274,7 +274,7 @@ def _run_catalogue(args: argparse.Namespace) -> int:
         rows = [m]
     else:
         rows = sorted(cat.messages.values(), key=lambda m: (m.index_ref or "~", m.identifier))
-    data = [
+    data: list[dict[str, Any]] = [
         {
             "index_ref": m.index_ref,
             "identifier": m.identifier,
