@@ -1097,6 +1097,17 @@ def insert_klv(
     t0 = time.perf_counter()
     own_in = not hasattr(src, "read")
     own_out = not hasattr(dst, "write")
+    if own_in and own_out:
+        sp, dp = os.fspath(cast("str", src)), os.fspath(cast("str", dst))
+        if os.path.exists(dp) and os.path.exists(sp) and os.path.samefile(sp, dp):
+            raise ValidationError(
+                "the output would overwrite the input",
+                source=dp,
+                field="output",
+                rule="insertion streams the input: write another file",
+                expected="a different path",
+                got=dp,
+            )
     fin: BinaryIO = open(os.fspath(cast("str", src)), "rb") if own_in else cast("BinaryIO", src)  # noqa: SIM115
     name = os.fspath(cast("str", src)) if own_in else getattr(src, "name", None)
     try:

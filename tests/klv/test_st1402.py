@@ -503,3 +503,11 @@ def test_cbr_mode_reuses_null_packets(tmp_path: Path, mode: str) -> None:
     )
     chk = check_stream(out)
     assert [f for f in chk.errors if not f.rule.startswith("ST 0902")] == []
+
+
+def test_refuses_to_overwrite_its_input(tmp_path: Path) -> None:
+    p = tmp_path / "v.ts"
+    p.write_bytes(synth("h264").read_bytes())
+    with pytest.raises(ValidationError):
+        insert_klv(p, p, frame_packet)
+    assert p.read_bytes() == synth("h264").read_bytes()
