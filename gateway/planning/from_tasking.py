@@ -6,14 +6,16 @@ payload, communication and contingency plans (seed L16906-L16909). :func:`plan_f
 builds the route and payload part a planner starts from:
 
 * **Launch route** (``LAUNCH``): the departure place (DEPLOC) at ``launch_altitude_m`` AGL, then
-  a climb-out point ``climb_out_m`` towards the first mission point at transit altitude.
+  a climb-out point ``climb_out_m`` towards the first mission point, as high as
+  ``climb_gradient`` allows (at most the transit altitude); the climb goes on along the next leg.
 * **Flight route** (``FLIGHT``): the ATO route points (ROUTE) in their order, then the mission
   locations (AMSNLOC) and targets (GTGTLOC) in time order (untimed ones after, as given). When
   every item has a time, everything is sorted by time.
 
   - AMSNLOC with one point: a circular loiter there (radius from the set, else
     ``loiter_radius_m``); two points: a racetrack centred between them, its length their
-    distance and its bearing theirs, ``racetrack_width_m`` wide (DLI #13003 racetrack
+    distance and its bearing theirs, twice the set's radius wide (the radius read as the turn
+    radius, as gateway.adatp3.outbound reads it), else ``racetrack_width_m`` (DLI #13003 racetrack
     semantics, seed L8750-L8770); three or more (an area): a circular loiter about the area's
     centre, its radius the distance from there to the nearest edge (so the orbit stays inside);
     no point: the airspace or control point of that name in the ACO. Altitude: the set's
@@ -90,6 +92,7 @@ class PlanningDefaults:
     altitude_m: float = 1_500.0  # transit / mission altitude, MSL, when the ATO gives none
     launch_altitude_m: float = 150.0  # AGL, over the departure place
     climb_out_m: float = 5_000.0
+    climb_gradient: float = 0.08  # metres of climb per metre flown, up to the climb-out point
     approach_distance_m: float = 5_000.0
     approach_altitude_m: float = 300.0  # AGL
     loiter_radius_m: float = 1_000.0
@@ -423,7 +426,7 @@ def draft_from_mission(
             _Item(
                 name="CLIMB-OUT",
                 position=_fwd(dep, az, d.climb_out_m),
-                altitude_m=transit_alt,
+                altitude_m=min(transit_alt, d.launch_altitude_m + d.climb_gradient * d.climb_out_m),
                 altitude_type=AltitudeType.BARO,
                 route="LAUNCH",
             )

@@ -79,6 +79,8 @@ def test_routes_and_links() -> None:
     assert launch.waypoints[0].position == BASE
     assert launch.waypoints[0].altitude_type is AltitudeType.AGL
     assert launch.waypoints[-1].next_waypoint == flight.waypoints[0].number
+    # climb-out at 8 %: 150 m + 0.08 x 5 km = 550 m, not the 4,572 m of the orbit
+    assert launch.waypoints[1].altitude_m == pytest.approx(550.0)
     assert flight.waypoints[-1].next_waypoint == approach.waypoints[0].number
     assert approach.waypoints[-1].position == BASE
     assert d.notes == []
