@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from ts_helpers import synth
 
 from gateway.errors import GatewayError, ValidationError
+from gateway.klv.conformance import check_stream
 from gateway.klv.st1402 import KlvAssembler, insert_klv, parse_au_cells, read_klv
 from gateway.klv.ts import (
     ErrorLog,
@@ -42,6 +43,8 @@ def test_demux_arbitrary_bytes(data: bytes) -> None:
     dem = TsDemuxer(video_payload=True).feed_bytes(data)
     assert dem.packets == len(split_packets(data)[0].data) // 188
     read_klv(data)
+    rep = check_stream(data)
+    assert not rep.ok or rep.summary.get("klv_streams")
 
 
 @FUZZ
@@ -102,3 +105,4 @@ def test_insertion_survives_damage(data: bytes, mode: str, cbr: bool) -> None:
     assert rep.output_packets == len(out.getvalue()) // 188
     # our output is itself a clean stream apart from what the input's damage carried over
     TsDemuxer().feed_bytes(out.getvalue())
+    check_stream(out.getvalue())
