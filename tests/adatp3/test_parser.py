@@ -235,3 +235,134 @@ def test_split_messages() -> None:
     assert parts[1][1].startswith("R 121200Z DEC 26\n")
     assert parse(parts[1][1]).envelope == ["R 121200Z DEC 26", "FM HQ", "BT", "UNCLAS"]
     assert parse(parts[2][1]).identifier == "ACO"
+
+
+def test_indented_set_identifier() -> None:
+    msg = parse("MSGID/ATO/X//\n  AKNLDG/NO//\n")
+    ak = msg.sets[1]
+    assert (ak.set_id, ak.column, ak.fields[0].column) == ("AKNLDG", 3, 10)
+    assert [w.rule for w in msg.warnings] == ["ADATP3-SET-INDENT"]
+
+
+def test_columnar_written_linear_and_empty_columnar() -> None:
+    msg = parse("MSGID/ATO/X//\n5REFUEL/DEVIL01/2//\n9PKGDAT//\n7CONTROL\n/CS/FREQ//\n")
+    lin, empty, head_only = msg.sets[1:]
+    assert lin.kind is SetKind.COLUMNAR and [f.value for f in lin.fields] == ["DEVIL01", "2"]
+    assert (empty.kind, empty.heading, empty.rows) == (SetKind.COLUMNAR, [], [])
+    assert head_only.heading == ["CS", "FREQ"] and head_only.rows == []
+    assert [w.rule for w in msg.warnings] == ["ADATP3-COLUMNAR-LAYOUT"]
+    assert msg.warnings[0].line == 2
+
+
+def test_gentext_heading_on_next_line_and_unclosed_heading() -> None:
+    msg = parse("MSGID/ATO/X//\nGENTEXT/\nCOMMANDERS GUIDANCE/NONE//\nGENTEXT/REMARKS\nTEXT//\n")
+    g1, g2 = msg.sets[1:]
+    assert (g1.fields[0].value, g1.fields[0].line, g1.free_text) == (
+        "COMMANDERS GUIDANCE",
+        3,
+        "NONE",
+    )
+    assert (g2.fields[0].value, g2.free_text) == ("REMARKS", "TEXT")
+    assert (g2.fields[1].line, g2.fields[1].column) == (5, 1)
+    assert [(w.rule, w.line) for w in msg.warnings] == [("ADATP3-FREE-TEXT", 4)]
+
+
+def test_double_slash_inside_free_text_is_text_with_a_warning() -> None:
+    msg = parse("MSGID/GENADMIN/X//\nNARR/SEE HTTP://A.B FOR DETAILS//\n")
+    assert msg.sets[1].free_text == "SEE HTTP://A.B FOR DETAILS"
+    w = msg.warnings[0]
+    assert (w.rule, w.line, w.column, w.set_id) == ("ADATP3-FREE-TEXT", 2, 15, "NARR")
+
+
+def test_cr_only_line_ends_and_bytes() -> None:
+    msg = parse(b"MSGID/ATO/X//\rAKNLDG/NO//\r")
+    assert [(s.set_id, s.line) for s in msg.sets] == [("MSGID", 1), ("AKNLDG", 2)]
+    with pytest.raises(ParseError) as exc:
+        parse(b"MSGID/\xff//\n", source="b")
+    assert (exc.value.rule, exc.value.offset) == ("ADATP3-ENCODING", 6)
+
+
+def test_charset_warning_points_at_the_character() -> None:
+    msg = parse("MSGID/A\tB/X//\nNARR/caf\u00e9//\n")
+    assert [(w.rule, w.line, w.column) for w in msg.warnings] == [
+        ("ADATP3-CHARSET", 1, 8),
+        ("ADATP3-CHARSET", 2, 9),
+    ]
+    assert msg.sets[1].free_text == "caf\u00e9"
+
+
+def test_wrap_inside_a_field() -> None:
+    msg = parse("MSGID/ATO/X//\nREF/A/HANKSVILLE POWER \nPLANT/LATS:3831\n15N1214434W//\n")
+    ref = msg.sets[1]
+    assert [f.value for f in ref.fields] == ["A", "HANKSVILLE POWER PLANT", "383115N1214434W"]
+    assert ref.fields[2].descriptor == "LATS"
+    assert [(w.rule, w.line) for w in msg.warnings] == [
+        ("ADATP3-WRAP-MID-FIELD", 3),
+        ("ADATP3-WRAP-MID-FIELD", 4),
+    ]
+
+
+def test_unterminated_set_at_the_end_keeps_its_lines() -> None:
+    msg = parse("MSGID/ATO/X//\nREF/A/B/\nC\n\n\n")
+    ref = msg.sets[1]
+    assert (ref.line, ref.end_line) == (2, 3)
+    assert [f.value for f in ref.fields] == ["A", "B", "C"]
+    assert [w.rule for w in msg.warnings] == ["ADATP3-SET-END"]
+
+
+@pytest.mark.parametrize(
+    ("text", "rule", "line"),
+    [
+        ("MSGID/A/B//\n\nAKNLDG/NO//\n", "ADATP3-BLANK-LINE", 2),
+        ("MSGID/A/B//\nJUNK\nAKNLDG/NO//\n", "ADATP3-STRAY-TEXT", 2),
+        ("MSGID/A/B//\nREF/A\nB//\n", "ADATP3-WRAP-MID-FIELD", 3),
+        ("MSGID/A/B//\nREF/A/B\n", "ADATP3-SET-END", 2),
+        ("MSGID/A/B//\n 5REFUEL/A//\n", "ADATP3-SET-INDENT", 2),
+        ("MSGID/A/B//\n5REFUEL/A//\n", "ADATP3-COLUMNAR-LAYOUT", 2),
+        ("MSGID/A/B//\nNARR/A//B//\n", "ADATP3-FREE-TEXT", 2),
+        ("MSGID/A/\u00c9//\n", "ADATP3-CHARSET", 1),
+        ("MSGID/A/B//\nMSGID/A/C//\n", "ADATP3-MULTI-MESSAGE", 2),
+        ("MSGID/A/B//\nJUNK AT THE END\n", "ADATP3-STRAY-TEXT", 2),
+    ],
+)
+def test_strict_mode_raises_each_grammar_rule(text: str, rule: str, line: int) -> None:
+    msg = parse(text)
+    assert rule in {w.rule for w in msg.warnings}
+    with pytest.raises(ParseError) as exc:
+        parse(text, strict=True, source="s.txt")
+    assert (exc.value.rule, exc.value.line, exc.value.source) == (rule, line, "s.txt")
+
+
+def test_parsed_sets_behave_like_plain_sets() -> None:
+    import copy
+    import dataclasses
+
+    from gateway.adatp3 import Field, Set
+
+    s = parse("MSGID/ATO/X/KEY:V//\n").sets[0]
+    plain = Set(
+        set_id="MSGID",
+        fields=[
+            Field(text="ATO", value="ATO", line=1, column=7),
+            Field(text="X", value="X", line=1, column=11),
+            Field(text="KEY:V", value="V", descriptor="KEY", line=1, column=13),
+        ],
+        line=1,
+        end_line=1,
+        text="MSGID/ATO/X/KEY:V//",
+    )
+    assert s == plain and plain == s
+    assert dataclasses.asdict(s) == dataclasses.asdict(plain)
+    c = copy.deepcopy(s)
+    assert c == plain and c.fields is not s.fields
+    s.fields = []
+    assert s.fields == [] and s != plain
+
+
+def test_split_messages_edge_cases() -> None:
+    assert split_messages("") == []
+    assert split_messages("\n\n") == []
+    assert split_messages("AKNLDG/NO//\nRMKS/X//\n") == [(1, "AKNLDG/NO//\nRMKS/X//\n")]
+    parts = split_messages("MSGID/A/1//\r\n\r\nMSGID/A/2//\r\nOPER/X//\r\nMSGID/A/3//\r\n")
+    assert [p[0] for p in parts] == [1, 3, 4]
+    assert parts[2][1] == "OPER/X//\nMSGID/A/3//\n"
