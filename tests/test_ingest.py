@@ -261,6 +261,24 @@ def test_bytes_that_are_not_utf8(engine) -> None:  # type: ignore[no-untyped-def
     assert r.errors[0]["offset"] == len(ATO1) + 5 and r.errors[0]["rule"] == "ADATP3-ENCODING"
 
 
+def test_nul_and_surrogates_are_rejected_and_kept(engine) -> None:  # type: ignore[no-untyped-def]
+    bad = ATO1.replace("M2", "M\x002")
+    [r] = ingest(engine, bad)
+    assert r.status == "rejected" and r.errors[0]["offset"] == bad.index("\x00")
+    [r2] = ingest(engine, ATO1 + "AMPN/\udcff//\n")
+    assert r2.status == "rejected" and r2.errors[0]["got"] == "U+DCFF"
+    with Session(engine) as s:
+        kept = [x.raw_text for x in list_rejections(s)]
+    assert kept == [bad.replace("\x00", "\ufffd"), ATO1 + "AMPN/\ufffd//\n"]
+    assert count(engine, MessageRow) == 0
+
+
+def test_duplicate_reports_the_stored_qualifier(engine) -> None:  # type: ignore[no-untyped-def]
+    ingest(engine, ATO1)
+    [d] = ingest(engine, ATO1)
+    assert d.status == "duplicate" and d.qualifier == "INI" and d.serial == "1"
+
+
 def test_empty_input_is_rejected(engine) -> None:  # type: ignore[no-untyped-def]
     [r] = ingest(engine, "\n\n")
     assert r.status == "rejected" and count(engine, RejectionRow) == 1

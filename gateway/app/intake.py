@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import re
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -217,6 +218,7 @@ def _reject(
     truncated: bool = False,
     size_bytes: int | None = None,
 ) -> IngestResult:
+    text = _UNSTORABLE.sub("\ufffd", text)  # what no database can hold as text
     try:
         with Session(engine) as s, s.begin():
             rej = repo.record_rejection(
@@ -250,6 +252,16 @@ def _reject(
         sha256=sha,
         errors=errors,
     )
+
+
+#: Characters neither database can hold in text: NUL (PostgreSQL) and unpaired surrogates.
+_UNSTORABLE = re.compile("[\x00\ud800-\udfff]")
+
+
+def _unstorable(text: str) -> int | None:
+    """Offset of the first character the databases cannot store, or None."""
+    m = _UNSTORABLE.search(text)
+    return m.start() if m else None
 
 
 def _qualifier(text: str | None) -> Qualifier | None:
@@ -365,13 +377,35 @@ def ingest_message(
     limit = max_bytes if max_bytes is not None else max_bytes_default()
     decoder = decoder or adatp3_decoder
     sha = repo.sha256_text(text)
+    bad = _unstorable(text)
+    if bad is not None:
+        err = ParseError(
+            "the message holds a NUL or an unpaired surrogate character, which no ADatP-3 "
+            "field may hold (kept with U+FFFD in its place)",
+            source=source,
+            offset=bad,
+            rule="ADATP3-CHARSET",
+            got=f"U+{ord(text[bad]):04X}",
+        )
+        return _reject(
+            engine,
+            text,
+            [err.to_dict()],
+            source=source,
+            start_line=start_line,
+            sha=sha,
+            header=None,
+        )
     with Session(engine) as s:
         dup = repo.find_by_sha256(s, sha)
         if dup is not None:
             return _duplicate(
                 dup.id,
                 MessageHeader(
-                    identifier=dup.identifier, originator=dup.originator, serial=dup.serial
+                    identifier=dup.identifier,
+                    originator=dup.originator,
+                    serial=dup.serial,
+                    qualifier=_qualifier(dup.qualifier),
                 ),
                 source=source,
                 line=start_line,
