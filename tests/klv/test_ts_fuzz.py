@@ -106,3 +106,27 @@ def test_insertion_survives_damage(data: bytes, mode: str, cbr: bool) -> None:
     # our output is itself a clean stream apart from what the input's damage carried over
     TsDemuxer().feed_bytes(out.getvalue())
     check_stream(out.getvalue())
+
+
+@FUZZ
+@given(st.lists(st.integers(1, 3000), min_size=1, max_size=40), st.booleans())
+def test_feed_any_split_equals_one_shot(sizes: list[int], cbr: bool) -> None:
+    from gateway.klv.st1402 import KlvInserter
+
+    def src(i: int, pts: int) -> bytes:
+        return b"\x06\x0e\x2b\x34" + bytes(12) + bytes((1, i & 0xFF))
+
+    whole = KlvInserter(src, cbr=cbr)
+    expected = whole.feed(BASE, final=True)
+    ins = KlvInserter(src, cbr=cbr)
+    out = []
+    pos = 0
+    k = 0
+    while pos < len(BASE):
+        n = sizes[k % len(sizes)]
+        out.append(ins.feed(BASE[pos : pos + n]))
+        pos += n
+        k += 1
+    out.append(ins.feed(b"", final=True))
+    assert b"".join(out) == expected
+    assert ins.finish().klv_packets == whole.finish().klv_packets == 10
