@@ -348,6 +348,8 @@ def check_stream(
                     count=len(off),
                 )
             info["pts_aligned"] = len(pes) - len(off) - len(no_pts)
+            klv_pts = {u.pts for u in pes if u.pts is not None}
+            info["frames_without_klv"] = sum(1 for p in frame_pts if p not in klv_pts)
             if s.stream_type == STREAM_TYPE_METADATA_PES:
                 cellless = [u for u in pes if u.data[:4] == UAS_LS_KEY[:4]]
                 if cellless:

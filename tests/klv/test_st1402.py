@@ -139,6 +139,13 @@ def test_output_continuity_and_psi(tmp_path: Path) -> None:
 
 def test_rate_and_none(tmp_path: Path) -> None:
     src = synth("h264", frames=90)
+    rep = insert_klv(src, tmp_path / "s.ts", frame_packet, mode="sync", rate=10)
+    assert 29 <= rep.klv_packets <= 31
+    (info,) = check_stream(tmp_path / "s.ts").summary["klv_streams"]
+    assert (
+        info["frames_without_klv"] == 90 - rep.klv_packets
+        and info["pts_aligned"] == rep.klv_packets
+    )
     rep = insert_klv(src, tmp_path / "a.ts", frame_packet, mode="async", rate=10)
     assert 29 <= rep.klv_packets <= 31
     units = read_klv(tmp_path / "a.ts").units
