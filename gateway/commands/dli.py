@@ -302,6 +302,10 @@ def _run_messages(args: argparse.Namespace) -> int:
             for f in m.fields
         ]
         print_table(rows, ["f", "uid", "key", "type", "kind", "units", "range", "line", "note"])
+        for note in m.notes:
+            print(f"- note: {note}")
+        for d in m.decisions:
+            print(f"- decision: {d}")
         for f in m.fields:
             if f.decision:
                 print(f"- {f.key}: {f.decision}")

@@ -194,6 +194,7 @@ class MessageDef:
     max_latency_ms: int | None = None
     pv_seed_line: int | None = None
     notes: tuple[str, ...] = ()
+    decisions: tuple[str, ...] = ()  # message-level decisions on OCR/print ambiguities
     by_key: dict[str, FieldDef] = field(default_factory=dict, repr=False)
     max_payload: int = 0
     _codec: MessageCodec | None = field(default=None, repr=False)
@@ -323,6 +324,8 @@ class MessageDef:
         }
         if self.notes:
             d["notes"] = list(self.notes)
+        if self.decisions:
+            d["decisions"] = list(self.decisions)
         if fields:
             d["fields"] = [f.to_dict() for f in self.fields]
         return d
@@ -555,6 +558,7 @@ def _build_message(raw: Mapping[str, Any], src: str) -> MessageDef:
         max_latency_ms=raw.get("max_latency_ms"),
         pv_seed_line=raw.get("pv_seed_line"),
         notes=tuple(raw.get("notes", ())),
+        decisions=tuple(raw.get("decisions", ())),
     )
 
 

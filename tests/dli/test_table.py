@@ -341,3 +341,9 @@ def test_lsbs_are_printed_at_their_rows() -> None:
                 assert f"{f.lsb:g}" in window, (m.type, f.key, f.lsb)
                 n += 1
     assert n >= 40
+
+
+def test_message_level_decisions() -> None:
+    assert any("Vehicle ID Update" in d for d in DB.by_type(3).decisions)
+    assert any("L8667" in d for d in DB.by_type(13002).decisions)
+    assert DB.by_type(13002).to_dict()["decisions"]
