@@ -501,6 +501,7 @@ class KlvInserter:
         self._queue: deque[tuple[int, bytes]] = deque()
         self._psi_ever = False
         self._pat_passed = False
+        self._psi_at_slot = False
         self._first_psi_len = 0  # CBR: the first PSI goes out at once, ahead of any video
         self.mode: Mode = mode
         self.rate = rate
@@ -765,7 +766,11 @@ class KlvInserter:
                 r.first_pts = pts
             r.last_pts = pts
         out = b""
-        if self._psi_due or (
+        if self._psi_at_slot and not self._psi_due:
+            # the tables just went out in the input's PAT/PMT slot: this frame counts as their time
+            self._psi_at_slot = False
+            self._last_psi_t = t
+        elif self._psi_due or (
             t is not None and (self._last_psi_t is None or t - self._last_psi_t >= self.psi_ticks)
         ):
             out += self._psi_packets()
@@ -918,6 +923,7 @@ class KlvInserter:
                         ins = self._psi_packets(skip_pat=self._pat_passed and not self._psi_ever)
                         self._pat_passed = False
                         self._last_psi_t = self._last_t
+                        self._psi_at_slot = True
                         if self.cbr:
                             # our tables take the input's slot (and the next ones at once)
                             pieces.append(ins)
