@@ -162,7 +162,6 @@ class MessageCodec:
         "_dec_b",
         "_enc",
         "_key_bits",
-        "_pv_struct",
         "all_bits",
         "defn",
         "pv_bytes",
@@ -178,7 +177,6 @@ class MessageCodec:
         self._dec: dict[int, tuple[Any, int]] = {}
         #: the same decoders keyed by the PV bytes as on the wire (the datagram fast path)
         self._dec_b: dict[bytes, tuple[Any, int]] = {}
-        self._pv_struct = struct.Struct(">" + _pv_parts(defn.pv_bytes))
 
     # -- public -----------------------------------------------------------------------------
     def presence_vector(self, values: Mapping[str, Any]) -> int:
@@ -240,6 +238,8 @@ class MessageCodec:
         return out  # type: ignore[no-any-return]
 
     def decode(self, payload: bytes | bytearray | memoryview, base: int = 0) -> dict[str, Any]:
+        if type(payload) is not bytes:
+            payload = bytes(payload)
         n = self.pv_bytes
         try:
             if n == 1:

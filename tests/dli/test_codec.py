@@ -271,3 +271,11 @@ def test_many_presence_vectors_decode_generically() -> None:
     assert len(c._dec) == C._DECODE_CACHE_LIMIT
     with pytest.raises(DecodeError, match=r"ends inside|after the last"):
         c.decode(payloads[-1] + b"\x00")
+
+
+def test_decode_accepts_bytearray_and_memoryview() -> None:
+    m = DB.by_type(13000)
+    p = m.encode({"mission_id": "M1", "route_id": "R", "mission_plan_mode": 2})
+    assert m.decode(bytearray(p)) == m.decode(memoryview(p)) == m.decode(p)
+    data = encode_datagram(DliMessage(13000, m.decode(p)))
+    assert decode_datagram(memoryview(data))[0].fields == m.decode(p)
