@@ -417,6 +417,7 @@ class InsertReport:
     psi_sections: int = 0
     psi_ts_packets: int = 0
     dropped_packets: int = 0
+    discontinuities: int = 0  #: video timestamp jumps (back > 0.5 s, forward > 5 s)
     cbr: bool = False
     null_replaced: int = 0  #: CBR mode: null packets that now carry KLV/PSI
     cbr_overflow_packets: int = 0  #: CBR mode: packets added because no null slot came in time
@@ -536,6 +537,7 @@ class KlvInserter:
         self._seq = 0
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
+        self._last_raw: int | None = None  # its raw 33-bit DTS/PTS
         self._t_wrap = 0
         self._frame_ticks: int | None = None
         self._next_klv_t: float | None = None
@@ -751,14 +753,26 @@ class KlvInserter:
         raw = dts if dts is not None else pts
         t: int | None = None
         if raw is not None:
-            if self._last_t is not None:
-                t = self._last_t + pts_diff(raw, self._last_t % PTS_MODULO)
-                step = t - self._last_t
-                if 0 < step < PTS_CLOCK and (self._frame_ticks is None or step < self._frame_ticks):
+            if self._last_t is not None and self._last_raw is not None:
+                step = pts_diff(raw, self._last_raw)
+                if step < -PTS_CLOCK // 2 or step > 5 * PTS_CLOCK:
+                    # a timestamp discontinuity (splice, concatenated files, encoder restart):
+                    # continue the time line one frame on, so PSI and rate timers keep going
+                    r.discontinuities += 1
+                    if r.discontinuities <= 3:
+                        r.warnings.append(
+                            f"video timestamp discontinuity at byte {off} ({step / PTS_CLOCK:+.3f} s)"
+                        )
+                    step = self._frame_ticks or PTS_CLOCK // 30
+                elif 0 < step < PTS_CLOCK and (
+                    self._frame_ticks is None or step < self._frame_ticks
+                ):
                     self._frame_ticks = step
+                t = self._last_t + step
             else:
                 t = raw
             self._last_t = t
+            self._last_raw = raw
         if pts is None:
             r.frames_without_pts += 1
         else:

@@ -518,3 +518,23 @@ def test_refuses_to_overwrite_its_input(tmp_path: Path) -> None:
     with pytest.raises(ValidationError):
         insert_klv(p, p, frame_packet)
     assert p.read_bytes() == synth("h264").read_bytes()
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_concatenated_streams_timestamp_discontinuity(tmp_path: Path, mode: str) -> None:
+    # two encodes back to back: the second's PTS start again near 0, its PMT says H.265
+    a, b = synth("h264", frames=45).read_bytes(), synth("hevc", frames=45).read_bytes()
+    src = tmp_path / "cat.ts"
+    src.write_bytes(a + b)
+    out = tmp_path / "o.ts"
+    rep = insert_klv(src, out, frame_packet, mode=mode, rate=10)
+    assert rep.discontinuities == 1 and rep.frames == 90
+    assert 29 <= rep.klv_packets <= 31  # the rate kept going after the jump
+    dem = TsDemuxer().feed_file(str(out))
+    (prog,) = dem.programs.values()
+    assert prog.video is not None and prog.video.stream_type == 0x24  # the later PMT won
+    assert prog.version == 1  # same input version, new content: our version moved on
+    # PSI kept coming in the second part too
+    half = len(a)
+    assert sum(1 for o in dem.psi_offsets[0] if o > half) >= 12
+    assert pid_packets(out.read_bytes(), 0x100) == pid_packets(src.read_bytes(), 0x100)
