@@ -90,6 +90,7 @@ class _Checker:
         field: int | None = None,
         column: int | None = None,
         line: int | None = None,
+        set_id: str | None = None,
     ) -> None:
         if s is not None:
             f = s.get(field) if field else None
@@ -101,7 +102,7 @@ class _Checker:
                 rule=rule,
                 line=line,
                 column=column,
-                set_id=s.set_id if s is not None else None,
+                set_id=set_id or (s.set_id if s is not None else None),
                 field=field,
             )
         )
@@ -123,17 +124,26 @@ class _Checker:
         return False
 
     def _missing(self, item: Item, at: Set | None) -> None:
-        what = item.label if isinstance(item, Ref) else f"{item.name} segment ({_label(item)})"
+        """A mandatory set or segment is missing: the problem names the missing set (set_id)
+        and is located at the set where that was noticed, or after the last set."""
+        label = item.label if isinstance(item, Ref) else _label(item)
+        what = label if isinstance(item, Ref) else f"{item.name} segment ({label})"
         if at is not None:
-            self.add(f"mandatory set {what} is missing before {at.set_id}", R_SET_MISSING, at)
+            self.add(
+                f"mandatory set {what} is missing before {at.set_id}",
+                R_SET_MISSING,
+                at,
+                set_id=label,
+            )
         else:
             last = self.sets[-1] if self.sets else None
             self.add(
-                f"mandatory set {what} is missing",
+                f"mandatory set {what} is missing at the end of the message",
                 R_SET_MISSING,
                 None,
                 line=(last.end_line + 1) if last else 1,
                 column=1,
+                set_id=label,
             )
 
     def _stray(self, s: Set, fr: _Frame) -> None:

@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gateway.adatp3 import format_message, message_key, parse, split_messages
+from gateway.adatp3.validate import validate
 from gateway.errors import EncodeError, LimitError, ParseError, ValidationError
 
 ALLOWED = (ParseError, ValidationError, LimitError)
@@ -75,6 +76,14 @@ def _parse_checked(data: str | bytes, **kw: object) -> None:
             assert f.line >= s.line and f.column >= 1, (s, f)
     for w in msg.warnings:
         assert w.rule.startswith("ADATP3-") and w.line is not None and w.line >= 1
+    # the catalogue check takes any parsed message: lenient returns, strict raises its own error
+    problems = validate(msg)
+    assert all(p.rule.startswith("ADATP3-") and p.line and p.set_id for p in problems), problems
+    try:
+        assert validate(msg, strict=True) == []
+        assert problems == []
+    except ValidationError as exc:
+        assert problems and exc.rule == problems[0].rule and exc.line == problems[0].line
 
 
 def _round_trip_holds(text: str) -> None:

@@ -109,7 +109,7 @@ def test_missing_mandatory_set_is_located() -> None:
     got = validate(parse(text, source="a.ato"))
     assert [w.rule for w in got] == ["ADATP3-SET-MISSING"]
     assert "TIMEFRAM|PERIOD" in got[0].message
-    assert (got[0].line, got[0].set_id) == (3, "TSKGRPG")
+    assert (got[0].line, got[0].set_id) == (3, "TIMEFRAM|PERIOD")  # at TSKGRPG
 
 
 def test_mission_needs_aircraft_and_location() -> None:
