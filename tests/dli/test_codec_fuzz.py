@@ -85,3 +85,26 @@ def test_truncated_presence_vector() -> None:
         raise AssertionError("a truncated presence vector decoded")
     (lenient,) = decode_datagram(data, strict=False)
     assert lenient.error and "presence vector" in lenient.error
+
+
+@FUZZ
+@given(data=st.data(), mtype=st.sampled_from([m.type for m in ALL]))
+def test_payload_decoder_direct(data: st.DataObject, mtype: int) -> None:
+    """Payloads of the length their PV implies, with random field bytes: they decode, and
+    re-encode to the same bytes unless a value is out of range (the decoder does not
+    range-check) or text carries bytes after its NUL."""
+    m = DB.by_type(mtype)
+    pv = data.draw(st.integers(0, (1 << len(m.fields)) - 1))
+    size = sum(f.size for f in m.fields if pv & f.bit)
+    body = data.draw(st.binary(min_size=size, max_size=size))
+    payload = pv.to_bytes(m.pv_bytes, "big") + body
+    if data.draw(st.booleans()):
+        payload = payload[: data.draw(st.integers(0, len(payload)))]
+    try:
+        out = m.decode(payload)
+    except DecodeError as exc:
+        assert exc.field is not None and exc.offset is not None
+        return
+    assert set(out) == {f.key for f in m.fields if pv & f.bit}
+    if not m.range_errors(out) and not any(m.by_key[k].kind == "text" for k in out):
+        assert m.encode(out) == payload
