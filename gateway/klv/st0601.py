@@ -605,6 +605,43 @@ def _vmti_dec(b: bytes) -> Any:
     return decode_vmti(b)
 
 
+class FrameRate(NamedTuple):
+    """Tag 127 Sensor Frame Rate Pack: numerator and denominator, each a BER-OID integer (the
+    denominator may be left out, meaning 1). 29.97 Hz is ``FrameRate(30000, 1001)``."""
+
+    numerator: int
+    denominator: int = 1
+
+    @property
+    def fps(self) -> float:
+        return self.numerator / self.denominator if self.denominator else math.inf
+
+    def to_bytes(self) -> bytes:
+        if self.numerator < 0 or self.denominator < 0:
+            raise EncodeError("frame rate terms must be >= 0", field=127, rule="ST 0601 tag 127")
+        out = encode_ber_oid(self.numerator)
+        return out if self.denominator == 1 else out + encode_ber_oid(self.denominator)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"numerator": self.numerator, "denominator": self.denominator}
+
+
+def _frame_rate_dec(b: bytes) -> FrameRate:
+    if not b:
+        raise DecodeError("empty Sensor Frame Rate Pack", field=127, rule="ST 0601 tag 127")
+    num, j = decode_ber_oid(b, 0, len(b))
+    if j == len(b):
+        return FrameRate(num, 1)
+    den, j = decode_ber_oid(b, j, len(b))
+    if j != len(b):
+        raise DecodeError(
+            "bytes after the Sensor Frame Rate Pack's denominator",
+            field=127,
+            rule="ST 0601 tag 127",
+        )
+    return FrameRate(num, den)
+
+
 def _make_decoder(spec: TagSpec) -> _Dec:
     f = spec.family
     if f is UMAP:
@@ -625,6 +662,8 @@ def _make_decoder(spec: TagSpec) -> _Dec:
         return _security_dec
     if spec.tag == 74:
         return _vmti_dec
+    if spec.tag == 127:
+        return _frame_rate_dec
     return _bytes_dec
 
 
@@ -1599,6 +1638,7 @@ __all__ = [
     "TAGS",
     "TAG_BY_KEY",
     "Family",
+    "FrameRate",
     "GenericFlags",
     "IcingDetected",
     "Item",

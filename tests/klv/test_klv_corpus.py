@@ -16,6 +16,7 @@ from gateway.klv._checksum import packet_checksum, running_sum_16
 from gateway.klv.st0102 import SecurityClassification, security_to_classification
 from gateway.klv.st0601 import (
     ERROR,
+    FrameRate,
     GenericFlags,
     IcingDetected,
     OperationalMode,
@@ -178,7 +179,8 @@ def test_kwiver_all_tags_packet() -> None:
     assert p[63] is SensorFovName.MEDIUM and p[77] is OperationalMode.OPERATIONAL
     assert p[125] is PlatformStatus.EGRESS and p[126] is SensorControlMode.AUTO_HOLDING_POSITION
     assert int(p[124]) == 0x03
-    assert p.raw(127) == bytes.fromhex("83d4608769")  # frame rate 60000/1001, BER-OID pair
+    assert p.raw(127) == bytes.fromhex("83d4608769")  # BER-OID pair
+    assert p[127] == FrameRate(60000, 1001) and p[127].to_bytes() == p.raw(127)
     assert p.raw(143) == b"\x07" and b"\x81\x0f\x01\x07" in data  # tag 143 as 81 0F
     assert p.raw(48) == b"" and p.raw(74) == b""  # empty nested sets carried
     assert p.datetime == datetime(2008, 10, 24, 0, 13, 29, 913000, tzinfo=UTC)

@@ -202,3 +202,13 @@ def test_wrong_key_raises() -> None:
     with pytest.raises(DecodeError) as ei:
         decode_packet(bytes(pkt))
     assert ei.value.rule == "ST 0601 key"
+
+
+def test_frame_rate_pack() -> None:
+    from gateway.klv.st0601 import FrameRate
+
+    p = decode_packet(encode_packet({127: FrameRate(30000, 1001)}, timestamp=0))
+    assert p[127] == FrameRate(30000, 1001) and p[127].fps == pytest.approx(29.97, abs=0.001)
+    assert decode_packet(encode_packet({127: FrameRate(25)}, timestamp=0)).raw(127) == b"\x19"
+    with pytest.raises(DecodeError):
+        decode_packet(encode_packet({127: b""}, timestamp=0))[127]

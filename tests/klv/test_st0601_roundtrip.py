@@ -8,11 +8,13 @@ from typing import Any
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gateway.klv.st0601 import ERROR, TAGS, Family, decode_packet, encode_packet
+from gateway.klv.st0601 import ERROR, TAGS, Family, FrameRate, decode_packet, encode_packet
 from gateway.klv.st1201 import imapb
 
 
 def _strategy(tag: int) -> st.SearchStrategy[Any]:
+    if tag == 127:
+        return st.builds(FrameRate, st.integers(0, 2**28 - 1), st.integers(1, 2**28 - 1))
     s = TAGS[tag]
     f = s.family
     if f in (Family.UMAP, Family.SMAP, Family.IMAPB):
@@ -62,6 +64,8 @@ def test_every_tag_round_trips(data: st.DataObject) -> None:
             # mapped values round (half a step); IMAPB truncates per ST 1201 (one step)
             k = 1.0000001 if fam is Family.IMAPB else 0.5000001
             assert math.isclose(got, v, abs_tol=_step(t, len(p.raw(t))) * k + 1e-12), t
+        elif t == 127:
+            assert got == v
         elif fam in (Family.SET, Family.PACK, Family.OPAQUE):
             assert p.raw(t) == v
         else:
