@@ -86,6 +86,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="CSV: telemetry time of the first frame (ISO-8601 or POSIX s)",
     )
     ins.add_argument(
+        "--once",
+        action="store_true",
+        help=".bin: use each packet once (frames after the last get none) instead of cycling",
+    )
+    ins.add_argument(
         "--cbr",
         action="store_true",
         help="constant bit rate: carry KLV/PSI in the input's null packets (video keeps its positions)",
@@ -180,7 +185,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 # --------------------------------------------------------------------------- insert
 
 
-def packet_source(path: str, *, start: str | None = None) -> tuple[Any, str]:
+def packet_source(path: str, *, start: str | None = None, once: bool = False) -> tuple[Any, str]:
     """The ``packet_for_frame`` for a ``--klv-from`` / ``--telemetry`` file, and its kind."""
     from gateway.klv.st1402 import cycle_packets, split_klv_buffer
 
@@ -206,14 +211,14 @@ def packet_source(path: str, *, start: str | None = None) -> tuple[Any, str]:
     with open(path, "rb") as f:
         buf = f.read()
     packets = list(split_klv_buffer(buf, source=path))
-    return cycle_packets(packets), "bin"
+    return cycle_packets(packets, cycle=not once), "bin"
 
 
 def run_insert(args: argparse.Namespace) -> int:
     from gateway.klv.st1402 import insert_klv
 
     path = args.klv_from or args.telemetry
-    source, _kind = packet_source(path, start=args.start)
+    source, _kind = packet_source(path, start=args.start, once=args.once)
     size = os.path.getsize(args.video) if os.path.isfile(args.video) else None
     if size is None:
         raise ValidationError(

@@ -1198,15 +1198,18 @@ def insert_klv(
 # ----------------------------------------------------------------------------- packet sources
 
 
-def cycle_packets(packets: list[bytes], *, per_frame: bool = True) -> PacketForFrame:
-    """A ``packet_for_frame`` that hands out ``packets`` in turn (cycling when they run out)."""
+def cycle_packets(packets: list[bytes], *, cycle: bool = True) -> PacketForFrame:
+    """A ``packet_for_frame`` that hands out ``packets`` in turn, one per call: cycling when
+    they run out, or (``cycle=False``) none after the last one."""
     if not packets:
         raise ValidationError("no KLV packets to insert", field="packets", expected=">= 1", got=0)
     state = {"i": 0}
 
-    def for_frame(index: int, pts: int) -> bytes:
+    def for_frame(index: int, pts: int) -> bytes | None:
         i = state["i"]
         state["i"] = i + 1
+        if not cycle and i >= len(packets):
+            return None
         return packets[i % len(packets)]
 
     return for_frame

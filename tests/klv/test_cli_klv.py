@@ -210,3 +210,32 @@ def test_receive_cli_decodes_what_publish_sends(
     d = json.loads(capsys.readouterr().out)
     assert d["klv_decoded"] == 30 and d["klv_bad"] == 0 and d["video_frames"] == 30
     assert (tmp_path / "got.ts").read_bytes() == ts.read_bytes()
+
+
+def test_insert_bin_once_vs_cycled(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from gateway.klv.st0601 import encode_packet
+
+    pk = tmp_path / "p.bin"
+    pk.write_bytes(
+        b"".join(encode_packet({3: f"P{i}"}, timestamp=1_000_000 + i) for i in range(10))
+    )
+    for flag, want in (([], 45), (["--once"], 10)):
+        out = tmp_path / "o.ts"
+        capsys.readouterr()
+        assert (
+            main(
+                [
+                    "klv",
+                    "insert",
+                    str(synth("h264")),
+                    "--klv-from",
+                    str(pk),
+                    "-o",
+                    str(out),
+                    "--json",
+                    *flag,
+                ]
+            )
+            == 0
+        )
+        assert json.loads(capsys.readouterr().out)["klv_packets"] == want
