@@ -191,8 +191,15 @@ def _decode_utf16(b: bytes, off: int, tag: int) -> str:
 def decode_security(
     data: bytes | bytearray | memoryview, *, base_offset: int = 0
 ) -> SecurityLocalSet:
-    """Decode a bare ST 0102 local set (the value of ST 0601 tag 48)."""
+    """Decode a bare ST 0102 local set (the value of ST 0601 tag 48), or a standalone one
+    (starting with the ST 0102 key)."""
     b = bytes(data)
+    if b[:16] == SECURITY_LS_KEY:  # a standalone set: key + BER length first
+        n, start = decode_ber_length(b, 16, len(b))
+        if start + n > len(b):
+            raise _err("truncated standalone security set", base_offset + 16)
+        b = b[start : start + n]
+        base_offset += start
     out = SecurityLocalSet(raw=b)
     pos, end = 0, len(b)
     while pos < end:

@@ -59,6 +59,7 @@ def test_standalone_and_unknown_items_kept() -> None:
     s = SecurityLocalSet(classification=1, unknown={30: b"\x01\x02"})
     b = encode_security(s, standalone=True)
     assert b.startswith(SECURITY_LS_KEY)
+    assert decode_security(b) == s
     body = encode_security(s)
     assert decode_security(body).unknown == {30: b"\x01\x02"}
 
