@@ -1,6 +1,10 @@
 """EG0601 KLV metadata and STANAG 4609 MPEG-TS carriage."""
 
 # --- ST 0601 codec (klv-codec) ---
+from .batch import Columns as Columns
+from .batch import PacketBatch as PacketBatch
+from .batch import decode_columns as decode_columns
+from .batch import encode_columns as encode_columns
 from .st0102 import SecurityLocalSet as SecurityLocalSet
 from .st0102 import classification_to_security as classification_to_security
 from .st0102 import decode_security as decode_security
@@ -9,6 +13,7 @@ from .st0102 import security_to_classification as security_to_classification
 from .st0601 import ERROR as ERROR
 from .st0601 import TAG_BY_KEY as TAG_BY_KEY
 from .st0601 import TAGS as TAGS
+from .st0601 import FrameRate as FrameRate
 from .st0601 import Packet as Packet
 from .st0601 import Problem as Problem
 from .st0601 import Raw as Raw
