@@ -123,3 +123,28 @@ def test_migrations_dir_is_in_the_source_tree() -> None:
     d = migrations_dir()
     assert (d / "env.py").is_file()
     assert (d / "versions" / "0001_tasking.py").is_file()
+
+
+def _open_worker(url: str, barrier, out) -> None:  # type: ignore[no-untyped-def]
+    try:
+        barrier.wait(timeout=60)
+        eng = open_database(url)
+        out.put(current_revision(eng))
+        eng.dispose()
+    except Exception as exc:  # reported to the parent, which fails the test
+        out.put(f"error: {exc!r}")
+
+
+def test_concurrent_first_open_migrates_once(db_url: str) -> None:
+    """Several processes opening a brand-new database at the same moment all succeed."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    barrier, out = ctx.Barrier(3), ctx.Queue()
+    procs = [ctx.Process(target=_open_worker, args=(db_url, barrier, out)) for _ in range(3)]
+    for p in procs:
+        p.start()
+    got = [out.get(timeout=120) for _ in procs]
+    for p in procs:
+        p.join(timeout=60)
+    assert got == [head_revision()] * 3
