@@ -1,8 +1,9 @@
 """``gateway dli``: the STANAG 4586 DLI codec on the command line.
 
-* ``dli decode HEX|FILE|- [--json] [--lenient]``: decode datagrams. HEX is one datagram in hex
-  (spaces and colons allowed); FILE holds either hex text (one datagram per line) or the raw
-  bytes of one datagram; ``-`` reads raw bytes from stdin. ``--lenient`` reports undecodable
+* ``dli decode HEX|FILE|- [--json] [--lenient] [--port N]``: decode datagrams. HEX is one
+  datagram in hex (spaces and colons allowed); FILE is a pcap/pcapng capture (every UDP packet,
+  or those to/from ``--port``), hex text (one datagram per line) or the raw bytes of one
+  datagram; ``-`` reads raw bytes from stdin. ``--lenient`` reports undecodable
   messages instead of stopping at the first (the exit status is then 1 if any).
 * ``dli encode JSON [--checksum 0|2|4]``: encode ``{"type": 13002, "fields": {...}, ...}`` (or
   a list of them, for one datagram) and print the datagram in hex.
@@ -39,6 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     dec = sub.add_parser("decode", help="decode DLI datagrams (hex, file or stdin)")
     dec.add_argument("input", help="hex string, a file (hex lines or raw bytes), or - for stdin")
     dec.add_argument(
+        "--port", type=int, default=None, help="captures: only UDP packets to or from this port"
+    )
+    dec.add_argument(
         "--lenient",
         action="store_true",
         help="report undecodable messages and go on (exit 1 if any)",
@@ -73,12 +77,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 # decode
 
 
-def _read_datagrams(arg: str) -> list[tuple[str, bytes]]:
+def _read_datagrams(arg: str, port: int | None = None) -> list[tuple[str, bytes]]:
     if arg == "-":
         return [("stdin", sys.stdin.buffer.read())]
     path = Path(arg)
     if path.is_file():
         data = path.read_bytes()
+        if data[:4] in (
+            b"\xd4\xc3\xb2\xa1",
+            b"\xa1\xb2\xc3\xd4",
+            b"\x4d\x3c\xb2\xa1",
+            b"\xa1\xb2\x3c\x4d",
+            b"\x0a\x0d\x0d\x0a",
+        ):
+            from gateway.dli_upload.wireshark import read_udp_payloads
+
+            try:
+                recs = read_udp_payloads(data, port=port)
+            except DecodeError as exc:
+                exc.source = arg
+                raise
+            return [(f"{arg}#{i}", p) for i, (_, _, p) in enumerate(recs, 1)]
         try:
             text = data.decode("ascii")
         except UnicodeDecodeError:
@@ -149,7 +168,7 @@ def _run_decode(args: argparse.Namespace) -> int:
     from gateway.dli_upload.table import load_database
 
     db = load_database()
-    grams = _read_datagrams(args.input)
+    grams = _read_datagrams(args.input, args.port)
     report = []
     bad = 0
     for where, data in grams:

@@ -15,6 +15,9 @@ consistent (Sequence # 0xFFFF, a known message type, lengths that add up).
 
 from __future__ import annotations
 
+import struct
+from collections.abc import Iterable
+
 from .table import FieldDef, MessageDatabase, MessageDef, load_database
 
 DEFAULT_PORT = 4586
@@ -290,4 +293,160 @@ def field_abbrev(msg_type: int, key: str) -> str:
     return f"stanag4586.m{msg_type}.{key}"
 
 
-__all__ = ["DEFAULT_PORT", "field_abbrev", "generate"]
+__all__ = ["DEFAULT_PORT", "field_abbrev", "generate", "pcap_bytes", "read_udp_payloads"]
+
+
+# --------------------------------------------------------------------------------------------
+# captures: write a pcap of DLI datagrams, read UDP payloads back from pcap / pcapng
+
+_PCAP_MAGIC_US = 0xA1B2C3D4
+_PCAP_MAGIC_NS = 0xA1B23C4D
+_PCAPNG_SHB = 0x0A0D0D0A
+
+
+def pcap_bytes(
+    datagrams: Iterable[bytes | tuple[float, bytes]],
+    *,
+    port: int = DEFAULT_PORT,
+    src_port: int = 40000,
+    src: str = "127.0.0.1",
+    dst: str = "127.0.0.1",
+) -> bytes:
+    """A classic pcap (Ethernet/IPv4/UDP) holding each datagram as one UDP packet.
+
+    Items are datagram bytes or ``(unix_time, bytes)``; without times, packets are 1 ms apart.
+    """
+    import ipaddress
+
+    s_ip = ipaddress.IPv4Address(src).packed
+    d_ip = ipaddress.IPv4Address(dst).packed
+    out = bytearray(struct.pack("<IHHiIII", _PCAP_MAGIC_US, 2, 4, 0, 0, 65535, 1))
+    for i, item in enumerate(datagrams):
+        t, d = item if isinstance(item, tuple) else (1_700_000_000 + i / 1000.0, item)
+        udp = struct.pack(">HHHH", src_port, port, 8 + len(d), 0) + d
+        ip = bytearray(
+            struct.pack(
+                ">BBHHHBBH4s4s", 0x45, 0, 20 + len(udp), i & 0xFFFF, 0, 64, 17, 0, s_ip, d_ip
+            )
+        )
+        csum = sum(struct.unpack(">10H", bytes(ip)))
+        csum = (csum & 0xFFFF) + (csum >> 16)
+        csum = (csum & 0xFFFF) + (csum >> 16)
+        ip[10:12] = struct.pack(">H", ~csum & 0xFFFF)
+        frame = bytes(12) + b"\x08\x00" + bytes(ip) + udp
+        sec = int(t)
+        usec = min(999_999, round((t - sec) * 1e6))
+        out += struct.pack("<IIII", sec, usec, len(frame), len(frame)) + frame
+    return bytes(out)
+
+
+def read_udp_payloads(data: bytes, *, port: int | None = None) -> list[tuple[float, int, bytes]]:
+    """``(unix_time, destination_port, payload)`` of every UDP packet of a pcap or pcapng
+    capture (Ethernet, Linux cooked v1/v2, BSD loopback and raw IP links; IPv4 and IPv6;
+    fragments other than the first are skipped). ``port`` keeps only packets to or from it.
+
+    Raises :class:`gateway.errors.DecodeError` for a file that is neither format.
+    """
+    from gateway.errors import DecodeError
+
+    if len(data) < 24:
+        raise DecodeError("not a pcap or pcapng capture", offset=0, rule="pcap")
+    records: list[tuple[float, int, bytes]] = []
+    magic_le = struct.unpack_from("<I", data)[0]
+    magic_be = struct.unpack_from(">I", data)[0]
+    if magic_le in (_PCAP_MAGIC_US, _PCAP_MAGIC_NS) or magic_be in (_PCAP_MAGIC_US, _PCAP_MAGIC_NS):
+        e = "<" if magic_le in (_PCAP_MAGIC_US, _PCAP_MAGIC_NS) else ">"
+        nano = (magic_le if e == "<" else magic_be) == _PCAP_MAGIC_NS
+        link = struct.unpack_from(e + "I", data, 20)[0] & 0xFFFF
+        off = 24
+        while off + 16 <= len(data):
+            sec, frac, incl, _orig = struct.unpack_from(e + "IIII", data, off)
+            off += 16
+            pkt = data[off : off + incl]
+            off += incl
+            t = sec + frac / (1e9 if nano else 1e6)
+            _udp(records, t, link, pkt, port)
+        return records
+    if magic_le == _PCAPNG_SHB:
+        links: list[int] = []
+        tsres: list[float] = []
+        off = 0
+        e = "<"
+        while off + 12 <= len(data):
+            btype = struct.unpack_from(e + "I", data, off)[0]
+            if btype == _PCAPNG_SHB:
+                bom = data[off + 8 : off + 12]
+                e = "<" if bom == b"\x4d\x3c\x2b\x1a" else ">"
+                links, tsres = [], []
+            blen = struct.unpack_from(e + "I", data, off + 4)[0]
+            if blen < 12 or off + blen > len(data):
+                break
+            body = data[off + 8 : off + blen - 4]
+            if btype == 1:  # Interface Description Block
+                links.append(struct.unpack_from(e + "H", body, 0)[0])
+                tsres.append(_if_tsresol(body, e))
+            elif btype == 6 and len(body) >= 20:  # Enhanced Packet Block
+                ifid, hi, lo, cap, _orig = struct.unpack_from(e + "IIIII", body, 0)
+                if ifid < len(links):
+                    t = ((hi << 32) | lo) * tsres[ifid]
+                    _udp(records, t, links[ifid], body[20 : 20 + cap], port)
+            elif btype == 3 and links:  # Simple Packet Block
+                _udp(records, 0.0, links[0], body[4:], port)
+            off += blen
+        return records
+    raise DecodeError("not a pcap or pcapng capture", offset=0, rule="pcap", got=data[:4].hex())
+
+
+def _if_tsresol(body: bytes, e: str) -> float:
+    off = 8
+    while off + 4 <= len(body):
+        code, length = struct.unpack_from(e + "HH", body, off)
+        if code == 0:
+            break
+        if code == 9 and length >= 1:
+            v = body[off + 4]
+            return 2.0 ** -(v & 0x7F) if v & 0x80 else 10.0**-v
+        off += 4 + ((length + 3) & ~3)
+    return 1e-6
+
+
+def _udp(
+    out: list[tuple[float, int, bytes]], t: float, link: int, pkt: bytes, port: int | None
+) -> None:
+    ip: bytes | None = None
+    if link == 1:  # Ethernet
+        off, etype = 14, int.from_bytes(pkt[12:14], "big") if len(pkt) >= 14 else 0
+        while etype in (0x8100, 0x88A8) and len(pkt) >= off + 4:  # VLAN tags
+            etype = int.from_bytes(pkt[off + 2 : off + 4], "big")
+            off += 4
+        if etype in (0x0800, 0x86DD):
+            ip = pkt[off:]
+    elif link == 113 and len(pkt) >= 16:  # Linux cooked v1
+        ip = pkt[16:]
+    elif link == 276 and len(pkt) >= 20:  # Linux cooked v2
+        ip = pkt[20:]
+    elif link == 0 and len(pkt) >= 4:  # BSD loopback
+        ip = pkt[4:]
+    elif link in (101, 228, 229):  # raw IP
+        ip = pkt
+    if not ip:
+        return
+    ver = ip[0] >> 4
+    if ver == 4 and len(ip) >= 20:
+        ihl = (ip[0] & 0x0F) * 4
+        if ip[9] != 17 or int.from_bytes(ip[6:8], "big") & 0x1FFF:
+            return
+        total = int.from_bytes(ip[2:4], "big")
+        seg = ip[ihl:total] if total >= ihl else b""
+    elif ver == 6 and len(ip) >= 40:
+        if ip[6] != 17:
+            return
+        seg = ip[40 : 40 + int.from_bytes(ip[4:6], "big")]
+    else:
+        return
+    if len(seg) < 8:
+        return
+    sport, dport, ulen = struct.unpack_from(">HHH", seg, 0)
+    if port is not None and port not in (sport, dport):
+        return
+    out.append((t, dport, bytes(seg[8:ulen] if ulen >= 8 else seg[8:])))

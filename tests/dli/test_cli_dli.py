@@ -116,3 +116,16 @@ def test_wireshark_dissector(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     out = tmp_path / "s.lua"
     assert main(["dli", "wireshark-dissector", "-o", str(out)]) == 0
     assert out.read_text(encoding="utf-8").count("stanag4586.m13002.") >= 16
+
+
+def test_decode_pcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from gateway.dli_upload.wireshark import pcap_bytes
+
+    cap = tmp_path / "c.pcap"
+    cap.write_bytes(pcap_bytes([GRAM, GRAM], port=4586))
+    assert main(["dli", "decode", str(cap), "--json"]) == 0
+    doc = _json(capsys)
+    assert [g["source"] for g in doc] == [f"{cap}#1", f"{cap}#2"]  # type: ignore[union-attr]
+    assert doc[0]["messages"][0]["type"] == 13002  # type: ignore[index]
+    assert main(["dli", "decode", str(cap), "--port", "1", "--json"]) == 0
+    assert _json(capsys) == []

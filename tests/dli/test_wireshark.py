@@ -23,7 +23,7 @@ import pytest
 
 from gateway.dli_upload.codec import DliMessage, decode_datagram, encode_datagram
 from gateway.dli_upload.table import FieldDef, load_database
-from gateway.dli_upload.wireshark import field_abbrev, generate
+from gateway.dli_upload.wireshark import field_abbrev, generate, pcap_bytes, read_udp_payloads
 
 DB = load_database()
 TSHARK = shutil.which("tshark") or ("/usr/bin/tshark" if Path("/usr/bin/tshark").exists() else None)
@@ -83,18 +83,7 @@ def _datagrams() -> list[bytes]:
 
 
 def _pcap(datagrams: list[bytes], port: int) -> bytes:
-    out = struct.pack("<IHHiIII", 0xA1B2C3D4, 2, 4, 0, 0, 65535, 1)  # Ethernet link type
-    for i, d in enumerate(datagrams):
-        udp = struct.pack(">HHHH", 40000, port, 8 + len(d), 0) + d
-        ip = struct.pack(
-            ">BBHHHBBH4s4s", 0x45, 0, 20 + len(udp), i, 0, 64, 17, 0, b"\x7f\0\0\1", b"\x7f\0\0\1"
-        )
-        s = sum(struct.unpack(">10H", ip))
-        s = (s & 0xFFFF) + (s >> 16)
-        ip = ip[:10] + struct.pack(">H", ~s & 0xFFFF) + ip[12:]
-        frame = bytes(12) + b"\x08\x00" + ip + udp
-        out += struct.pack("<IIII", 1_700_000_000 + i, 0, len(frame), len(frame)) + frame
-    return out
+    return pcap_bytes(datagrams, port=port)
 
 
 def _capture(datagrams: list[bytes], port: int, path: Path) -> bool:
@@ -190,7 +179,11 @@ def test_tshark_decodes_what_the_codec_encoded(tmp_path: Path) -> None:
     lua.write_text(generate(port=port), encoding="utf-8")
     grams = _datagrams()
     cap = tmp_path / "capture.pcapng"
-    if not _capture(grams, port, cap):
+    if _capture(grams, port, cap):
+        # what tshark captured on loopback is exactly what was sent
+        got = [p for _, _, p in read_udp_payloads(cap.read_bytes(), port=port)]
+        assert got == grams
+    else:
         cap = tmp_path / "written.pcap"
         cap.write_bytes(_pcap(grams, port))
     res = subprocess.run(
@@ -275,3 +268,17 @@ def test_tshark_flags_malformed_datagrams(tmp_path: Path) -> None:
     )
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "M"
+
+
+def test_pcap_round_trip() -> None:
+    grams = [encode_datagram(DliMessage(16002, {"time_stamp": float(i)})) for i in range(5)]
+    data = pcap_bytes([(1_700_000_000.25 + i, g) for i, g in enumerate(grams)], port=5000)
+    recs = read_udp_payloads(data)
+    assert [p for _, _, p in recs] == grams
+    assert {port for _, port, _ in recs} == {5000}
+    assert recs[1][0] == pytest.approx(1_700_000_001.25)
+    assert read_udp_payloads(data, port=5001) == []
+    from gateway.errors import DecodeError
+
+    with pytest.raises(DecodeError, match="pcap"):
+        read_udp_payloads(b"not a capture at all, no no no")
