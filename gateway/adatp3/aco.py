@@ -19,7 +19,7 @@ import re
 from collections.abc import Callable
 from datetime import datetime
 
-from gateway.errors import ValidationError
+from gateway.errors import GatewayError, ValidationError
 from gateway.model import (
     Airspace,
     AirspaceControlOrder,
@@ -573,8 +573,8 @@ def _cntrlpt_set(cp: ControlPoint) -> Set:
 
 
 def _split_field(text: str) -> Field:
-    if ":" in text:
-        k, v = text.split(":", 1)
+    k, sep, v = text.partition(":")
+    if sep and k.isalnum() and k.isascii() and k.isupper() and k[0].isalpha():
         return fld(v, k)
     return fld(text)
 
@@ -595,6 +595,17 @@ def airspace_sets(a: Airspace, ref) -> list[Set]:  # type: ignore[no-untyped-def
     lo_hi: list[SetMaker] = []
     if a.lower is not None and a.upper is not None:
         k, v = F.format_efflevel(a.lower, a.upper)
+        if a.efflevel and ":" in a.efflevel:
+            # keep the field as received when it still says the same (FL00 vs FL000...)
+            gk, _, gv = a.efflevel.partition(":")
+            try:
+                if F.parse_efflevel(gv, descriptor=gk, warn=lambda m, r: None) == (
+                    a.lower,
+                    a.upper,
+                ):
+                    k, v = gk, gv
+            except GatewayError:
+                pass
         lo_hi = [linear("EFFLEVEL", [fld(v, k)])]
     gen: dict[str, list[SetMaker]] = {
         "ID": [lambda sid: acmid_set(a, sid)],

@@ -150,7 +150,7 @@ def _loc_text(s: Set, pos: int) -> str | None:
     f = s.get(pos)
     if f is None or f.empty:
         return None
-    return f.text.strip()
+    return f"{f.descriptor}:{f.value}" if f.descriptor else f.value
 
 
 def _new_mission(t: _Tree, number: str) -> Mission:
@@ -591,7 +591,7 @@ def msnacft_set(a: Aircraft) -> Set:
         fld(a.primary_config),
         fld(a.secondary_config),
     ]
-    flds += [fld(None if d == "-" else d) for d in a.datalink]
+    flds += [_text_fld(None if d == "-" else d) for d in a.datalink]
     for mode in (1, 2, 3):
         code = getattr(a.iff, f"mode{mode}")
         if code is not None:
@@ -646,8 +646,7 @@ def gtgtloc_set(t: Target, ref) -> Set:  # type: ignore[no-untyped-def]
     if t.category is None:
         cat = fld()
     elif ":" in t.category:
-        k, v = t.category.split(":", 1)
-        cat = fld(v, k)
+        cat = _text_fld(t.category)
     else:
         cat = fld(t.category, "NONSHIP")
     elev = _feet(t.elevation_ft) if t.elevation_ft is not None else None

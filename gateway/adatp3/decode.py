@@ -228,7 +228,8 @@ def free_text(s: Set) -> str:
 
 
 def gentext_heading(s: Set) -> str:
-    return s.fields[0].value.strip() if s.fields else ""
+    h = s.fields[0].value.strip() if s.fields else ""
+    return "" if h == "-" else h
 
 
 def is_remark_set(s: Set) -> bool:
@@ -243,7 +244,7 @@ def is_remark_set(s: Set) -> bool:
 # Header
 # --------------------------------------------------------------------------------------------
 
-_CLASS_RE = re.compile(r"CLASSIFICATION\s*:\s*([^\n]+)", re.IGNORECASE)
+_CLASS_RE = re.compile(r"CLASSIFICATION\s*:\s*(.+)", re.IGNORECASE | re.DOTALL)
 _REL_RE = re.compile(r"\bREL(?:EASABLE)?\s+TO\s+([A-Z ,]+)")
 
 
@@ -251,8 +252,10 @@ def classification_from_text(text: str) -> Classification | None:
     """A ``CLASSIFICATION:<marking>`` in free text (NATO ICC puts it in AMPN, notes §1.6) or an
     envelope classification line (``UNCLAS //N02319//``); None when nothing is recognised."""
     m = _CLASS_RE.search(text)
-    marking = m[1].strip() if m else text.strip()
-    first = re.split(r"[/\n]", marking, maxsplit=1)[0].strip()
+    # the marking runs to the end of the free text (ICC writes it last); line breaks in it are
+    # layout (a generator may wrap it), so they are read as blanks
+    marking = " ".join((m[1] if m else text).split())
+    first = marking.split("/", 1)[0].strip()
     level: Level | None = None
     words = first.upper().split()
     for n in range(len(words), 0, -1):  # longest prefix that is a marking

@@ -54,9 +54,26 @@ def M(*texts: str, source: str = "hand.txt", envelope: list[str] | None = None) 
     )
 
 
+#: Free text: the generator lays it out anew on 69 columns (breaking even inside a word that is
+#: longer than a line), so it is compared without its blanks and line breaks.
+FREE_TEXT_KEYS = ("general_text", "remarks")
+
+
+def _squash(x: Any) -> Any:
+    if isinstance(x, list | tuple):
+        return [_squash(v) for v in x]
+    if isinstance(x, str):
+        return "".join(x.split())
+    return x
+
+
 def _norm(x: Any) -> Any:
     if isinstance(x, dict):
-        return {k: _norm(v) for k, v in x.items() if k not in ("raw_sets", "raw")}
+        return {
+            k: (_squash(v) if k in FREE_TEXT_KEYS else _norm(v))
+            for k, v in x.items()
+            if k not in ("raw_sets", "raw")
+        }
     if isinstance(x, list | tuple):
         return [_norm(v) for v in x]
     if isinstance(x, str):
@@ -69,6 +86,15 @@ def comparable(model: Any) -> Any:
     return _norm(asdict(model))
 
 
+def _field_text(text: str) -> str:
+    """A field as the grammar reads it: blanks collapsed, ``KEY: v`` as ``KEY:v``, no data '-'."""
+    t = " ".join(text.split())
+    key, sep, val = t.partition(":")
+    if sep and key.isalnum() and key.isupper() and key[0].isalpha():
+        t = f"{key}:{val.strip()}"
+    return t or "-"
+
+
 def kept_sets(model: Any) -> list[tuple[str, list[str]]]:
     """The sets a model keeps only raw (not modelled), with their fields, in order."""
     out: list[tuple[str, list[str]]] = []
@@ -78,7 +104,9 @@ def kept_sets(model: Any) -> list[tuple[str, list[str]]]:
     for g in groups:
         for rs in g:
             if rs.set_id not in MODELLED:
-                flds = [" ".join(f.split()) for f in rs.fields]
+                flds = [_field_text(f) for f in rs.fields]
+                if rs.set_id[:1].isdigit():  # columnar: an empty cell is written as '-'
+                    flds = ["/".join(c.strip() or "-" for c in r.split("/")) for r in flds]
                 while flds and flds[-1] in ("", "-"):  # trailing no-data fields are left out
                     flds.pop()
                 out.append((rs.set_id, flds))

@@ -225,3 +225,25 @@ def test_mutated_real_messages_decode_or_raise_gateway_errors(
         assert exc.rule or exc.message
         return
     assert model.header.identifier
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(text=_mutated())
+def test_every_accepted_message_round_trips_or_is_refused_on_output(text: str) -> None:
+    """parse -> decode -> encode -> format -> parse -> decode gives the same model, or writing it
+    raises EncodeError (free text holding '//', a columnar row longer than a line...)."""
+    from _semantics_util import comparable, kept_sets, round_trip
+
+    from gateway.errors import EncodeError
+
+    try:
+        model = decode(parse(text, source="mutated.txt"))
+    except GatewayError:
+        return
+    try:
+        back = round_trip(model)
+    except EncodeError as exc:
+        assert exc.rule
+        return
+    assert comparable(back) == comparable(model)
+    assert kept_sets(back) == kept_sets(model)
