@@ -334,7 +334,9 @@ def mission_to_messages(
         if getattr(plan, key) is not None:
             mission_extras[key] = getattr(plan, key)
     if plan.intents:
-        mission_extras["intents"] = [{"kind": i.kind, "properties": i.properties} for i in plan.intents]
+        mission_extras["intents"] = [
+            {"kind": i.kind, "properties": i.properties} for i in plan.intents
+        ]
     if plan.extensions:
         mission_extras["ext"] = [list(e) for e in plan.extensions]
     route_extras: list[dict[str, Any]] = []
@@ -351,7 +353,9 @@ def mission_to_messages(
         ]
         for i, wp in enumerate(route.waypoints):
             out.extend(
-                _waypoint_messages(wp, _next_of(route, i), None if chain_ok else (wire_id, i), stamp, caps)
+                _waypoint_messages(
+                    wp, _next_of(route, i), None if chain_ok else (wire_id, i), stamp, caps
+                )
             )
         fields = {
             "time_stamp": stamp(MSG_ROUTE),
@@ -471,7 +475,10 @@ def _waypoint_messages(
             ("set_sensor_1_mode", pa.sensor1_mode),
             ("set_sensor_2_mode", pa.sensor2_mode),
             ("sensor_output", pa.sensor_output),
-            ("set_sensor_pointing_mode", None if pa.pointing_mode is None else int(pa.pointing_mode)),
+            (
+                "set_sensor_pointing_mode",
+                None if pa.pointing_mode is None else int(pa.pointing_mode),
+            ),
             ("starepoint_altitude", pa.starepoint_alt_m),
             (
                 "starepoint_altitude_type",
@@ -511,7 +518,10 @@ def _waypoint_messages(
         attach.append(DliMessage(MSG_AIRFRAME, f))
         bits |= OPT_BITS[MSG_AIRFRAME]
     vs_native = all(
-        v.tag and _ascii_ok(v.tag, CHUNK) and v.tag != EXTRAS_TAG and v.data.isascii()
+        v.tag
+        and _ascii_ok(v.tag, CHUNK)
+        and v.tag != EXTRAS_TAG
+        and v.data.isascii()
         and v.data.isprintable()
         for v in wp.vehicle_specific
     )
@@ -642,7 +652,11 @@ def _delta(x: tuple[Any, ...], y: tuple[Any, ...]) -> str:
     if x[0] != y[0]:
         return f"type #{x[0]} vs #{y[0]}"
     dx, dy = dict(x[1]), dict(y[1])
-    parts = [f"{k} sent {dx.get(k)!r}, held {dy.get(k)!r}" for k in sorted(set(dx) | set(dy)) if dx.get(k) != dy.get(k)]
+    parts = [
+        f"{k} sent {dx.get(k)!r}, held {dy.get(k)!r}"
+        for k in sorted(set(dx) | set(dy))
+        if dx.get(k) != dy.get(k)
+    ]
     return "; ".join(parts[:3]) or "same fields, different order"
 
 
@@ -660,7 +674,9 @@ def _ranges(nums: list[int]) -> str:
     return text + (", ..." if len(out) > 8 else "")
 
 
-def _read_blocks(items: list[DliMessage], where: str) -> tuple[list[tuple[str, str]], dict[str, Any]]:
+def _read_blocks(
+    items: list[DliMessage], where: str
+) -> tuple[list[tuple[str, str]], dict[str, Any]]:
     """#13006 messages (in order) -> (tag, data) blocks and the decoded GW-CRD object."""
     blocks: list[tuple[str, str]] = []
     extras: dict[str, Any] = {}
@@ -670,37 +686,71 @@ def _read_blocks(items: list[DliMessage], where: str) -> tuple[list[tuple[str, s
         data = str(m.fields.get("tag_data", ""))
         if tt == TAG_START:
             if cur is not None:
-                raise DecodeError(f"{where}: #13006 start tag {data!r} inside block {cur[0]!r}", set_id="#13006", field="tag_type", rule="start/stop tags (seed L9197-9199)")
+                raise DecodeError(
+                    f"{where}: #13006 start tag {data!r} inside block {cur[0]!r}",
+                    set_id="#13006",
+                    field="tag_type",
+                    rule="start/stop tags (seed L9197-9199)",
+                )
             cur = (data, [])
         elif tt == TAG_STOP:
             if cur is None or cur[0] != data:
-                raise DecodeError(f"{where}: #13006 stop tag {data!r} without its start tag", set_id="#13006", field="tag_type", rule="start/stop tags (seed L9197-9199)")
+                raise DecodeError(
+                    f"{where}: #13006 stop tag {data!r} without its start tag",
+                    set_id="#13006",
+                    field="tag_type",
+                    rule="start/stop tags (seed L9197-9199)",
+                )
             text = "".join(cur[1])
             if cur[0] == EXTRAS_TAG:
                 try:
                     obj = json.loads(text)
                 except ValueError as exc:
-                    raise DecodeError(f"{where}: {EXTRAS_TAG} block is not JSON: {exc}", set_id="#13006", field="tag_data", rule=EXTRAS_TAG) from None
+                    raise DecodeError(
+                        f"{where}: {EXTRAS_TAG} block is not JSON: {exc}",
+                        set_id="#13006",
+                        field="tag_data",
+                        rule=EXTRAS_TAG,
+                    ) from None
                 if not isinstance(obj, dict):
-                    raise DecodeError(f"{where}: {EXTRAS_TAG} block is not an object", set_id="#13006", field="tag_data", rule=EXTRAS_TAG)
+                    raise DecodeError(
+                        f"{where}: {EXTRAS_TAG} block is not an object",
+                        set_id="#13006",
+                        field="tag_data",
+                        rule=EXTRAS_TAG,
+                    )
                 extras.update(obj)
             else:
                 blocks.append((cur[0], text))
             cur = None
         else:
             if cur is None:
-                raise DecodeError(f"{where}: #13006 data outside a tag block", set_id="#13006", field="tag_type", rule="start/stop tags (seed L9197-9199)")
+                raise DecodeError(
+                    f"{where}: #13006 data outside a tag block",
+                    set_id="#13006",
+                    field="tag_type",
+                    rule="start/stop tags (seed L9197-9199)",
+                )
             cur[1].append(data)
     if cur is not None:
-        raise DecodeError(f"{where}: #13006 block {cur[0]!r} has no stop tag", set_id="#13006", field="tag_type", rule="start/stop tags (seed L9197-9199)")
+        raise DecodeError(
+            f"{where}: #13006 block {cur[0]!r} has no stop tag",
+            set_id="#13006",
+            field="tag_type",
+            rule="start/stop tags (seed L9197-9199)",
+        )
     return blocks, extras
 
 
 def _intents(raw: Any) -> list[Intent]:
-    return [Intent(kind=str(i["kind"]), properties=dict(i.get("properties") or {})) for i in raw or []]
+    return [
+        Intent(kind=str(i["kind"]), properties=dict(i.get("properties") or {})) for i in raw or []
+    ]
 
 
-def messages_to_mission(messages: Iterable[DliMessage], *, mission_id: str = "MISSION") -> MissionPlan:
+def messages_to_mission(
+    messages: Iterable[DliMessage], *, mission_id: str = "MISSION"
+) -> MissionPlan:
     """Rebuild a MissionPlan from downloaded (or uploaded) mission messages.
 
     Routes come from #13001 (Initial Waypoint Number, then the Next Waypoint chain, seed
@@ -807,7 +857,9 @@ def _waypoint_from(m: DliMessage, items: list[DliMessage]) -> tuple[Waypoint, di
                 length_m=g.get("loiter_length"),
                 bearing_deg=x.get("bearing_deg", _deg(g.get("loiter_bearing"))),
                 direction=LoiterDirection(int(g.get("loiter_direction", 0))),
-                duration_s=lx["duration_s"] if "duration_s" in lx else (None if t == 0 else float(t)),
+                duration_s=lx["duration_s"]
+                if "duration_s" in lx
+                else (None if t == 0 else float(t)),
                 loops=lx.get("loops"),
                 crd_type=lx.get("crd_type"),
             )
