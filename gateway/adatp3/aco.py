@@ -384,7 +384,7 @@ def _airspace_set(ctx: Ctx, s: Set, a: Airspace, inline: list[GeoPoint]) -> None
             )
         geom = decode_shape(ctx, s)
         if geom is None:
-            ctx.warn(
+            ctx.note(
                 f"{sid} geometry is not modelled; kept as a raw set", "ADATP3-SEM-SHAPE-RAW", s
             )
         a.geometry = geom

@@ -102,6 +102,14 @@ class Ctx:
             )
         )
 
+    def note(self, message: str, rule: str, s: Set | None = None) -> None:
+        """Something kept but not modelled: recorded as a warning in both modes (no defect)."""
+        strict, self.strict = self.strict, False
+        try:
+            self.warn(message, rule, s)
+        finally:
+            self.strict = strict
+
     def fail(
         self,
         message: str,

@@ -136,6 +136,10 @@ def test_track_is_kept_raw() -> None:
     s = a.airspaces[0]
     assert s.shape is Shape.TRACK and s.geometry is None and s.raw_sets[1].fields == ["X", "Y", "Z"]
     assert [w.rule for w in msg.warnings] == ["ADATP3-SEM-SHAPE-RAW"]
+    # not a defect: strict decoding keeps it too (and notes it)
+    msg = M(*HEAD, "CMID/ACM:AIRCOR/NAME:T1/TRACK/USE:TR//", "AIRTRACK/X/Y/Z//")
+    assert decode(msg, strict=True).airspaces[0].shape is Shape.TRACK  # type: ignore[union-attr]
+    assert [w.rule for w in msg.warnings] == ["ADATP3-SEM-SHAPE-RAW"]
 
 
 def test_periods_forms() -> None:
