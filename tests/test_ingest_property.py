@@ -44,8 +44,8 @@ ALPHABET = "/:-ZNEW0123456789 \nABCDEFGHIJKLMNOPQRSTUVXY.,"
 
 
 @st.composite
-def mutated(draw: st.DrawFn) -> str:
-    text = SEED
+def mutated(draw: st.DrawFn, seed: str = SEED) -> str:
+    text = seed
     for _ in range(draw(st.integers(1, 6))):
         i = draw(st.integers(0, len(text)))
         op = draw(st.sampled_from(["del", "ins", "rep", "dup"]))
@@ -61,14 +61,9 @@ def mutated(draw: st.DrawFn) -> str:
     return text
 
 
-@settings(
-    max_examples=EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
-@given(text=mutated())
-def test_ingest_never_raises_and_never_drops(text: str, tmp_path: Path) -> None:
-    engine = open_database(f"sqlite:///{tmp_path / 'prop.db'}")
+def check_ingest(text: str, db: Path) -> None:
+    """Ingest ``text`` and check the never-raise / never-drop property."""
+    engine = open_database(f"sqlite:///{db}")
     try:
         with Session(engine) as s:
             before = s.execute(select(func.count()).select_from(MessageRow)).scalar_one()
@@ -92,3 +87,38 @@ def test_ingest_never_raises_and_never_drops(text: str, tmp_path: Path) -> None:
         assert after_rej - before_rej == sum(1 for r in results if r.status == "rejected")
     finally:
         engine.dispose()
+
+
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(text=mutated())
+def test_ingest_never_raises_and_never_drops(text: str, tmp_path: Path) -> None:
+    check_ingest(text, tmp_path / "prop.db")
+
+
+def _corpus_head(corpora: Path, name: str, lines: int = 45) -> str:
+    path = corpora / "adatp3" / name
+    if not path.is_file():
+        pytest.skip(f"corpus file {path} is absent")
+    text = "\n".join(x for x in path.read_text().splitlines() if not x.startswith("# "))
+    return "\n".join(text.splitlines()[:lines]) + "\n"
+
+
+@pytest.mark.parametrize("name", ["esri_monterey_strike_ato.txt", "esri_monterey_strike_aco.txt"])
+def test_mutated_real_messages(name: str, corpora: Path, tmp_path: Path) -> None:
+    """The same property over mutations of real messages (the first lines of the corpus)."""
+    seed = _corpus_head(corpora, name)
+
+    @settings(
+        max_examples=max(10, EXAMPLES // 2),
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+    @given(text=mutated(seed))
+    def run(text: str) -> None:
+        check_ingest(text, tmp_path / "corpus.db")
+
+    run()
