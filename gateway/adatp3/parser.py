@@ -37,6 +37,9 @@ FREE_TEXT_SETS: frozenset[str] = frozenset({"AMPN", "NARR", "RMKS", "GENTEXT", "
 #: Free-text sets that carry one heading field before the text (``GENTEXT/<heading>/<text>//``).
 HEADED_FREE_TEXT_SETS: frozenset[str] = frozenset({"GENTEXT"})
 
+#: Free-text sets without a heading field (one-line ones take a fast path).
+_PLAIN_FREE: frozenset[str] = FREE_TEXT_SETS - HEADED_FREE_TEXT_SETS
+
 #: Line length a generator must respect; longer lines are accepted on input with a warning.
 MAX_LINE = 69
 
@@ -116,6 +119,17 @@ def _field(text: str, line: int, column: int) -> Field:
             return f
     f.value = t
     f.descriptor = None
+    return f
+
+
+def _field_text(text: str, line: int, column: int) -> Field:
+    """A free-text field (no descriptor)."""
+    f = _new(Field)
+    f.text = text
+    f.value = text.strip()
+    f.descriptor = None
+    f.line = line
+    f.column = column
     return f
 
 
@@ -343,6 +357,7 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
     new = object.__new__
     linear = SetKind.LINEAR
     kinds = _ID_KINDS
+    free_kind = SetKind.FREE_TEXT
     s: Set
     i = env_end
     while i < n:
@@ -408,6 +423,39 @@ def _parse(text: str, source: str | None, strict: bool) -> Message:
                 s.text = "\n".join(lines[i : j + 1])
                 _linear_checks(sid, lines, i, j, closed, warn)
             i = j + 1
+        elif kd == 2 and sid in _PLAIN_FREE and line.endswith("//"):
+            # a one-line free-text set (AMPN, NARR, RMKS, HEADING)
+            if blanks or stray:
+                _flush_gap(warn, lines, blanks, stray)
+            if len(line) > MAX_LINE:
+                warn(
+                    f"line of {len(line)} characters is longer than {MAX_LINE}",
+                    R_LINE_LENGTH,
+                    i + 1,
+                    MAX_LINE + 1,
+                )
+            if not (line.isascii() and line.isprintable()) or "\\" in line or "`" in line:
+                _charset(warn, line, i + 1)
+            body = line[k + 1 : -2]
+            if "//" in body:
+                warn(
+                    "free text holds '//' (the end-of-set marker) inside a line",
+                    R_FREE_TEXT,
+                    i + 1,
+                    line.find("//", k + 1) + 1,
+                    sid,
+                )
+            s = new(Set)
+            s.set_id = sid
+            s.kind = free_kind
+            s.heading = []
+            s.rows = []
+            s.free_text = body
+            s.line = s.end_line = i + 1
+            s.column = 1
+            s.text = line
+            s.fields = [_field_text(body, i + 1, k + 2)] if body else []
+            i += 1
         else:
             kind, a, b = scan_one(lines, i)
             i = b + 1
