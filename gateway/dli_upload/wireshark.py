@@ -351,6 +351,15 @@ def read_udp_payloads(data: bytes, *, port: int | None = None) -> list[tuple[flo
 
     if len(data) < 24:
         raise DecodeError("not a pcap or pcapng capture", offset=0, rule="pcap")
+    try:
+        return _read_capture(data, port)
+    except (struct.error, IndexError, ValueError) as exc:
+        raise DecodeError(f"malformed capture ({exc})", rule="pcap/pcapng") from None
+
+
+def _read_capture(data: bytes, port: int | None) -> list[tuple[float, int, bytes]]:
+    from gateway.errors import DecodeError
+
     records: list[tuple[float, int, bytes]] = []
     magic_le = struct.unpack_from("<I", data)[0]
     magic_be = struct.unpack_from(">I", data)[0]
@@ -382,7 +391,7 @@ def read_udp_payloads(data: bytes, *, port: int | None = None) -> list[tuple[flo
             if blen < 12 or off + blen > len(data):
                 break
             body = data[off + 8 : off + blen - 4]
-            if btype == 1:  # Interface Description Block
+            if btype == 1 and len(body) >= 8:  # Interface Description Block
                 links.append(struct.unpack_from(e + "H", body, 0)[0])
                 tsres.append(_if_tsresol(body, e))
             elif btype == 6 and len(body) >= 20:  # Enhanced Packet Block

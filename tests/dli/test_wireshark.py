@@ -282,3 +282,42 @@ def test_pcap_round_trip() -> None:
 
     with pytest.raises(DecodeError, match="pcap"):
         read_udp_payloads(b"not a capture at all, no no no")
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    base=st.sampled_from(["pcap", "pcapng", "none"]),
+    cut=st.integers(0, 400),
+    edits=st.lists(st.tuples(st.integers(0, 400), st.integers(0, 255)), max_size=6),
+)
+def test_capture_reader_never_crashes(base: str, cut: int, edits: list) -> None:
+    from gateway.errors import DecodeError
+
+    g = encode_datagram(DliMessage(16002, {"time_stamp": 1.0}))
+    if base == "pcap":
+        data = bytearray(pcap_bytes([g, g]))
+    elif base == "pcapng":
+        shb = struct.pack("<IIIHHq", 0x0A0D0D0A, 28, 0x1A2B3C4D, 1, 0, -1) + struct.pack("<I", 28)
+        idb = struct.pack("<IIHHI", 1, 20, 1, 0, 65535) + struct.pack("<I", 20)
+        frame = pcap_bytes([g])[40:]
+        pad = (-len(frame)) % 4
+        epb_len = 32 + len(frame) + pad
+        epb = struct.pack("<IIIIIII", 6, epb_len, 0, 0, 0, len(frame), len(frame))
+        epb += frame + bytes(pad) + struct.pack("<I", epb_len)
+        data = bytearray(shb + idb + epb)
+        assert [p for _, _, p in read_udp_payloads(bytes(data))] == [g]
+    else:
+        data = bytearray(bytes(range(256)) * 2)
+    for pos, val in edits:
+        if data:
+            data[pos % len(data)] = val
+    del data[cut:]
+    try:
+        out = read_udp_payloads(bytes(data))
+    except DecodeError:
+        return
+    assert all(isinstance(p, bytes) for _, _, p in out)
