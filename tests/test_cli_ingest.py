@@ -357,3 +357,22 @@ def test_aco_change_applies_acm_by_acm(
     every = run_json(capsys, "--db", db_url, "airspaces", "list", "--all")
     old = [a for a in every if a["status"] == "superseded"]  # type: ignore[union-attr]
     assert sorted(a["name"] for a in old) == ["ROZ HAWK", "TRAINING BOX"]
+
+
+def test_strict_rejects_what_lenient_takes_with_warnings(
+    db_url: str, files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the fixture's AMSNDAT line is longer than the 69 characters a generator may write
+    code, out, _ = run(capsys, "--db", db_url, "ingest", "--strict", "--json", str(files["ato"]))
+    assert code == 1
+    [m] = json.loads(out)["messages"]
+    assert m["status"] == "rejected" and m["errors"][0]["rule"] == "ADATP3-LINE-LENGTH"
+    assert m["errors"][0]["line"] == 10 and m["errors"][0]["source"] == str(files["ato"])
+    code, out, _ = run(capsys, "--db", db_url, "ingest", "--strict", str(files["ato"]))
+    assert code == 1 and f"{files['ato']}:10:70:" in out
+    lenient = run_json(capsys, "--db", db_url, "ingest", str(files["ato"]))
+    [m] = lenient["messages"]  # type: ignore[index]
+    assert m["status"] == "stored"
+    assert any(w["rule"] == "ADATP3-LINE-LENGTH" and w["line"] == 10 for w in m["warnings"])
+    msgs = run_json(capsys, "--db", db_url, "db", "messages")
+    assert msgs[0]["warnings"] == m["warnings"]  # type: ignore[index]
