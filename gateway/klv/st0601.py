@@ -642,6 +642,70 @@ def _frame_rate_dec(b: bytes) -> FrameRate:
     return FrameRate(num, den)
 
 
+class NestedSet:
+    """Tags 100 (Segment) and 101 (Amend) of ST 1607: a bare local set of ST 0601 items.
+
+    ``raw`` is kept (re-encoded unchanged); ``items`` lists ``(tag, value bytes)`` in order;
+    ``values`` gives the physical values (first occurrence), converted like top-level items.
+    Encode one from a mapping with :meth:`from_items`.
+    """
+
+    __slots__ = ("items", "raw")
+
+    def __init__(self, raw: bytes, items: list[tuple[int, bytes]]) -> None:
+        self.raw = raw
+        self.items = items
+
+    @classmethod
+    def from_items(cls, items: Mapping[int, Any]) -> NestedSet:
+        raw = b"".join(encode_item(t, v) for t, v in items.items() if v is not None)
+        return _nested_dec(raw)
+
+    @property
+    def values(self) -> dict[int, Any]:
+        out: dict[int, Any] = {}
+        for t, v in self.items:
+            if t not in out:
+                # no segment/amend inside a segment/amend: kept as bytes (also bounds recursion)
+                out[t] = v if t in (100, 101) else decode_value(t, v)
+        return out
+
+    def to_bytes(self) -> bytes:
+        return self.raw
+
+    def to_dict(self) -> dict[str, Any]:
+        return {str(t): _jsonable(v) for t, v in self.values.items()}
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, NestedSet) and other.raw == self.raw
+
+    def __hash__(self) -> int:
+        return hash(self.raw)
+
+    def __repr__(self) -> str:
+        return f"NestedSet(tags={[t for t, _ in self.items]})"
+
+
+def _nested_dec(b: bytes) -> NestedSet:
+    items: list[tuple[int, bytes]] = []
+    pos, end = 0, len(b)
+    while pos < end:
+        t, j = decode_ber_oid(b, pos, end)
+        n, j = decode_ber_length(b, j, end)
+        if j + n > end:
+            raise DecodeError(
+                "item runs past the end of the nested set",
+                offset=pos,
+                rule="ST 1607 nested set",
+                field=t,
+            )
+        items.append((t, b[j : j + n]))
+        pos = j + n
+    out = NestedSet(b, items)
+    out.values  # noqa: B018  # convert now, so that a bad value is a DecodeError of this item
+    return out
+
+
 def _make_decoder(spec: TagSpec) -> _Dec:
     f = spec.family
     if f is UMAP:
@@ -664,6 +728,8 @@ def _make_decoder(spec: TagSpec) -> _Dec:
         return _vmti_dec
     if spec.tag == 127:
         return _frame_rate_dec
+    if spec.tag in (100, 101):
+        return _nested_dec
     return _bytes_dec
 
 
@@ -875,6 +941,8 @@ def _blob_enc(spec: TagSpec | None, tag: int) -> _Enc:
             from .st0102 import encode_security
 
             return encode_security(value)
+        if tag in (100, 101) and isinstance(value, Mapping):
+            return NestedSet.from_items(value).raw
         to_bytes = getattr(value, "to_bytes", None) or getattr(value, "encode", None)
         if callable(to_bytes):
             out = to_bytes()
@@ -1642,6 +1710,7 @@ __all__ = [
     "GenericFlags",
     "IcingDetected",
     "Item",
+    "NestedSet",
     "OperationalMode",
     "Packet",
     "PlatformStatus",

@@ -212,3 +212,22 @@ def test_frame_rate_pack() -> None:
     assert decode_packet(encode_packet({127: FrameRate(25)}, timestamp=0)).raw(127) == b"\x19"
     with pytest.raises(DecodeError):
         decode_packet(encode_packet({127: b""}, timestamp=0))[127]
+
+
+def test_segment_and_amend_sets() -> None:
+    from gateway.klv.st0601 import NestedSet
+
+    pkt = encode_packet(
+        {100: {13: 10.0, 14: 20.0, 3: "SEG"}, 101: NestedSet.from_items({5: 90.0})}, timestamp=0
+    )
+    p = decode_packet(pkt)
+    seg = p[100]
+    assert isinstance(seg, NestedSet) and [t for t, _ in seg.items] == [13, 14, 3]
+    assert seg.values[13] == pytest.approx(10.0, abs=1e-7) and seg.values[3] == "SEG"
+    assert p[101].values[5] == pytest.approx(90.0, abs=0.01)
+    assert encode_packet(p) == pkt
+    # nesting is not followed (bounded), and a broken nested item is a DecodeError
+    deep = b"\x64\x02\x64\x00"
+    assert decode_packet(encode_packet({100: deep}, timestamp=0))[100].values[100] == b"\x64\x00"
+    with pytest.raises(DecodeError):
+        decode_packet(encode_packet({100: b"\x0d\x05\x00"}, timestamp=0))[100]
