@@ -7,6 +7,8 @@ own transactions.
 
 * :mod:`gateway.app.intake` -- ADatP-3 ingest: text, bytes, files or folders in, one
   :class:`~gateway.app.intake.IngestResult` per message out, one transaction per message.
+* :mod:`gateway.app.plans` -- the mission-plan workflow (draft, check, submit, approve,
+  export).
 """
 
 from __future__ import annotations
