@@ -19,13 +19,14 @@ gateway airspaces list
 gateway missions list --json > "$OUT/missions.json"
 gateway airspaces list --json > "$OUT/airspaces.json"
 
-step "2. Mission plan: draft from ATO mission UA101, deconflict, approve, export"
-gateway plan from-mission UA101 --user planner
+step "2. Mission plan: draft from ATO mission UA102, deconflict, approve, export"
+# KINS (the departure and recovery airfield) has no position in the tasking: give it.
+gateway plan from-mission UA102 --place KINS=36.5872,-115.6733 --user planner
 gateway plan check 1 || true   # exit 1 means blocking conflicts: shown, then approval decides
 gateway plan submit 1 --user planner
-gateway plan approve 1 --user approver
+gateway plan approve 1 --user approver --reason "demo: conflicts reviewed"
 for fmt in crd kml geojson png; do
-  gateway plan export 1 --format "$fmt" -o "$OUT/plan_UA101.$fmt"
+  gateway plan export 1 --format "$fmt" -o "$OUT/plan_UA102.$fmt"
 done
 
 step "Done: outputs in $OUT/"
