@@ -23,7 +23,7 @@ indicator decodes to NaN); NaN elsewhere is an error. Out-of-range values follow
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -325,10 +325,12 @@ def encode_rows(columns: Mapping[int | str, Any], **kw: Any) -> list[bytes]:
 class Columns:
     """Decoded columns: ``values[tag]`` arrays (float64 physical values with NaN for the error
     indicator, int64/uint64 for integers, object arrays for anything else), and per row
-    ``checksum_ok``."""
+    ``checksum_ok`` (False also for rows in ``errors``)."""
 
     values: dict[int, npt.NDArray[Any]]
     checksum_ok: npt.NDArray[np.bool_]
+    #: rows a lenient decode could not decode at all (row -> message); their values are NaN/None
+    errors: dict[int, str] = field(default_factory=dict)
 
     def __getitem__(self, k: int | str) -> npt.NDArray[Any]:
         return self.values[_tag(k)]
@@ -391,7 +393,7 @@ def decode_columns(
         if offsets is None:
             from .st0601 import split_packets
 
-            spans = list(split_packets(bytes(packets)))
+            spans = list(split_packets(bytes(packets), resync=not strict))
             offs = np.array([s for s, _ in spans] + [spans[-1][1] if spans else 0], dtype=np.int64)
         else:
             offs = np.asarray(offsets, dtype=np.int64)
@@ -403,9 +405,19 @@ def decode_columns(
     n = len(offs) - 1
     if n <= 0:
         return Columns({}, np.zeros(0, dtype=bool))
-    first = decode_packet(buf[offs[0] : offs[1]].tobytes(), strict=strict)
+    errors: dict[int, str] = {}
+    first = None
+    for i0 in range(n):  # the layout template: the first packet that decodes
+        try:
+            first = decode_packet(buf[offs[i0] : offs[i0 + 1]].tobytes(), strict=strict)
+            break
+        except DecodeError:
+            if strict:
+                raise
+    if first is None:
+        return Columns({}, np.zeros(n, dtype=bool), {i: "not an ST 0601 packet" for i in range(n)})
     lens = np.diff(offs)
-    L = int(lens[0])
+    L = int(lens[i0])
     uniform = bool(np.all(lens == L) and np.all(offs[:-1] == offs[0] + L * np.arange(n)))
     items = first._items
     spans = [(0, items[0][1])] + [(toff, voff) for _t, toff, voff, _n in items]
@@ -516,7 +528,14 @@ def decode_columns(
                 )
     rest = np.flatnonzero(~match)
     for i in rest.tolist():
-        p = decode_packet(buf[offs[i] : offs[i + 1]].tobytes(), strict=strict)
+        try:
+            p = decode_packet(buf[offs[i] : offs[i + 1]].tobytes(), strict=strict)
+        except DecodeError as exc:
+            if strict:
+                raise
+            errors[i] = str(exc)
+            ck_ok[i] = False
+            continue
         ck_ok[i] = p.checksum_ok
         for t in p:
             v = p[t]
@@ -532,7 +551,7 @@ def decode_columns(
             else:
                 values[t] = col = col.astype(object)
                 col[i] = v
-    return Columns(values, ck_ok)
+    return Columns(values, ck_ok, errors)
 
 
 def _scatter(col: npt.NDArray[Any], where: npt.NDArray[np.int64], n: int) -> npt.NDArray[Any]:

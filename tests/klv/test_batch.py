@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gateway.errors import DecodeError, EncodeError
 from gateway.klv.batch import PacketBatch, decode_columns, encode_columns, encode_rows
@@ -168,3 +170,48 @@ def test_same_length_other_layout_is_not_misread() -> None:
         decode_packet(b)[5],
     ]
     assert dec.values[2].tolist() == [1, 1, 2, 1]
+
+
+@settings(max_examples=120, deadline=None)
+@given(st.data())
+def test_decode_columns_only_raises_decode_error(data: st.DataObject) -> None:
+    base = encode_columns(
+        {2: np.arange(6, dtype=np.uint64), 5: np.linspace(0, 300, 6), 3: "M"}
+    ).to_list()
+    pkts = []
+    for p in base:
+        b = bytearray(p)
+        if data.draw(st.booleans()):
+            i = data.draw(st.integers(0, len(b) - 1))
+            b[i] = data.draw(st.integers(0, 255))
+        pkts.append(bytes(b))
+    lenient = decode_columns(pkts, strict=False)  # lenient never raises: rows are flagged
+    assert len(lenient) == len(pkts)
+    assert all(not lenient.checksum_ok[i] for i in lenient.errors)
+    strict = data.draw(st.booleans())
+    try:
+        dec = decode_columns(pkts, strict=strict)
+    except DecodeError:
+        return
+    assert len(dec) == len(pkts)
+    try:
+        dec2 = decode_columns(b"".join(pkts), strict=strict)
+    except DecodeError:
+        return
+    assert len(dec2) <= len(pkts)
+
+
+def test_lenient_decode_columns_skips_undecodable_rows() -> None:
+    rows = encode_columns(
+        {2: np.arange(4, dtype=np.uint64), 5: np.array([1.0, 2.0, 3.0, 4.0])}
+    ).to_list()
+    broken = bytearray(rows[0])
+    broken[3] ^= 0xFF  # not a UL key any more
+    pkts = [bytes(broken), *rows[1:]]
+    with pytest.raises(DecodeError):
+        decode_columns(pkts)
+    dec = decode_columns(pkts, strict=False)
+    assert list(dec.errors) == [0] and dec.checksum_ok.tolist() == [False, True, True, True]
+    assert np.isnan(dec.values[5][0]) and dec.values[5][1:].tolist() == [
+        decode_packet(r)[5] for r in rows[1:]
+    ]
