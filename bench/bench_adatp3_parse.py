@@ -8,7 +8,8 @@ small generator here. Figures, best of ``--repeat`` runs:
 
 * ``parse``: ``gateway.adatp3.parser.parse`` (sets with positions; the fields of a linear set are
   split when first read);
-* ``parse+fields``: parse and read every field of every set (what a decoder does);
+* ``parse+fields``: parse, split every field of every set (``parser.materialize``) and read
+  them (what a decoder does);
 * ``format``: ``format_message`` of the parsed message back to text;
 * ``validate``: the catalogue check of the parsed message.
 
@@ -25,7 +26,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from gateway.adatp3.generator import format_message
-from gateway.adatp3.parser import parse
+from gateway.adatp3.parser import materialize, parse
 from gateway.adatp3.validate import check
 
 TARGET_MBPS = 20.0
@@ -79,7 +80,7 @@ def _best(fn: Callable[[], Any], repeat: int) -> float:
 
 
 def _touch(text: str) -> int:
-    msg = parse(text, max_bytes=1 << 31)
+    msg = materialize(parse(text, max_bytes=1 << 31))
     n = 0
     for s in msg.sets:
         n += len(s.fields)

@@ -9,10 +9,10 @@ from .decode import decode, decode_acmreq, decode_header
 from .encode import encode
 from .generator import format_message, message_key
 from .outbound import acmreq, misrep, reply, roz_around
-from .parser import parse, split_messages
+from .parser import materialize, parse, split_messages
 
 __all__ = ["Field", "Message", "Set", "SetKind", "Warning_"]
-__all__ += ["format_message", "message_key", "parse", "split_messages"]
+__all__ += ["format_message", "materialize", "message_key", "parse", "split_messages"]
 __all__ += ["Catalogue", "load_catalogue"]  # validate(): gateway.adatp3.validate.validate
 __all__ += ["acmreq", "decode", "decode_acmreq", "decode_header", "encode", "misrep", "reply"]
 __all__ += ["roz_around"]

@@ -366,3 +366,16 @@ def test_split_messages_edge_cases() -> None:
     parts = split_messages("MSGID/A/1//\r\n\r\nMSGID/A/2//\r\nOPER/X//\r\nMSGID/A/3//\r\n")
     assert [p[0] for p in parts] == [1, 3, 4]
     assert parts[2][1] == "OPER/X//\nMSGID/A/3//\n"
+
+
+def test_materialize_gives_the_same_fields() -> None:
+    import gc
+
+    from gateway.adatp3.parser import materialize
+
+    lazy = parse(ATO_OLD)
+    eager = materialize(parse(ATO_OLD))
+    assert gc.isenabled()
+    assert [[(f.descriptor, f.value, f.line, f.column) for f in s.fields] for s in eager.sets] == [
+        [(f.descriptor, f.value, f.line, f.column) for f in s.fields] for s in lazy.sets
+    ]
