@@ -8,9 +8,13 @@ engineering units (BAM angles in radians with degrees beside them, scaled values
 time stamps as seconds since 2000-01-01 with the UTC date), enumerations with their labels.
 
 Fields are named ``stanag4586.m<type>.<key>`` (for example ``stanag4586.m13002.waypoint_number``),
-so that ``tshark -T fields -e ...`` and display filters can use them. The UDP port is a
-preference (default 4586); a heuristic dissector also claims UDP datagrams whose first wrapper is
-consistent (Sequence # 0xFFFF, a known message type, lengths that add up).
+so that ``tshark -T fields -e ...`` and display filters can use them. The script uses plain Lua
+arithmetic (no ``bit32``), so it runs on Lua 5.2 (Wireshark up to 4.2) and 5.4 (4.4 on). The
+UDP port is a preference (default 4586); a heuristic dissector also claims UDP datagrams whose
+first wrapper is consistent (Sequence # 0xFFFF, a known message type, lengths that add up).
+
+Also here: :func:`pcap_bytes` writes a pcap of datagrams and :func:`read_udp_payloads` reads
+the UDP payloads of a pcap or pcapng capture back.
 """
 
 from __future__ import annotations
@@ -176,7 +180,7 @@ def generate(db: MessageDatabase | None = None, *, port: int = DEFAULT_PORT) -> 
     w("  local n = buf(off + 2, 2):uint()")
     w("  local mtype = buf(off + 12, 2):uint()")
     w("  local props = buf(off + 14, 2):uint()")
-    w("  local code = bit32.band(bit32.rshift(props, 6), 3)")
+    w("  local code = math.floor(props / 64) % 4")
     w("  local cs = ({[0] = 0, [1] = 2, [2] = 4, [3] = 0})[code]")
     w("  local avail = total - off")
     w("  local mlen = math.min(16 + n + cs, avail)")
@@ -221,14 +225,13 @@ def generate(db: MessageDatabase | None = None, *, port: int = DEFAULT_PORT) -> 
     w("  local pvr = buf(po, d.pv)")
     w("  local pv = pvr:uint()")
     w("  local pvi = t:add(pf.pv, pvr, pv)")
-    w("  if d.pv < 4 and pv >= bit32.lshift(1, #d.fields) or d.pv == 4 and #d.fields < 32")
-    w("      and pv >= 2 ^ #d.fields then")
+    w("  if pv >= 2 ^ #d.fields then")
     w('    pvi:add_proto_expert_info(ef_length, "presence vector sets bits beyond the last field")')
     w("  end")
     w("  local q = po + d.pv")
     w("  local stop = po + n")
     w("  for _, f in ipairs(d.fields) do")
-    w("    if bit32.band(pv, bit32.lshift(1, f.bit)) ~= 0 then")
+    w("    if math.floor(pv / 2 ^ f.bit) % 2 == 1 then")
     w("      if q + f.size > stop then")
     w('        t:add_proto_expert_info(ef_length, "payload ends inside a present field")')
     w("        return off + 16 + n + cs, mtype")
@@ -266,7 +269,7 @@ def generate(db: MessageDatabase | None = None, *, port: int = DEFAULT_PORT) -> 
     w("  if total < 17 then return false end")
     w("  if buf(0, 2):uint() ~= 0xFFFF then return false end")
     w("  local n = buf(2, 2):uint()")
-    w("  local code = bit32.band(bit32.rshift(buf(14, 2):uint(), 6), 3)")
+    w("  local code = math.floor(buf(14, 2):uint() / 64) % 4")
     w("  if code == 3 or n == 0 or n > 528 then return false end")
     w("  local cs = ({[0] = 0, [1] = 2, [2] = 4})[code]")
     w("  if 16 + n + cs > total then return false end")
