@@ -763,8 +763,11 @@ _POLICIES = ("error", "clamp", "indicator")
 
 
 def _num(spec: TagSpec, value: Any) -> float:
+    """A number (numpy scalars, Decimal, Fraction... via float(); not strings)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         try:
+            if isinstance(value, (str, bytes, bytearray)):
+                raise TypeError
             return float(value)
         except (TypeError, ValueError):
             raise EncodeError(

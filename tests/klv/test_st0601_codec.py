@@ -164,6 +164,10 @@ def test_encode_needs_timestamp_and_checks_types() -> None:
     with pytest.raises(EncodeError):
         encode_packet({5: "north"}, timestamp=0)
     with pytest.raises(EncodeError):
+        encode_packet({5: "5"}, timestamp=0)  # numbers only, also on the fast path
+    with pytest.raises(EncodeError):
+        encode_packet({65: True}, timestamp=0)
+    with pytest.raises(EncodeError):
         encode_packet({3: "x" * 128}, timestamp=0)
     with pytest.raises(EncodeError):
         UasDataset(no_such_item=1)
