@@ -279,3 +279,39 @@ def test_decode_accepts_bytearray_and_memoryview() -> None:
     assert m.decode(bytearray(p)) == m.decode(memoryview(p)) == m.decode(p)
     data = encode_datagram(DliMessage(13000, m.decode(p)))
     assert decode_datagram(memoryview(data))[0].fields == m.decode(p)
+
+
+def test_golden_4000_signed_and_bam_fields() -> None:
+    """#4000 (Table B1-63, seed L7743-7795) with negative and limit values, by hand."""
+    m = DB.by_type(4000)
+    vals = {
+        "altitude": -1000.0,  # Integer 3, 0.02 m: -50000 = 0xFF3CB0
+        "u_speed": -0.05,  # Integer 2, 0.05 m/s: -1 = 0xFFFF
+        "theta": -math.pi / 2,  # Integer 2 BAM: -2^14 = 0xC000
+        "psi": -math.pi,  # -2^15 = 0x8000
+        "phi_dot": math.pi,  # Integer 2, 0.0005 rad/s: pi/0.0005 = 6283.19 -> 6283 = 0x188B
+    }
+    p = m.encode(vals)
+    pv = (1 << 3) | (1 << 5) | (1 << 12) | (1 << 13) | (1 << 14)  # fields 4, 6, 13, 14, 15
+    assert p == pv.to_bytes(3, "big") + bytes.fromhex("FF3CB0FFFFC0008000188B")
+    back = m.decode(p)
+    assert back["altitude"] == pytest.approx(-1000.0)
+    assert back["theta"] == pytest.approx(-math.pi / 2)
+    assert back["phi_dot"] == pytest.approx(3.1415)
+
+
+def test_golden_17000_and_13000_with_4_byte_checksum() -> None:
+    ack = DliMessage(
+        17000,
+        {"time_stamp": 1.0, "original_message_time_stamp": 0.5, "original_message_type": 13002},
+        source_id=0x1B000001,
+        dest_id=0x1B200001,
+    )
+    data = encode_datagram([ack], checksum=4)
+    payload = b"\x07" + (1000).to_bytes(5, "big") + (500).to_bytes(5, "big") + b"\x32\xca"
+    head = struct.pack(">HHIIHH", 0xFFFF, 13, 0x1B000001, 0x1B200001, 17000, 0x1E80)
+    body = head + payload
+    assert data == body + (sum(body) & 0xFFFFFFFF).to_bytes(4, "big")
+    cmd = DB.by_type(13000).encode({"mission_id": "DEMO", "mission_plan_mode": 2, "activity_id": 0})
+    # PV bits 1, 2, 5 (fields 2, 3, 6); Mission ID is Character 20 (seed L8558)
+    assert cmd == bytes([0b100110]) + b"DEMO" + bytes(16) + b"\x02" + bytes(3)
