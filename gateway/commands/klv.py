@@ -36,7 +36,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ins.add_argument("video", help="input MPEG-TS file")
     src = ins.add_mutually_exclusive_group(required=True)
     src.add_argument("--klv-from", metavar="FILE", help="KLV packets (.bin) or telemetry (.csv)")
-    src.add_argument("--telemetry", metavar="FILE", help="telemetry: .csv (or .mcap once wired)")
+    src.add_argument(
+        "--telemetry",
+        metavar="FILE",
+        help="telemetry: .csv, or .mcap (DLI recording, mapped per Table B2-5.1)",
+    )
     ins.add_argument("-o", "--output", required=True, help="output MPEG-TS file")
     mode = ins.add_mutually_exclusive_group()
     mode.add_argument(
@@ -94,6 +98,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--cbr",
         action="store_true",
         help="constant bit rate: carry KLV/PSI in the input's null packets (video keeps its positions)",
+    )
+    # DLI telemetry (.mcap) options: gateway/klv/dli_mapping.py
+    ins.add_argument(
+        "--terrain",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="MCAP: constant terrain height above the ellipsoid for the frame centre (default 0)",
+    )
+    ins.add_argument(
+        "--classification",
+        default=None,
+        metavar="MARKING",
+        help="MCAP: security marking for ST 0102 tag 48 (default UNCLASSIFIED)",
     )
     add_json_flag(ins)
     ins.set_defaults(func=run_insert)
@@ -185,7 +203,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 # --------------------------------------------------------------------------- insert
 
 
-def packet_source(path: str, *, start: str | None = None, once: bool = False) -> tuple[Any, str]:
+def packet_source(
+    path: str, *, start: str | None = None, once: bool = False, mcap_options: Any = None
+) -> tuple[Any, str]:
     """The ``packet_for_frame`` for a ``--klv-from`` / ``--telemetry`` file, and its kind."""
     from gateway.klv.st1402 import cycle_packets, split_klv_buffer
 
@@ -200,25 +220,36 @@ def packet_source(path: str, *, start: str | None = None, once: bool = False) ->
         table = read_telemetry_csv(path)
         t0 = parse_time(start) if start else None
         return csv_packet_source(table, start=t0), "csv"
-    if ext == ".mcap":
-        raise ValidationError(
-            "MCAP telemetry is not wired into 'klv insert' yet; use a CSV (docs/ts.md)",
-            source=path,
-            field="--telemetry",
-            expected=".csv or .bin",
-            got=".mcap",
-        )
+    if ext == ".mcap":  # DLI recording -> Table B2-5.1 mapping (gateway/klv/dli_mapping.py)
+        from gateway.klv.csv_source import parse_time
+        from gateway.klv.dli_mapping import telemetry_packet_source
+
+        t0 = parse_time(start) if start else None
+        mcap_source, _info = telemetry_packet_source(path, start=t0, options=mcap_options)
+        return mcap_source, "mcap"
     with open(path, "rb") as f:
         buf = f.read()
     packets = list(split_klv_buffer(buf, source=path))
     return cycle_packets(packets, cycle=not once), "bin"
 
 
+def _mcap_options(args: argparse.Namespace) -> Any:
+    """``--terrain`` / ``--classification`` -> the DLI mapping's options (MCAP telemetry)."""
+    from gateway.klv.dli_mapping import MappingOptions, parse_classification
+
+    return MappingOptions(
+        terrain_m=getattr(args, "terrain", 0.0) or 0.0,
+        classification=parse_classification(getattr(args, "classification", None)),
+    )
+
+
 def run_insert(args: argparse.Namespace) -> int:
     from gateway.klv.st1402 import insert_klv
 
     path = args.klv_from or args.telemetry
-    source, _kind = packet_source(path, start=args.start, once=args.once)
+    source, _kind = packet_source(
+        path, start=args.start, once=args.once, mcap_options=_mcap_options(args)
+    )
     size = os.path.getsize(args.video) if os.path.isfile(args.video) else None
     if size is None:
         raise ValidationError(

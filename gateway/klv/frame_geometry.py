@@ -1,0 +1,222 @@
+"""Where the sensor looks: frame centre, corners, slant range and target width (ST 0601 tags
+21-33, 57, 82-89) from the platform's position and attitude and the sensor's pointing.
+
+Seed Table B2-5.1 (L21701-21713) leaves these elements to the UCS ("-" in the DLI column, or
+DLI 0302.16-.18 only when the VSM reports an image position, seed L11204). The model:
+
+* **Earth**: the WGS-84 ellipsoid raised by a constant terrain height ``terrain_m`` (metres
+  above the ellipsoid; default 0): the surface is the ellipsoid with semi-axes ``a + h``,
+  ``b + h``, which is within millimetres of "constant ellipsoidal height h" for any terrain
+  height below 10 km. No terrain model, no refraction.
+* **Heights**: ST 0601 tags 15 and 25 are MSL; the geoid undulation is not modelled (MSL is
+  taken as the ellipsoid plus ``geoid_offset_m``, default 0).
+* **Frames**: NED at the platform; platform body x forward, y right, z down, rotated by
+  heading (psi), pitch (theta), roll (phi) in the aerospace 3-2-1 order (DLI #4000 Psi, Theta,
+  Phi, seed L7777-7781, and ST 0601 tags 5-7). The sensor frame is the body frame rotated by
+  the relative azimuth (clockwise from the nose, DLI 0302.12 "+ right of aircraft x axis",
+  seed L11196), elevation (up positive, 0302.10, seed L11189) and roll (clockwise, 0302.14,
+  seed L11201) in the same 3-2-1 order: these are ST 0601 tags 18, 19, 20.
+* **Image**: the boresight is the frame centre; corner k is the ray through
+  (+/- tan(HFOV/2), +/- tan(VFOV/2)) on the unit image plane, in the ST 0601 order 1 upper
+  left, 2 upper right, 3 lower right, 4 lower left (image "up" = sensor -z).
+
+A ray that does not meet the surface (above the horizon) gives None for its point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: WGS-84 (NIMA TR8350.2)
+WGS84_A = 6378137.0
+WGS84_F = 1.0 / 298.257223563
+WGS84_B = WGS84_A * (1.0 - WGS84_F)
+WGS84_E2 = WGS84_F * (2.0 - WGS84_F)
+
+
+def geodetic_to_ecef(lat_deg: float, lon_deg: float, h: float) -> np.ndarray:
+    """ECEF (m) of a geodetic point on WGS-84."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    s, c = math.sin(lat), math.cos(lat)
+    n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s * s)
+    return np.array(
+        [(n + h) * c * math.cos(lon), (n + h) * c * math.sin(lon), (n * (1.0 - WGS84_E2) + h) * s]
+    )
+
+
+def ecef_to_geodetic(p: np.ndarray) -> tuple[float, float, float]:
+    """(lat deg, lon deg, ellipsoidal height m) of an ECEF point (Bowring, then 3 Newton-style
+    refinements: sub-millimetre everywhere outside the Earth's core)."""
+    x, y, z = float(p[0]), float(p[1]), float(p[2])
+    lon = math.atan2(y, x)
+    r = math.hypot(x, y)
+    if r < 1e-9:
+        return (90.0 if z >= 0 else -90.0), math.degrees(lon), abs(z) - WGS84_B
+    ep2 = WGS84_E2 / (1.0 - WGS84_E2)
+    beta = math.atan2(z * WGS84_A, r * WGS84_B)
+    lat = math.atan2(
+        z + ep2 * WGS84_B * math.sin(beta) ** 3, r - WGS84_E2 * WGS84_A * math.cos(beta) ** 3
+    )
+    for _ in range(3):
+        beta = math.atan2((1.0 - WGS84_F) * math.sin(lat), math.cos(lat))
+        lat = math.atan2(
+            z + ep2 * WGS84_B * math.sin(beta) ** 3, r - WGS84_E2 * WGS84_A * math.cos(beta) ** 3
+        )
+    s = math.sin(lat)
+    n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s * s)
+    h = r * math.cos(lat) + (z + WGS84_E2 * n * s) * s - n
+    return math.degrees(lat), math.degrees(lon), h
+
+
+def ned_to_ecef_matrix(lat_deg: float, lon_deg: float) -> np.ndarray:
+    """Columns: the north, east and down unit vectors at (lat, lon), in ECEF."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    sl, cl = math.sin(lat), math.cos(lat)
+    so, co = math.sin(lon), math.cos(lon)
+    return np.array(
+        [
+            [-sl * co, -so, -cl * co],
+            [-sl * so, co, -cl * so],
+            [cl, 0.0, -sl],
+        ]
+    )
+
+
+def euler_321(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:
+    """Rotation from a child frame to its parent: Rz(yaw) Ry(pitch) Rx(roll) (x forward,
+    y right, z down; yaw clockwise seen from above, pitch nose up, roll right side down)."""
+    y, p, r = math.radians(yaw_deg), math.radians(pitch_deg), math.radians(roll_deg)
+    cy, sy = math.cos(y), math.sin(y)
+    cp, sp = math.cos(p), math.sin(p)
+    cr, sr = math.cos(r), math.sin(r)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return rz @ ry @ rx
+
+
+def ray_ellipsoid(origin: np.ndarray, direction: np.ndarray, height: float = 0.0) -> float | None:
+    """Distance along the unit ``direction`` from ``origin`` (ECEF) to the first crossing of the
+    ellipsoid raised by ``height``; None when the ray misses it (or the origin is inside it and
+    the crossing lies behind)."""
+    a = WGS84_A + height
+    b = WGS84_B + height
+    ox, oy, oz = origin[0] / a, origin[1] / a, origin[2] / b
+    dx, dy, dz = direction[0] / a, direction[1] / a, direction[2] / b
+    qa = dx * dx + dy * dy + dz * dz
+    qb = 2.0 * (ox * dx + oy * dy + oz * dz)
+    qc = ox * ox + oy * oy + oz * oz - 1.0
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0 or qa == 0.0:
+        return None
+    sq = math.sqrt(disc)
+    s1 = (-qb - sq) / (2.0 * qa)
+    s2 = (-qb + sq) / (2.0 * qa)
+    if qc < 0.0:  # below the surface: the sensor is underground
+        return None
+    if qc == 0.0:
+        return 0.0
+    del s2
+    if s1 > 0.0:
+        return float(s1)
+    return None
+
+
+@dataclass(slots=True)
+class GroundPoint:
+    lat: float
+    lon: float
+    height: float  #: ellipsoidal height, m
+    range_m: float  #: distance from the sensor, m
+
+
+@dataclass(slots=True)
+class FrameGeometry:
+    """Where the frame lies on the ground (None members: the ray misses the surface)."""
+
+    centre: GroundPoint | None
+    corners: list[GroundPoint | None]  #: upper left, upper right, lower right, lower left
+    target_width_m: float | None  #: 2 * slant range * tan(HFOV / 2)
+    ground_range_m: float | None  #: sensor nadir to frame centre, along the ellipsoid
+
+
+def _ground_range(lat1: float, lon1: float, lat2: float, lon2: float) -> float:
+    from pyproj import Geod
+
+    _a, _b, d = _GEOD_CACHE.setdefault("g", Geod(ellps="WGS84")).inv(lon1, lat1, lon2, lat2)
+    return float(d)
+
+
+_GEOD_CACHE: dict[str, object] = {}
+
+
+def sensor_rotation(
+    heading: float, pitch: float, roll: float, az: float, el: float, sensor_roll: float
+) -> np.ndarray:
+    """Sensor frame -> NED: platform attitude then the sensor's relative angles (degrees)."""
+    return euler_321(heading, pitch, roll) @ euler_321(az, el, sensor_roll)
+
+
+def frame_geometry(
+    lat: float,
+    lon: float,
+    alt_msl: float,
+    heading: float,
+    pitch: float,
+    roll: float,
+    az: float,
+    el: float,
+    sensor_roll: float = 0.0,
+    hfov: float | None = None,
+    vfov: float | None = None,
+    *,
+    terrain_m: float = 0.0,
+    geoid_offset_m: float = 0.0,
+) -> FrameGeometry:
+    """Intersect the boresight (and the corner rays when both FOVs are given) with the
+    surface. Angles in degrees (ST 0601 conventions), heights in metres."""
+    origin = geodetic_to_ecef(lat, lon, alt_msl + geoid_offset_m)
+    r = ned_to_ecef_matrix(lat, lon) @ sensor_rotation(heading, pitch, roll, az, el, sensor_roll)
+
+    def hit(vec_sensor: np.ndarray) -> GroundPoint | None:
+        d = r @ (vec_sensor / np.linalg.norm(vec_sensor))
+        s = ray_ellipsoid(origin, d, terrain_m)
+        if s is None:
+            return None
+        plat, plon, ph = ecef_to_geodetic(origin + s * d)
+        return GroundPoint(plat, plon, ph, s)
+
+    centre = hit(np.array([1.0, 0.0, 0.0]))
+    corners: list[GroundPoint | None] = [None] * 4
+    if hfov is not None and vfov is not None and 0.0 < hfov < 180.0 and 0.0 < vfov < 180.0:
+        th, tv = math.tan(math.radians(hfov) / 2), math.tan(math.radians(vfov) / 2)
+        corners = [
+            hit(np.array([1.0, yy, zz])) for yy, zz in ((-th, -tv), (th, -tv), (th, tv), (-th, tv))
+        ]
+    width = None
+    ground = None
+    if centre is not None:
+        if hfov is not None and 0.0 < hfov < 180.0:
+            width = 2.0 * centre.range_m * math.tan(math.radians(hfov) / 2)
+        ground = _ground_range(lat, lon, centre.lat, centre.lon)
+    return FrameGeometry(centre, corners, width, ground)
+
+
+__all__ = [
+    "WGS84_A",
+    "WGS84_B",
+    "WGS84_E2",
+    "WGS84_F",
+    "FrameGeometry",
+    "GroundPoint",
+    "ecef_to_geodetic",
+    "euler_321",
+    "frame_geometry",
+    "geodetic_to_ecef",
+    "ned_to_ecef_matrix",
+    "ray_ellipsoid",
+    "sensor_rotation",
+]
