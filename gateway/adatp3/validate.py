@@ -47,25 +47,47 @@ def _first_ids(item: Item) -> frozenset[str]:
     return frozenset(out)
 
 
+_INDEX: dict[int, tuple[tuple[Item, ...], dict[str, tuple[int, ...]]]] = {}
+
+
+def _index(items: tuple[Item, ...]) -> dict[str, tuple[int, ...]]:
+    """Set identifier -> positions in ``items`` that it can open (cached per items tuple)."""
+    hit = _INDEX.get(id(items))
+    if hit is not None and hit[0] is items:
+        return hit[1]
+    idx: dict[str, list[int]] = {}
+    for j, it in enumerate(items):
+        for sid in _first_ids(it):
+            idx.setdefault(sid, []).append(j)
+    out = {k: tuple(v) for k, v in idx.items()}
+    if len(_INDEX) < 1024:
+        _INDEX[id(items)] = (items, out)
+    return out
+
+
 class _Frame:
-    __slots__ = ("counts", "items", "k", "unordered")
+    __slots__ = ("counts", "index", "items", "k", "skip_opener", "unordered")
 
     def __init__(self, items: tuple[Item, ...], unordered: bool) -> None:
         self.items = items
+        self.index = _index(items)
         self.unordered = unordered
+        self.skip_opener = False
         self.k = 0
         self.counts = [0] * len(items)
 
     def find(self, sid: str) -> int | None:
-        items = self.items
+        cand = self.index.get(sid)
+        if not cand:
+            return None
         if self.unordered:
-            for j in range(len(items)):
-                if sid in _first_ids(items[j]):
+            for j in cand:
+                if j or not self.skip_opener:
                     return j
             return None
-        for j in range(self.k, len(items)):
-            it = items[j]
-            if sid in _first_ids(it) and (self.counts[j] == 0 or it.repeat):
+        items = self.items
+        for j in cand:
+            if j >= self.k and (self.counts[j] == 0 or items[j].repeat):
                 return j
         return None
 
@@ -222,7 +244,7 @@ class _Checker:
                 pos += 1
             if g.unordered:
                 # the opener cannot come again inside this instance: a new one starts
-                fr.items = (Ref(frozenset(), "", "O", False), *g.items[1:])
+                fr.skip_opener = True
         return self.match(fr, pos)
 
     # -- fields ----------------------------------------------------------------------
