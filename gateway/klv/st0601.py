@@ -874,7 +874,9 @@ def _int_enc(spec: TagSpec, signed: bool) -> _Enc:
             value = datetime_to_misp(value)
         if isinstance(value, bool) or not isinstance(value, int):
             try:
-                if isinstance(value, float) and not value.is_integer():
+                if isinstance(value, (bool, str, bytes)) or (
+                    isinstance(value, float) and not value.is_integer()
+                ):
                     raise ValueError
                 value = int(value)
             except (TypeError, ValueError, OverflowError):

@@ -8,13 +8,23 @@ from typing import Any
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gateway.klv.st0601 import ERROR, TAGS, Family, FrameRate, decode_packet, encode_packet
+from gateway.klv.st0601 import (
+    ERROR,
+    TAGS,
+    Family,
+    FrameRate,
+    decode_packet,
+    encode_item,
+    encode_packet,
+)
 from gateway.klv.st1201 import imapb
 
 
 def _strategy(tag: int) -> st.SearchStrategy[Any]:
     if tag == 127:
         return st.builds(FrameRate, st.integers(0, 2**28 - 1), st.integers(1, 2**28 - 1))
+    if tag in (100, 101):  # nested ST 0601 items
+        return st.builds(lambda v: encode_item(13, v) + encode_item(3, "S"), st.floats(-90, 90))
     s = TAGS[tag]
     f = s.family
     if f in (Family.UMAP, Family.SMAP, Family.IMAPB):
