@@ -1,0 +1,75 @@
+"""The dependency rules of docs/architecture.md, checked on the source.
+
+- gateway.model imports nothing of the gateway but gateway.errors;
+- format and transport packages (adatp3, crd, dli_upload, klv) depend on the model, never on
+  each other, except klv -> dli_upload (DLI telemetry through the codec);
+- planning works over the model alone; exports (KML, GeoJSON, PNG) over the model and the
+  planning package's geometry; store persists the model;
+- only gateway.cli, gateway.commands, gateway.app and gateway.service assemble packages.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent / "gateway"
+
+ALLOWED: dict[str, set[str]] = {
+    "model": {"errors", "model"},
+    "adatp3": {"errors", "model", "adatp3"},
+    "crd": {"errors", "model", "crd"},
+    "dli_upload": {"errors", "model", "dli_upload"},
+    "klv": {"errors", "model", "klv", "dli_upload"},
+    "planning": {"errors", "model", "planning"},
+    "exports": {"errors", "model", "exports", "planning"},  # shapes via planning.geometry
+    "store": {"errors", "model", "store"},
+}
+
+
+def _gateway_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    pkg_parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                if parts[0] == "gateway" and len(parts) > 1:
+                    found.add(parts[1])
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = list(pkg_parts[: len(pkg_parts) - node.level])
+                if path.name == "__init__.py":
+                    base = list(pkg_parts[: len(pkg_parts) - node.level + 1])
+                mod = base + (node.module.split(".") if node.module else [])
+            else:
+                mod = node.module.split(".") if node.module else []
+            if mod and mod[0] == "gateway":
+                if len(mod) > 1:
+                    found.add(mod[1])
+                else:
+                    found.update(a.name for a in node.names)
+    return found
+
+
+def _files(package: str) -> list[Path]:
+    return sorted((ROOT / package).rglob("*.py"))
+
+
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_package_dependencies_point_inward(package: str) -> None:
+    bad: list[str] = []
+    for path in _files(package):
+        for dep in _gateway_imports(path) - ALLOWED[package]:
+            if (ROOT / dep).is_dir() or (ROOT / f"{dep}.py").is_file():
+                bad.append(f"{path.relative_to(ROOT.parent)} imports gateway.{dep}")
+    assert not bad, "\n".join(bad)
+
+
+def test_rule_table_covers_every_package() -> None:
+    assemblers = {"commands", "app", "service"}
+    packages = {p.name for p in ROOT.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert packages - set(ALLOWED) - assemblers == set(), "new package without a dependency rule"
