@@ -58,12 +58,14 @@ def running_sum_16_rows(
     rows: npt.NDArray[np.uint8], ncols: int | None = None
 ) -> npt.NDArray[np.uint16]:
     """Vectorised running sum of the first ``ncols`` bytes of every row of a 2-D uint8 array
-    (one packet per row, all rows the same length)."""
+    (one packet per row, all rows the same length): one integer ``einsum`` with weights 256 at
+    even and 1 at odd offsets."""
     if ncols is None:
         ncols = rows.shape[1]
-    hi = rows[:, 0:ncols:2].sum(axis=1, dtype=np.uint32)
-    lo = rows[:, 1:ncols:2].sum(axis=1, dtype=np.uint32)
-    return ((hi << 8) + lo).astype(np.uint16)
+    w = np.zeros(rows.shape[1], dtype=np.uint32 if ncols < 60000 else np.uint64)
+    w[0:ncols:2] = 256
+    w[1:ncols:2] = 1
+    return (np.einsum("ij,j->i", rows, w) & 0xFFFF).astype(np.uint16)
 
 
 __all__ = ["packet_checksum", "running_sum_16", "running_sum_16_rows"]
