@@ -1,0 +1,914 @@
+"""The CUCS side of DLI mission upload as a sans-IO state machine (in the style of h11).
+
+No sockets and no clock inside: the caller feeds datagrams in (:meth:`UploadClient.receive_datagram`
+with the current time), takes datagrams out (:meth:`UploadClient.datagrams_to_send`), and calls
+:meth:`UploadClient.handle_timeout` when :meth:`UploadClient.next_deadline` has passed. Times are
+seconds of any monotonic clock; DLI time stamps are that clock plus ``time_offset``.
+
+What the standard prescribes and what is ours (seed line numbers; notes/dli.md §2.5, §4):
+
+* Connection first (seed L4492-4497, L4896-4900): #1 CUCS Authorisation Request (asset mode 1
+  Request, control at LOI 4), answered by #2 with Access Granted = Control. #1 is a Push
+  message sent without acknowledgement; we resend it with backoff until #2 arrives.
+* Capabilities (seed L8549-8552, L8659-8662, L15482-15485): #40000 Field Configuration Request
+  (Request Type 2 Control, LOI 4); the VSM answers with #41000-#41004 (Field Supported), #43001
+  per route type and #41005 Configuration Complete. B1 defines no #17002 in our table, so the
+  VSM pushes #43001 with the configuration responses (our reading).
+* Clear (#13000 mode 1, or mode 0 with a Route ID, seed L8565-8578), then every #13002 with its
+  #13003-#13006 and the #13001s with the acknowledgement bit set (seed L4664-4676, L9764-9781);
+  acks are matched on (Original Message Type, Original Message Time Stamp), so every message
+  gets a distinct stamp and a retransmission keeps it (notes/dli.md §2.5). B1 fixes no timeout,
+  retry count or window: we keep up to ``window`` messages unacknowledged (pipelining), resend a
+  message after ``rto`` seconds, doubling up to ``max_rto``, at most ``max_retries`` times.
+* #13000 mode 2 Load Mission last (seed L8541-8544). #14000 (seed L9208-9234) reports progress;
+  a non-zero Waypoint Request is answered by re-sending that #13002 with its attachments;
+  Status 1 = complete, 2 = aborted/rejected.
+* Verification: #13000 mode 3 Download Mission; the VSM answers with #13001, #13002 and the
+  attachments it holds (seed L8600-8601, L8655-8657, L8746-8747) and #14000. What is missing
+  after a download (lost on the way) is asked again with mode 4 Download Single Waypoint (or a
+  new mode 3 when a #13001 or mission-generic data is missing), for ``download_rounds`` rounds;
+  then the image the vehicle holds is compared with what was sent
+  (:func:`gateway.dli_upload.mission.compare`). Success only when they are equal.
+* Heartbeat #16002 every ``heartbeat_interval`` (seed L9749-9760); nothing heard from the VSM
+  for ``link_timeout`` is a lost link.
+* A VSM that answers with #2 "not authorised", or stops acknowledging, lost our connection (a
+  restart): we reconnect and upload again from Clear Mission, at most ``reconnects`` times.
+* Cancel: #13000 mode 5 (seed L8575).
+"""
+
+from __future__ import annotations
+
+import enum
+import heapq
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from gateway.errors import DecodeError, EncodeError, LocalProtocolError
+from gateway.model.plan import MissionPlan
+
+from . import mission as mis
+from .codec import (
+    MAX_DATAGRAM,
+    DliMessage,
+    datetime_to_dli_time,
+    decode_datagram,
+    encode_message,
+)
+
+MSG_AUTH_REQUEST = 1
+MSG_AUTH_RESPONSE = 2
+MSG_VEHICLE_ID = 3
+MSG_STATUS = 14000
+MSG_HEARTBEAT = 16002
+MSG_ACK = 17000
+MSG_CONFIG_REQUEST = 40000
+MSG_CONFIG_RESPONSES = (41000, 41001, 41002, 41003, 41004)
+MSG_CONFIG_COMPLETE = 41005
+MSG_ROUTE_CONFIG = 43001
+
+ACCESS_CONTROL = 0x02  # #1/#2 access bitmap (seed L5528, L5847)
+LOI_4 = 0x04  # seed L5512
+DEFAULT_CUCS_ID = 0x1B200001
+DEFAULT_VSM_ID = 0x1B000001
+
+
+class State(enum.Enum):
+    IDLE = "idle"
+    CONNECTING = "connecting"
+    CONFIGURING = "configuring"
+    CLEARING = "clearing"
+    UPLOADING = "uploading"
+    LOADING = "loading"
+    DOWNLOADING = "downloading"
+    CANCELLING = "cancelling"
+    DONE = "done"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+class Event(enum.Enum):
+    START = "start"
+    GRANTED = "granted"  # #2 gave us control
+    CONFIGURED = "configured"  # #41005 received, mission built; upload or clear next
+    CONFIGURED_DOWNLOAD = "configured-download"  # download-only operation
+    CLEARED = "cleared"  # clear acknowledged; upload next
+    CLEARED_ONLY = "cleared-only"  # clear acknowledged; that was the whole operation
+    ALL_ACKED = "all-acked"  # every waypoint and route message acknowledged
+    LOADED = "loaded"  # #14000 status 1 after Load Mission; verify next
+    LOADED_UNVERIFIED = "loaded-unverified"  # #14000 status 1 and no verification asked
+    DOWNLOADED = "downloaded"  # the download equals the plan (or a download-only op ended)
+    CONNECTION_LOST = "connection-lost"  # VSM forgot us (restart) or stopped answering
+    CANCEL = "cancel"
+    CANCEL_DONE = "cancel-done"
+    FAIL = "fail"
+
+
+_ACTIVE = (
+    State.CONNECTING,
+    State.CONFIGURING,
+    State.CLEARING,
+    State.UPLOADING,
+    State.LOADING,
+    State.DOWNLOADING,
+)
+_TERMINAL = (State.DONE, State.FAILED, State.CANCELLED)
+
+# The transition table. Rules: (1) every state change goes through this table, an event not
+# listed for the current state is a LocalProtocolError; (2) terminal states (DONE, FAILED,
+# CANCELLED) have no way out; (3) FAIL is allowed from every non-terminal state, CANCEL and
+# CONNECTION_LOST from every active state after CONNECTING (a lost connection goes back to
+# CONNECTING, i.e. a resumed upload starts again from the authorisation); (4) success (DONE
+# after an upload) is only reachable through DOWNLOADED, or LOADED_UNVERIFIED when the caller
+# asked for no verification.
+TRANSITIONS: dict[tuple[State, Event], State] = {
+    (State.IDLE, Event.START): State.CONNECTING,
+    (State.CONNECTING, Event.GRANTED): State.CONFIGURING,
+    (State.CONFIGURING, Event.CONFIGURED): State.CLEARING,
+    (State.CONFIGURING, Event.CONFIGURED_DOWNLOAD): State.DOWNLOADING,
+    (State.CLEARING, Event.CLEARED): State.UPLOADING,
+    (State.CLEARING, Event.CLEARED_ONLY): State.DONE,
+    (State.UPLOADING, Event.ALL_ACKED): State.LOADING,
+    (State.LOADING, Event.LOADED): State.DOWNLOADING,
+    (State.LOADING, Event.LOADED_UNVERIFIED): State.DONE,
+    (State.DOWNLOADING, Event.DOWNLOADED): State.DONE,
+    (State.CANCELLING, Event.CANCEL_DONE): State.CANCELLED,
+    **{(s, Event.CONNECTION_LOST): State.CONNECTING for s in _ACTIVE[1:]},
+    **{(s, Event.CANCEL): State.CANCELLING for s in _ACTIVE},
+    **{(s, Event.FAIL): State.FAILED for s in (State.IDLE, *_ACTIVE, State.CANCELLING)},
+}
+
+
+class Operation(enum.Enum):
+    UPLOAD = "upload"
+    DOWNLOAD = "download"
+    CLEAR_MISSION = "clear-mission"
+    CLEAR_ROUTE = "clear-route"
+
+
+@dataclass(slots=True)
+class ClientConfig:
+    cucs_id: int = DEFAULT_CUCS_ID
+    vsm_id: int = DEFAULT_VSM_ID
+    checksum: int = 2  # optional checksum length on everything we send (0, 2, 4)
+    window: int = 256  # unacknowledged messages in flight
+    rto: float = 0.25  # first retransmission timeout, s
+    max_rto: float = 2.0
+    backoff: float = 2.0
+    max_retries: int = 10  # retransmissions per message
+    heartbeat_interval: float = 1.0
+    link_timeout: float = 10.0  # nothing heard from the VSM for this long: link lost
+    status_timeout: float = 1.0  # no #14000 after Load Mission / download this long: ask again
+    reconnects: int = 2  # resumed uploads after the VSM lost the connection
+    download_rounds: int = 8
+    verify: bool = True
+    clear_first: bool = True
+    max_datagram: int = MAX_DATAGRAM
+    time_offset: float | None = None  # DLI time = now + offset (default: wall clock at start)
+
+
+@dataclass(slots=True)
+class Stats:
+    datagrams_sent: int = 0
+    datagrams_received: int = 0
+    messages_sent: int = 0
+    messages_received: int = 0
+    retransmissions: int = 0
+    acks_received: int = 0
+    malformed_datagrams: int = 0
+    bad_messages: int = 0
+    ignored_messages: int = 0
+    reconnects: int = 0
+    waypoint_requests: int = 0
+    download_rounds: int = 0
+
+
+@dataclass(slots=True)
+class UploadResult:
+    ok: bool
+    status: str  # verified, loaded, downloaded, cleared, failed, cancelled
+    message: str
+    mission_id: str
+    differences: list[str] = field(default_factory=list)
+    downloaded: list[DliMessage] = field(default_factory=list)
+    stats: Stats = field(default_factory=Stats)
+    elapsed: float = 0.0
+
+
+@dataclass(slots=True)
+class _Pending:
+    key: tuple[int, int]
+    data: bytes
+    label: str
+    tries: int
+    deadline: float
+    rto: float
+
+
+def _label(m: DliMessage) -> str:
+    n = m.fields.get("waypoint_number")
+    if m.type == mis.MSG_MISSION_COMMAND:
+        return f"#13000 mode {m.fields.get('mission_plan_mode')}"
+    if m.type == mis.MSG_ROUTE:
+        return f"#13001 route {m.fields.get('route_id')!r}"
+    return f"#{m.type} waypoint {n}" if n is not None else f"#{m.type}"
+
+
+class UploadClient:
+    """One CUCS operation against one VSM: upload (default), download, clear mission/route."""
+
+    def __init__(
+        self,
+        plan: MissionPlan | None,
+        config: ClientConfig | None = None,
+        *,
+        operation: Operation = Operation.UPLOAD,
+        route_id: str | None = None,
+        mission_id: str | None = None,
+        on_progress: Callable[[int, int, str], None] | None = None,
+    ) -> None:
+        if plan is None and operation is Operation.UPLOAD:
+            raise LocalProtocolError("an upload needs a plan", rule="UploadClient")
+        if operation is Operation.CLEAR_ROUTE and not route_id:
+            raise LocalProtocolError("clear-route needs a route id", field="route_id")
+        self.cfg = config or ClientConfig()
+        self.plan = plan
+        self.operation = operation
+        self.route_id = route_id
+        self.mission_id = mission_id or (mis.mission_id_for(plan) if plan else "MISSION")
+        self.on_progress = on_progress
+        self.state = State.IDLE
+        self.stats = Stats()
+        self.result: UploadResult | None = None
+        self.capabilities = mis.VsmCapabilities()
+        self.upload: list[DliMessage] = []
+        self._groups: dict[int, list[DliMessage]] = {}
+        self._out: list[bytes] = []  # encoded messages waiting to be packed
+        self._queue: list[DliMessage] = []  # reliable messages waiting for a window slot
+        self._qpos = 0
+        self._inflight: dict[tuple[int, int], _Pending] = {}
+        self._heap: list[tuple[float, int, tuple[int, int]]] = []
+        self._hseq = 0
+        self._on_acked: dict[tuple[int, int], Callable[[], None]] = {}
+        self._ts_next: dict[int, int] = {}
+        self._t0 = 0.0
+        self._offset = 0.0
+        self._last_heard = 0.0
+        self._next_heartbeat: float | None = None
+        self._retry_at: float | None = None  # #1 / #40000 / Load / download resend timer
+        self._retry_rto = 0.0
+        self._retry_left = 0
+        self._retry_action: Callable[[float], None] | None = None
+        self._acked_count = 0
+        self._total = 0
+        self._vsm_percent = 0
+        self._held: dict[tuple[int, int], DliMessage] = {}
+        self._round_waiting = 0
+        self._diffs: list[str] = []
+        self._reconnects_left = self.cfg.reconnects
+        self._load_sent = False
+        self._now = 0.0
+
+    # ------------------------------------------------------------------ state machine core
+
+    def _transition(self, event: Event, now: float) -> None:
+        nxt = TRANSITIONS.get((self.state, event))
+        if nxt is None:
+            raise LocalProtocolError(
+                f"event {event.value} is not allowed in state {self.state.value}",
+                rule="TRANSITIONS",
+                got=event.value,
+            )
+        self.state = nxt
+
+    @property
+    def done(self) -> bool:
+        return self.state in _TERMINAL
+
+    def _finish(self, ok: bool, status: str, message: str, event: Event, now: float) -> None:
+        self._transition(event, now)
+        self._inflight.clear()
+        self._heap.clear()
+        self._queue = []
+        self._qpos = 0
+        self._retry_at = None
+        self._next_heartbeat = None
+        self.result = UploadResult(
+            ok=ok,
+            status=status,
+            message=message,
+            mission_id=self.mission_id,
+            differences=list(self._diffs),
+            downloaded=sorted(self._held.values(), key=lambda m: (m.type, mis._ts(m))),
+            stats=self.stats,
+            elapsed=now - self._t0,
+        )
+
+    def _fail(self, message: str, now: float) -> None:
+        if not self.done:
+            self._finish(False, "failed", message, Event.FAIL, now)
+
+    # ------------------------------------------------------------------ public API
+
+    def start(self, now: float) -> None:
+        """Begin: send the authorisation request."""
+        self._t0 = self._last_heard = self._now = now
+        if self.cfg.time_offset is None:
+            self._offset = datetime_to_dli_time(datetime.now(UTC)) - now
+        else:
+            self._offset = self.cfg.time_offset
+        self._transition(Event.START, now)
+        self._connect(now)
+
+    def cancel(self, now: float) -> None:
+        """Cancel the upload/download (#13000 mode 5); ends CANCELLED once acknowledged."""
+        if self.state not in _ACTIVE:
+            raise LocalProtocolError(f"nothing to cancel in state {self.state.value}")
+        connected = self.state is not State.CONNECTING
+        self._transition(Event.CANCEL, now)
+        self._inflight.clear()
+        self._heap.clear()
+        self._queue, self._qpos = [], 0
+        self._retry_at = None
+        if not connected:
+            self._finish(
+                False, "cancelled", "cancelled before the connection", Event.CANCEL_DONE, now
+            )
+            return
+        msg = mis.mission_command(
+            self.mission_id, mis.MODE_CANCEL, time_stamp=self._stamp(13000, now)
+        )
+        self._send_reliable(
+            msg,
+            now,
+            lambda: self._finish(
+                False,
+                "cancelled",
+                "upload cancelled (#13000 mode 5 acknowledged)",
+                Event.CANCEL_DONE,
+                self._now,
+            ),
+        )
+
+    def receive_datagram(self, data: bytes, now: float) -> None:
+        """Feed one received datagram. Malformed datagrams are counted and dropped."""
+        self._now = now
+        self.stats.datagrams_received += 1
+        try:
+            msgs = decode_datagram(data, strict=False)
+        except DecodeError:
+            self.stats.malformed_datagrams += 1
+            return
+        acks: list[DliMessage] = []
+        for m in msgs:
+            if m.error is not None:
+                self.stats.bad_messages += 1
+                continue
+            if m.dest_id not in (self.cfg.cucs_id, 0xFFFFFFFF):
+                self.stats.ignored_messages += 1
+                continue
+            self.stats.messages_received += 1
+            self._last_heard = now
+            if m.ack_requested and m.type != MSG_ACK:
+                acks.append(
+                    DliMessage(
+                        MSG_ACK,
+                        {
+                            "time_stamp": self._dli(now),
+                            "original_message_time_stamp": m.fields.get("time_stamp", 0.0),
+                            "original_message_type": m.type,
+                        },
+                    )
+                )
+            if self.done:
+                continue
+            try:
+                self._handle(m, now)
+            except (KeyError, ValueError, TypeError) as exc:  # a field we needed was absent
+                self.stats.bad_messages += 1
+                _ = exc
+        for a in acks:
+            self._emit(a)
+
+    def datagrams_to_send(self) -> list[bytes]:
+        """Datagrams to put on the wire now (messages packed up to ``max_datagram`` bytes)."""
+        if not self._out:
+            return []
+        out: list[bytes] = []
+        cur = bytearray()
+        limit = self.cfg.max_datagram
+        for b in self._out:
+            if cur and len(cur) + len(b) > limit:
+                out.append(bytes(cur))
+                cur = bytearray()
+            cur += b
+        if cur:
+            out.append(bytes(cur))
+        self._out = []
+        self.stats.datagrams_sent += len(out)
+        return out
+
+    def next_deadline(self) -> float | None:
+        """When :meth:`handle_timeout` must be called next (None when nothing is pending)."""
+        if self.done:
+            return None
+        cands = [self._last_heard + self.cfg.link_timeout]
+        while self._heap and self._heap[0][2] not in self._inflight:
+            heapq.heappop(self._heap)
+        if self._heap:
+            cands.append(self._heap[0][0])
+        if self._retry_at is not None:
+            cands.append(self._retry_at)
+        if self._next_heartbeat is not None:
+            cands.append(self._next_heartbeat)
+        return min(cands)
+
+    def handle_timeout(self, now: float) -> None:
+        self._now = now
+        if self.done:
+            return
+        if now >= self._last_heard + self.cfg.link_timeout:
+            self._lost(f"nothing heard from the VSM for {self.cfg.link_timeout:g} s", now)
+            return
+        if self._next_heartbeat is not None and now >= self._next_heartbeat:
+            self._emit(DliMessage(MSG_HEARTBEAT, {"time_stamp": self._dli(now)}))
+            self._next_heartbeat = now + self.cfg.heartbeat_interval
+        while self._heap and not self.done:
+            dl, _, key = self._heap[0]
+            p = self._inflight.get(key)
+            if p is None or p.deadline != dl:
+                heapq.heappop(self._heap)
+                continue
+            if dl > now:
+                break
+            heapq.heappop(self._heap)
+            if p.tries > self.cfg.max_retries:
+                self._lost(f"no acknowledgement for {p.label} after {p.tries} tries", now)
+                return
+            p.tries += 1
+            p.rto = min(p.rto * self.cfg.backoff, self.cfg.max_rto)
+            p.deadline = now + p.rto
+            self.stats.retransmissions += 1
+            self._emit_bytes(p.data)
+            self._push_heap(p)
+        if self._retry_at is not None and now >= self._retry_at and not self.done:
+            if self._retry_left <= 0:
+                self._retry_at = None
+                self._lost(f"no answer from the VSM in state {self.state.value}", now)
+                return
+            self._retry_left -= 1
+            self._retry_rto = min(self._retry_rto * self.cfg.backoff, self.cfg.max_rto)
+            self._retry_at = now + self._retry_rto
+            action = self._retry_action
+            if action is not None:
+                action(now)
+
+    # ------------------------------------------------------------------ sending
+
+    def _dli(self, now: float) -> float:
+        return round((now + self._offset) * 1000) / 1000.0
+
+    def _stamp(self, t: int, now: float) -> float:
+        """A time stamp unique per message type (the #17000 key), close to now."""
+        ms = max(round((now + self._offset) * 1000), self._ts_next.get(t, 0))
+        self._ts_next[t] = ms + 1
+        return ms / 1000.0
+
+    def _emit(self, m: DliMessage) -> bytes:
+        m.source_id = self.cfg.cucs_id
+        m.dest_id = self.cfg.vsm_id
+        b = encode_message(m, checksum=self.cfg.checksum)
+        self._emit_bytes(b)
+        return b
+
+    def _emit_bytes(self, b: bytes) -> None:
+        self._out.append(b)
+        self.stats.messages_sent += 1
+
+    def _push_heap(self, p: _Pending) -> None:
+        self._hseq += 1
+        heapq.heappush(self._heap, (p.deadline, self._hseq, p.key))
+
+    def _send_reliable(
+        self, m: DliMessage, now: float, on_acked: Callable[[], None] | None = None
+    ) -> None:
+        m.ack_requested = True
+        ts = m.fields.get("time_stamp")
+        if ts is None:
+            ts = m.fields["time_stamp"] = self._stamp(m.type, now)
+        key = (m.type, round(ts * 1000))
+        b = self._emit(m)
+        p = _Pending(key, b, _label(m), 1, now + self.cfg.rto, self.cfg.rto)
+        self._inflight[key] = p
+        self._push_heap(p)
+        if on_acked is not None:
+            self._on_acked[key] = on_acked
+
+    def _pump(self, now: float) -> None:
+        q = self._queue
+        while self._qpos < len(q) and len(self._inflight) < self.cfg.window:
+            m = q[self._qpos]
+            self._qpos += 1
+            self._send_reliable(m, now, self._count_ack)
+
+    def _count_ack(self) -> None:
+        self._acked_count += 1
+        self._progress("upload")
+        if self.state is State.UPLOADING and self._qpos >= len(self._queue) and not self._inflight:
+            self._all_acked(self._now)
+
+    def _progress(self, phase: str) -> None:
+        if self.on_progress is not None:
+            self.on_progress(self._acked_count, self._total, phase)
+
+    def _set_retry(
+        self, now: float, action: Callable[[float], None], tries: int | None = None
+    ) -> None:
+        self._retry_rto = self.cfg.rto
+        self._retry_at = now + max(
+            self.cfg.rto,
+            self.cfg.status_timeout if self.state in (State.LOADING, State.DOWNLOADING) else 0,
+        )
+        self._retry_left = self.cfg.max_retries if tries is None else tries
+        self._retry_action = action
+
+    # ------------------------------------------------------------------ phases
+
+    def _connect(self, now: float) -> None:
+        self._inflight.clear()
+        self._heap.clear()
+        self._queue, self._qpos = [], 0
+        self._next_heartbeat = None
+        self.capabilities = mis.VsmCapabilities()
+
+        def send_auth(t: float) -> None:
+            self._emit(
+                DliMessage(
+                    MSG_AUTH_REQUEST,
+                    {
+                        "time_stamp": self._dli(t),
+                        "vsm_id": self.cfg.vsm_id,
+                        "requested_handover_loi": LOI_4,
+                        "requested_handover_access": ACCESS_CONTROL,
+                        "controlled_station": 0,
+                        "asset_mode": 1,  # Request (seed L5599)
+                    },
+                )
+            )
+
+        send_auth(now)
+        self._set_retry(now, send_auth)
+
+    def _lost(self, why: str, now: float) -> None:
+        if self.state is State.CANCELLING:
+            self._finish(
+                False, "cancelled", f"cancel sent, not acknowledged: {why}", Event.CANCEL_DONE, now
+            )
+            return
+        if (
+            self.state is State.CONNECTING
+            or self._reconnects_left <= 0
+            or self.state not in _ACTIVE
+        ):
+            self._fail(f"{why} (state {self.state.value})", now)
+            return
+        self._reconnects_left -= 1
+        self.stats.reconnects += 1
+        self._transition(Event.CONNECTION_LOST, now)
+        self._last_heard = now
+        self._connect(now)
+
+    def _granted(self, now: float) -> None:
+        self._transition(Event.GRANTED, now)
+        self._retry_at = None
+        self._next_heartbeat = now + self.cfg.heartbeat_interval
+
+        def send_cfg(t: float) -> None:
+            self._emit(
+                DliMessage(
+                    MSG_CONFIG_REQUEST,
+                    {"time_stamp": self._dli(t), "request_loi": LOI_4, "request_type": 2},
+                )
+            )
+
+        send_cfg(now)
+        self._set_retry(now, send_cfg)
+
+    def _configured(self, now: float) -> None:
+        self._retry_at = None
+        if self.operation is Operation.DOWNLOAD:
+            self._transition(Event.CONFIGURED_DOWNLOAD, now)
+            self._start_download(now)
+            return
+        if self.operation is Operation.UPLOAD:
+            assert self.plan is not None
+            try:
+                self.upload = mis.mission_to_messages(
+                    self.plan, capabilities=self.capabilities, time_base=self._dli(now)
+                )
+            except EncodeError as exc:
+                self._fail(f"the plan cannot be uploaded to this VSM: {exc}", now)
+                return
+            for m in self.upload:
+                m.ack_requested = True
+            self._groups = mis.waypoint_groups(self.upload)
+            self._total = len(self.upload)
+            for t, nxt in self._next_stamps(self.upload).items():
+                self._ts_next[t] = max(self._ts_next.get(t, 0), nxt)
+        self._transition(Event.CONFIGURED, now)
+        if self.operation is Operation.CLEAR_ROUTE:
+            cmd = mis.mission_command(
+                self.mission_id,
+                mis.MODE_CLEAR_ROUTE,
+                time_stamp=self._stamp(13000, now),
+                route_id=self.route_id,
+            )
+        elif self.operation is Operation.CLEAR_MISSION or self.cfg.clear_first:
+            cmd = mis.mission_command(
+                self.mission_id, mis.MODE_CLEAR_MISSION, time_stamp=self._stamp(13000, now)
+            )
+        else:
+            self._cleared(now)
+            return
+        self._send_reliable(cmd, now, lambda: self._cleared(self._now))
+
+    @staticmethod
+    def _next_stamps(msgs: Iterable[DliMessage]) -> dict[int, int]:
+        out: dict[int, int] = {}
+        for m in msgs:
+            ms = round(m.fields["time_stamp"] * 1000) + 1
+            if ms > out.get(m.type, 0):
+                out[m.type] = ms
+        return out
+
+    def _cleared(self, now: float) -> None:
+        if self.operation in (Operation.CLEAR_MISSION, Operation.CLEAR_ROUTE):
+            what = (
+                "mission"
+                if self.operation is Operation.CLEAR_MISSION
+                else f"route {self.route_id!r}"
+            )
+            self._finish(True, "cleared", f"{what} cleared on the VSM", Event.CLEARED_ONLY, now)
+            return
+        self._transition(Event.CLEARED, now)
+        self._acked_count = 0
+        self._load_sent = False
+        self._queue, self._qpos = list(self.upload), 0
+        if not self._queue:
+            self._all_acked(now)
+            return
+        self._pump(now)
+
+    def _all_acked(self, now: float) -> None:
+        if self.state is not State.UPLOADING:
+            return
+        self._transition(Event.ALL_ACKED, now)
+        self._send_load(now)
+        self._set_retry(now, self._send_load)
+
+    def _send_load(self, now: float) -> None:
+        cmd = mis.mission_command(
+            self.mission_id, mis.MODE_LOAD_MISSION, time_stamp=self._stamp(13000, now)
+        )
+        self._send_reliable(cmd, now)
+        self._load_sent = True
+
+    def _resend_waypoint(self, n: int, now: float) -> None:
+        group = self._groups.get(n)
+        if not group:
+            return
+        self.stats.waypoint_requests += 1
+        for m in group:
+            key = (m.type, round(m.fields["time_stamp"] * 1000))
+            if key not in self._inflight:
+                self._send_reliable(m, now)
+
+    def _status(self, m: DliMessage, now: float) -> None:
+        f = m.fields
+        status = f.get("status")
+        pct = f.get("percent_complete")
+        if pct is not None:
+            self._vsm_percent = int(pct)
+        if self.state is State.LOADING:
+            wr = f.get("waypoint_request", 0)
+            if wr:
+                self._resend_waypoint(int(wr), now)
+                self._set_retry(now, self._send_load)
+                return
+            if status == 1:
+                self._retry_at = None
+                if self.cfg.verify:
+                    self._transition(Event.LOADED, now)
+                    self._start_download(now)
+                else:
+                    self._finish(
+                        True,
+                        "loaded",
+                        f"mission {self.mission_id!r} loaded by the VSM (not verified)",
+                        Event.LOADED_UNVERIFIED,
+                        now,
+                    )
+            elif status == 2:
+                self._fail(f"the VSM rejected mission {self.mission_id!r} (#14000 status 2)", now)
+            else:
+                self._set_retry(now, self._send_load)
+        elif self.state is State.DOWNLOADING:
+            if status == 2:
+                self._fail("the VSM aborted the download (#14000 status 2)", now)
+            elif status == 1:
+                self._round_waiting -= 1
+                if self._round_waiting <= 0:
+                    self._end_round(now)
+                else:
+                    self._set_retry(now, self._end_round_timer, tries=1)
+                    self._retry_at = now + self._quiet()
+            else:
+                self._set_retry(now, self._end_round_timer, tries=1)
+                self._retry_at = now + self._quiet()
+
+    # ------------------------------------------------------------------ download / verify
+
+    def _start_download(self, now: float) -> None:
+        self._held = {}
+        self.stats.download_rounds = 0
+        self._download_round(now, None)
+
+    def _download_round(self, now: float, singles: list[int] | None) -> None:
+        self.stats.download_rounds += 1
+        if singles is None:
+            cmds = [
+                mis.mission_command(
+                    self.mission_id, mis.MODE_DOWNLOAD_MISSION, time_stamp=self._stamp(13000, now)
+                )
+            ]
+        else:
+            drop = set(singles)
+            self._held = {
+                k: v
+                for k, v in self._held.items()
+                if not (
+                    v.type != mis.MSG_ROUTE and int(v.fields.get("waypoint_number", -1)) in drop
+                )
+            }
+            cmds = [
+                mis.mission_command(
+                    self.mission_id,
+                    mis.MODE_DOWNLOAD_WAYPOINT,
+                    time_stamp=self._stamp(13000, now),
+                    waypoint_number=n,
+                )
+                for n in singles
+            ]
+        self._round_waiting = len(cmds)
+        for c in cmds:
+            self._send_reliable(c, now)
+        self._set_retry(now, self._end_round_timer, tries=1)
+        self._retry_at = now + self._quiet()
+
+    def _quiet(self) -> float:
+        """How long a download may stay silent before the round counts as over (the #14000
+        that ends it may be lost)."""
+        return max(4 * self.cfg.rto, 0.02)
+
+    def _end_round_timer(self, now: float) -> None:
+        self._end_round(now)
+
+    def _end_round(self, now: float) -> None:
+        if self.state is not State.DOWNLOADING:
+            return
+        self._retry_at = None
+        held = list(self._held.values())
+        if self.operation is Operation.DOWNLOAD:
+            self._finish(
+                True,
+                "downloaded",
+                f"{sum(1 for m in held if m.type == mis.MSG_WAYPOINT)} waypoint(s) downloaded",
+                Event.DOWNLOADED,
+                now,
+            )
+            return
+        diffs = mis.compare(self.upload, held)
+        if not diffs:
+            self._diffs = []
+            n = len(self._groups) - (1 if 0 in self._groups else 0)
+            self._finish(
+                True,
+                "verified",
+                f"mission {self.mission_id!r} loaded and verified: the download equals the plan "
+                f"({n} waypoint(s), {sum(1 for m in self.upload if m.type == mis.MSG_ROUTE)} route(s))",
+                Event.DOWNLOADED,
+                now,
+            )
+            return
+        if self.stats.download_rounds >= self.cfg.download_rounds:
+            self._diffs = diffs
+            self._fail("the vehicle does not hold the plan: " + "; ".join(diffs[:5]), now)
+            return
+        sent = mis.image_of(self.upload)
+        got = mis.image_of(held)
+        if set(sent.routes) - set(got.routes) or sent.attachments.get(0, []) != got.attachments.get(
+            0, []
+        ):
+            self._download_round(now, None)
+            return
+        bad = [
+            n
+            for n in sent.waypoints
+            if n not in got.waypoints
+            or sent.waypoints[n] != got.waypoints[n]
+            or sent.attachments.get(n, []) != got.attachments.get(n, [])
+        ]
+        if not bad:  # differences that a new download cannot fix (extra items on the vehicle)
+            self._diffs = diffs
+            self._fail("the vehicle does not hold the plan: " + "; ".join(diffs[:5]), now)
+            return
+        self._download_round(now, bad)
+
+    # ------------------------------------------------------------------ receiving
+
+    def _handle(self, m: DliMessage, now: float) -> None:
+        t = m.type
+        f = m.fields
+        if t == MSG_ACK:
+            key = (
+                int(f["original_message_type"]),
+                round(float(f["original_message_time_stamp"]) * 1000),
+            )
+            p = self._inflight.pop(key, None)
+            if p is not None:
+                self.stats.acks_received += 1
+                cb = self._on_acked.pop(key, None)
+                if cb is not None:
+                    cb()
+                if self.state is State.UPLOADING:
+                    self._pump(now)
+            return
+        if t == MSG_AUTH_RESPONSE:
+            granted = int(f.get("access_granted", 0)) & ACCESS_CONTROL
+            if self.state is State.CONNECTING:
+                if granted:
+                    self._granted(now)
+            elif not granted and self.state in _ACTIVE:
+                self._lost("the VSM withdrew our connection (#2 without control; restarted?)", now)
+            return
+        if self.state is State.CONFIGURING:
+            if t == MSG_ROUTE_CONFIG:
+                rt = int(f["route_type"])
+                self.capabilities.routes[rt] = mis.RouteCapacity(
+                    route_type=rt,
+                    instances=int(f.get("instances", 255)),
+                    max_waypoints=int(f.get("maximum_number_waypoints", 65535)),
+                    location_types=int(f.get("location_type_support", 1)),
+                )
+            elif t in MSG_CONFIG_RESPONSES:
+                if (
+                    f.get("field_supported") == 0
+                    and "requested_message" in f
+                    and "requested_field" in f
+                ):
+                    self.capabilities.unsupported.setdefault(
+                        int(f["requested_message"]), set()
+                    ).add(int(f["requested_field"]))
+            elif t == MSG_CONFIG_COMPLETE:
+                self._configured(now)
+            return
+        if t == MSG_STATUS:
+            if f.get("mission_id", self.mission_id) == self.mission_id:
+                self._status(m, now)
+            return
+        if self.state is State.DOWNLOADING and t in mis.MISSION_TYPES:
+            self._held[(t, round(float(f.get("time_stamp", 0.0)) * 1000))] = m
+            if self._retry_at is not None:
+                self._retry_at = max(self._retry_at, now + self._quiet())
+            return
+        # #3, #16002, telemetry: only keep the link alive (done above)
+
+
+def result_json(r: UploadResult) -> dict[str, Any]:
+    """A JSON-ready summary of an :class:`UploadResult`."""
+    from dataclasses import asdict
+
+    return {
+        "ok": r.ok,
+        "status": r.status,
+        "message": r.message,
+        "mission_id": r.mission_id,
+        "differences": r.differences,
+        "elapsed_s": round(r.elapsed, 4),
+        "stats": asdict(r.stats),
+        "downloaded_messages": len(r.downloaded),
+    }
+
+
+__all__ = [
+    "TRANSITIONS",
+    "ClientConfig",
+    "Event",
+    "Operation",
+    "State",
+    "Stats",
+    "UploadClient",
+    "UploadResult",
+    "result_json",
+]
