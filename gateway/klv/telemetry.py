@@ -252,6 +252,11 @@ class TelemetrySeries:
             lasts = [tr.times[-1] for tr in self._tracks.values() if tr.times]
         return max(lasts) if lasts else None
 
+    def last_time(self, msg_type: int) -> float | None:
+        with self._lock:
+            tr = self._tracks.get(msg_type)
+            return tr.times[-1] if tr and tr.times else None
+
     def times(self, msg_type: int) -> list[float]:
         with self._lock:
             tr = self._tracks.get(msg_type)

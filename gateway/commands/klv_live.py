@@ -1,0 +1,91 @@
+"""``gateway klv live``: insert EG0601 KLV into a live UDP transport stream from live DLI
+telemetry (gateway/klv/live.py; docs/klv_telemetry.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ._util import add_json_flag, print_json
+
+
+def register_subcommand(sub: argparse._SubParsersAction) -> None:
+    lv = sub.add_parser(
+        "live",
+        help="live: KLV from live DLI telemetry into a live UDP stream (latency reported)",
+        description=__doc__,
+    )
+    lv.add_argument("--video", required=True, metavar="URL", help="udp://HOST:PORT to listen on")
+    lv.add_argument(
+        "--telemetry",
+        required=True,
+        metavar="URL",
+        help="udp://HOST:PORT to receive DLI datagrams on (#4000, #3009, #3002, #3, #21101)",
+    )
+    lv.add_argument("--to", required=True, metavar="URL", help="udp://HOST:PORT[?ttl=N] to send to")
+    mode = lv.add_mutually_exclusive_group()
+    mode.add_argument("--sync", dest="mode", action="store_const", const="sync")
+    mode.add_argument("--async", dest="mode", action="store_const", const="async")
+    lv.set_defaults(mode="sync")
+    lv.add_argument("--rate", type=float, default=None, metavar="HZ", help="KLV packets per second")
+    lv.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="stop after S seconds"
+    )
+    lv.add_argument(
+        "--idle",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="stop S seconds after the last video datagram (default 5; 0: never)",
+    )
+    lv.add_argument("--terrain", type=float, default=0.0, metavar="M", help="terrain height (m)")
+    lv.add_argument("--classification", default=None, metavar="MARKING", help="tag 48 marking")
+    add_json_flag(lv)
+    lv.set_defaults(func=run_live_command)
+
+
+def run_live_command(args: argparse.Namespace) -> int:
+    from gateway.klv.dli_mapping import MappingOptions, parse_classification
+    from gateway.klv.live import LiveInserter
+
+    opts = MappingOptions(
+        terrain_m=args.terrain, classification=parse_classification(args.classification)
+    )
+    live = LiveInserter(
+        args.video, args.telemetry, args.to, mode=args.mode, rate=args.rate, options=opts
+    )
+    print(
+        f"klv live: video on udp port {live.video_port}, DLI on udp port {live.telemetry_port}, "
+        f"output to {args.to}",
+        file=sys.stderr,
+    )
+    try:
+        rep = live.run(duration=args.duration, idle=args.idle or None)
+    except KeyboardInterrupt:  # pragma: no cover - interactive
+        return 130
+    if args.json:
+        print_json(rep.to_dict())
+    else:
+        lat = rep.latency_ms
+        age = rep.telemetry_age_ms
+        print(
+            f"{rep.video} -> {rep.output}: {rep.datagrams_in} datagrams in, {rep.datagrams_out} out, "
+            f"{rep.frames} frames, {rep.klv_packets} KLV packets ({rep.mode}), "
+            f"{rep.frames_without_telemetry} frames before telemetry; {rep.wall_s:.1f} s ({rep.stopped_by})"
+        )
+        if lat.get("count"):
+            print(
+                f"added latency per datagram: mean {lat['mean']} ms, p95 {lat['p95']} ms, "
+                f"max {lat['max']} ms"
+            )
+        if age.get("count"):
+            print(f"telemetry age at insertion: p50 {age['p50']} ms, max {age['max']} ms")
+        tm = rep.telemetry_stats
+        print(
+            f"DLI: {tm.get('datagrams', 0)} datagrams, {tm.get('messages', 0)} messages "
+            f"({tm.get('bad_datagrams', 0)} bad datagrams, {tm.get('bad_messages', 0)} bad messages)"
+        )
+    if rep.datagrams_in == 0:
+        print("error: no video received", file=sys.stderr)
+        return 1
+    return 0
