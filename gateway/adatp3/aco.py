@@ -417,7 +417,6 @@ def decode_airspaces(ctx: Ctx, sets: list[Set], aco: AirspaceControlOrder) -> No
     status: str | None = None
     cur: Airspace | None = None
     inline: list[GeoPoint] = []
-    period_seen = False
     for s in sets:
         sid = s.set_id
         if sid in ID_SETS or sid in STATUS_SETS or sid == "DECL":
@@ -458,14 +457,11 @@ def decode_airspaces(ctx: Ctx, sets: list[Set], aco: AirspaceControlOrder) -> No
             aco.datum = value(s, 1)
         elif sid == "GENTEXT":
             aco.general_text.append((gentext_heading(s), free_text(s)))
-        elif sid == "PERIOD":
-            period_seen = True
         elif sid in SHAPE_SETS or sid == "EFFLEVEL" or sid == "APERIOD":
             ctx.warn(f"{sid} outside any ACM (no ACMID before it)", "ADATP3-SEM-SEGMENT", s)
         aco.raw_sets.append(raw_set(s))
     if cur is not None:
         _finish(ctx, cur, inline)
-    _ = period_seen
 
 
 def decode_aco(
