@@ -376,3 +376,17 @@ def test_strict_rejects_what_lenient_takes_with_warnings(
     assert any(w["rule"] == "ADATP3-LINE-LENGTH" and w["line"] == 10 for w in m["warnings"])
     msgs = run_json(capsys, "--db", db_url, "db", "messages")
     assert msgs[0]["warnings"] == m["warnings"]  # type: ignore[index]
+
+
+def test_ingest_from_standard_input(
+    db_url: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import io
+    import sys
+
+    class Stdin:
+        buffer = io.BytesIO(ACO.encode())
+
+    monkeypatch.setattr(sys, "stdin", Stdin)
+    code, out, _ = run(capsys, "--db", db_url, "ingest", "-")
+    assert code == 0 and out.startswith("<stdin>:1: stored ACO CAOC7 3")

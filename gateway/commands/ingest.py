@@ -21,7 +21,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "message. Prints one line per message: stored, duplicate, amended, cancelled or "
         "rejected (with its errors). Exit status 0 only when every message was taken.",
     )
-    p.add_argument("paths", nargs="+", metavar="PATH", help="files, or folders (recursively)")
+    p.add_argument(
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="files, folders (recursively), or - for standard input",
+    )
     p.add_argument(
         "--strict",
         action="store_true",
@@ -67,16 +72,37 @@ def _line(r) -> str:  # type: ignore[no-untyped-def]
 
 
 def run(args: argparse.Namespace) -> int:
-    from gateway.app.intake import expand_paths, format_error, ingest_file
+    from pathlib import Path
+
+    from gateway.app.intake import (
+        expand_paths,
+        format_error,
+        ingest_bytes,
+        ingest_file,
+        max_bytes_default,
+    )
     from gateway.store import open_database
 
-    files = expand_paths(args.paths, pattern=args.pattern)
+    files: list[Path | None] = []  # None: standard input, where "-" was given
+    for p in args.paths:
+        if p == "-":
+            files.append(None)
+        else:
+            files += expand_paths([p], pattern=args.pattern)
     engine = open_database(db_url(args))
     results = []
     try:
         with progress(len(files), "ingest", unit="file") as bar:
             for path in files:
-                for r in ingest_file(engine, path, strict=args.strict, max_bytes=args.max_bytes):
+                if path is None:
+                    limit = args.max_bytes if args.max_bytes is not None else max_bytes_default()
+                    data = sys.stdin.buffer.read(limit + 1)
+                    batch = ingest_bytes(
+                        engine, data, source="<stdin>", strict=args.strict, max_bytes=limit
+                    )
+                else:
+                    batch = ingest_file(engine, path, strict=args.strict, max_bytes=args.max_bytes)
+                for r in batch:
                     results.append(r)
                     if not args.json and (not args.quiet or r.status == "rejected"):
                         print(_line(r))
