@@ -103,3 +103,17 @@ def test_no_other_exception_types_on_edge_cases() -> None:
     for c in cases:
         _decode_all(c, True)
         _decode_all(c, False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(1, 200), st.binary(max_size=40))
+def test_every_value_decoder(tag: int, value: bytes) -> None:
+    from gateway.klv.st0601 import decode_value
+
+    try:
+        v = decode_value(tag, value)
+    except DecodeError:
+        return
+    from gateway.klv.st0601 import _jsonable
+
+    json.dumps(_jsonable(v), allow_nan=False)
