@@ -263,6 +263,22 @@ def _wrap_text_line(line: str, width: int, last: bool, lo: int = 1) -> list[str]
     return out
 
 
+def _field_text(f: Field) -> str:
+    return f"{f.descriptor}:{f.value}" if f.descriptor else f.text
+
+
+def _free_parts(s: Set) -> tuple[str | None, str]:
+    """(GENTEXT heading or None, text) of a free-text set, also when it was built with fields
+    only (``free_text`` None): the fields then are the text, joined with ``/``."""
+    headed = s.set_id in HEADED_FREE_TEXT_SETS
+    if s.free_text is not None:
+        return ((s.fields[0].value if s.fields else "") if headed else None), s.free_text
+    if headed:
+        heading = s.fields[0].value if s.fields else ""
+        return heading, "/".join(_field_text(f) for f in s.fields[1:])
+    return None, "/".join(_field_text(f) for f in s.fields)
+
+
 def _format_free_text(s: Set) -> list[str]:
     sid = s.set_id
     heading: str | None = None
@@ -270,11 +286,8 @@ def _format_free_text(s: Set) -> list[str]:
         text = s.free_text
         if sid in HEADED_FREE_TEXT_SETS:
             heading = s.fields[0].value if s.fields else ""
-    elif sid in HEADED_FREE_TEXT_SETS:
-        heading = s.fields[0].value if s.fields else ""
-        text = s.fields[1].text if len(s.fields) > 1 else ""
     else:
-        text = s.fields[0].text if s.fields else ""
+        heading, text = _free_parts(s)
     if "\r" in text:
         text = text.replace("\r\n", "\n").replace("\r", "\n")
     if "//" in text:
@@ -320,6 +333,8 @@ def _format_free_text(s: Set) -> list[str]:
         if not text:
             return [prefix + h + "//"]
         prefix += h + "/"
+        if text.startswith("/"):
+            text = "\n" + text  # "<heading>//" would read as '//' inside the free text
     src = (prefix + text + "//").split("\n")
     out: list[str] = []
     for k, ln in enumerate(src):
@@ -358,8 +373,16 @@ def format_set(s: Set) -> list[str]:
             set_id=s.set_id,
             rule=R_FREE_TEXT,
         )
-    if s.kind is SetKind.COLUMNAR:
+    if s.set_id[0].isdigit():
         return _format_columnar(s)
+    if s.kind is SetKind.COLUMNAR:
+        raise EncodeError(
+            f"columnar set {s.set_id}: a columnar set identifier starts with a digit",
+            set_id=s.set_id,
+            rule=R_SET_ID,
+            expected="e.g. 5REFUEL, 9PKGDAT",
+            got=s.set_id,
+        )
     return _format_linear(s, s.fields)
 
 
@@ -402,8 +425,8 @@ def format_message(msg: Message) -> str:
 
 
 def _field_key(f: Field) -> tuple[str | None, str]:
-    v = f.value
-    if f.descriptor is None and v.strip() in ("", "-"):
+    v = f.value.strip()
+    if f.descriptor is None and v in ("", "-"):
         return (None, "-")
     return (f.descriptor, v)
 
@@ -416,25 +439,26 @@ def _fields_key(fields: Iterable[Field]) -> tuple[tuple[str | None, str], ...]:
 
 
 def set_key(s: Set) -> tuple[object, ...]:
-    """What a round trip keeps of a set: identifier, kind, descriptors and values (``-``,
+    """What a round trip keeps of a set: identifier, layout, descriptors and values (``-``,
     empty and blank alike; trailing empty fields dropped), column headings and rows, and free
-    text compared without its layout blanks and line breaks."""
-    if s.kind is SetKind.FREE_TEXT:
-        text = s.free_text
-        heading = None
-        if text is None:
-            text = " ".join(f.text for f in s.fields)
-        if s.set_id in HEADED_FREE_TEXT_SETS:
-            heading = (s.fields[0].value if s.fields else "") or "-"
-        return (s.set_id, s.kind.value, heading, "".join(text.split()))
-    if s.kind is SetKind.COLUMNAR and (s.heading or s.rows):
-        return (
-            s.set_id,
-            s.kind.value,
-            tuple(h.strip() or "-" for h in s.heading),
-            tuple(_fields_key(r) for r in s.rows),
-        )
-    return (s.set_id, s.kind.value, _fields_key(s.fields))
+    text compared without its layout blanks and line breaks. The layout follows the identifier
+    as the parser reads it (free-text sets, digit-led columnar sets), not ``Set.kind``."""
+    sid = s.set_id
+    if sid in FREE_TEXT_SETS and s.kind is not SetKind.COLUMNAR:
+        heading, text = _free_parts(s)
+        if heading is not None:
+            heading = heading.strip() or "-"
+        return (sid, SetKind.FREE_TEXT.value, heading, "".join(text.split()))
+    if sid[:1].isdigit():
+        if s.heading or s.rows:
+            return (
+                sid,
+                SetKind.COLUMNAR.value,
+                tuple(h.strip() or "-" for h in s.heading),
+                tuple(_fields_key(r) for r in s.rows),
+            )
+        return (sid, SetKind.COLUMNAR.value, _fields_key(s.fields))
+    return (sid, s.kind.value, _fields_key(s.fields))
 
 
 def message_key(msg: Message) -> tuple[object, ...]:

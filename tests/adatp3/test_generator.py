@@ -174,3 +174,60 @@ def test_round_trip_fixture() -> None:
     assert message_key(again) == message_key(msg)
     assert again.warnings == []
     assert format_message(again) == text  # canonical text is a fixed point
+
+
+# --- property: any Message built in code formats and reads back, or raises EncodeError ----
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_VALUES = st.text("ABZ09 -.,:/()a\u00e9\t", max_size=80)
+_IDS = st.sampled_from(["MSGID", "REF", "ACMID", "POLYGON", "X1", "5REFUEL", "GENTEXT", "NARR"])
+
+
+@st.composite
+def _sets(draw: st.DrawFn) -> Set:
+    sid = draw(_IDS)
+    if sid in ("GENTEXT", "NARR"):
+        heading = [_f(draw(st.text("ABC -", max_size=20)))] if sid == "GENTEXT" else []
+        return Set(
+            set_id=sid,
+            kind=SetKind.FREE_TEXT,
+            fields=heading,
+            free_text=draw(st.text("AB c:/-\n.", max_size=200)),
+        )
+    if sid[0].isdigit() and draw(st.booleans()):
+        width = draw(st.integers(1, 4))
+        return Set(
+            set_id=sid,
+            kind=SetKind.COLUMNAR,
+            heading=[draw(st.text("ABC", min_size=1, max_size=6)) for _ in range(width)],
+            rows=[
+                [_f(draw(st.text("AB1 -", max_size=8))) for _ in range(width)]
+                for _ in range(draw(st.integers(0, 3)))
+            ],
+        )
+    fields = [
+        _f(draw(_VALUES), draw(st.sampled_from([None, None, "LATS", "USE", "bad"])))
+        for _ in range(draw(st.integers(0, 12)))
+    ]
+    return Set(set_id=sid, fields=fields)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_sets(), min_size=1, max_size=6))
+def test_built_messages_format_or_refuse(sets: list[Set]) -> None:
+    msg = Message(sets=sets)
+    try:
+        text = format_message(msg)
+    except EncodeError as exc:
+        assert exc.rule and exc.rule.startswith("ADATP3-") and exc.set_id, exc
+        return
+    lines = text.splitlines()
+    assert all(len(ln) <= 69 for ln in lines), text
+    back = parse(text)
+    assert message_key(back) == message_key(msg), text
+    # only warnings the built message itself calls for: a field longer than a line, a second
+    # MSGID, a digit-led set given as fields
+    allowed = {"ADATP3-WRAP-MID-FIELD", "ADATP3-MULTI-MESSAGE", "ADATP3-COLUMNAR-LAYOUT"}
+    assert not {w.rule for w in back.warnings} - allowed, back.warnings
