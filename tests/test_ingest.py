@@ -377,6 +377,41 @@ def test_real_engine_corpus_round_trips_through_the_database(engine, corpora: Pa
         assert r.missions == len(missions) and r.airspaces == len(spaces)
 
 
+def test_corpus_aco_vertex_counts_through_the_database(engine, corpora: Path) -> None:  # type: ignore[no-untyped-def]
+    """Golden: each POLYGON ACM of the real ACO comes out of the database with as many vertices
+    as its POLYGON set lists (counted here straight from the text), in order."""
+    _real_engine()
+    import re
+
+    from gateway.store import list_airspace_records
+
+    path = corpora / "adatp3" / "esri_monterey_strike_aco.txt"
+    if not path.is_file():
+        pytest.skip("corpus ACO absent")
+    text = path.read_text()
+    expected: list[tuple[str, int]] = []
+    for block in text.split("\nACMID/")[1:]:
+        first = block.split("\n", 1)[0]
+        name = re.search(r"NAME:([^/]*)/", block)
+        poly = re.search(r"\nPOLYGON/(.*?)//", block, re.S)
+        assert name
+        if poly and "/POLYGON/" in first:
+            expected.append((name.group(1), poly.group(1).count("LATS:")))
+        elif "LATS:" in first:  # one ACMID of this file lists its points inline, no shape word
+            expected.append((name.group(1), first.count("LATS:")))
+    assert len(expected) == 81
+    [r] = ingest_file(engine, path)
+    assert r.status == "stored"
+    with Session(engine) as s:
+        recs = list_airspace_records(s, message_id=r.message_id)
+    got = [
+        (x.airspace.name, len(x.airspace.geometry.points))  # type: ignore[union-attr]
+        for x in recs
+        if x.airspace.shape.value == "POLYGON"
+    ]
+    assert got == expected
+
+
 def test_real_engine_demo_examples(engine) -> None:  # type: ignore[no-untyped-def]
     _real_engine()
     demo = [ROOT / "examples" / "demo_aco.txt", ROOT / "examples" / "demo_ato.txt"]
