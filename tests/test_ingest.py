@@ -412,6 +412,61 @@ def test_corpus_aco_vertex_counts_through_the_database(engine, corpora: Path) ->
     assert got == expected
 
 
+def test_corpus_ato_missions_through_the_database(engine, corpora: Path) -> None:  # type: ignore[no-untyped-def]
+    """Golden: each AMSNDAT of the real ATO comes out of the database with its call sign, its
+    targets' TOT day/hour/minute and DMPI (decoded here straight from the text)."""
+    _real_engine()
+    import re
+
+    from gateway.store import list_mission_records
+
+    path = corpora / "adatp3" / "esri_monterey_strike_ato.txt"
+    if not path.is_file():
+        pytest.skip("corpus ATO absent")
+    text = path.read_text()
+
+    def dmpik(v: str) -> tuple[float, float]:
+        m = re.fullmatch(r"(\d\d)(\d\d\.\d+)([NS])(\d{3})(\d\d\.\d+)([EW])", v)
+        assert m
+        lat = int(m[1]) + float(m[2]) / 60
+        lon = int(m[4]) + float(m[5]) / 60
+        return (-lat if m[3] == "S" else lat, -lon if m[6] == "W" else lon)
+
+    expected = []
+    for block in text.split("\nAMSNDAT/")[1:]:
+        number = block.split("/")[1]
+        callsign = re.search(r"\nMSNACFT/[^/]*/[^/]*/([^/]*)/", block)
+        tgts = re.findall(r"\nGTGTLOC/[^\n]*?TOT:(\d{6})Z[^\n]*?DMPIK:([0-9.NSEW]+)/", block)
+        expected.append(
+            (number, callsign[1] if callsign else None, [(t, dmpik(d)) for t, d in tgts])
+        )
+    assert len(expected) == 10
+    [r] = ingest_file(engine, path)
+    assert r.status == "stored"
+    with Session(engine) as s:
+        recs = list_mission_records(s, message_id=r.message_id)
+    got = []
+    for rec in recs:
+        m = rec.mission
+        got.append(
+            (
+                m.mission_number,
+                m.aircraft[0].callsign if m.aircraft else None,
+                [
+                    (
+                        f"{t.tot.day:02d}{t.tot.hour:02d}{t.tot.minute:02d}",
+                        (round(t.dmpi.lat, 6), round(t.dmpi.lon, 6)),
+                    )
+                    for t in m.targets
+                    if t.tot and t.dmpi
+                ],
+            )
+        )
+    assert got == [
+        (n, c, [(t, (round(a, 6), round(b, 6))) for t, (a, b) in tg]) for n, c, tg in expected
+    ]
+
+
 def test_real_engine_demo_examples(engine) -> None:  # type: ignore[no-untyped-def]
     _real_engine()
     demo = [ROOT / "examples" / "demo_aco.txt", ROOT / "examples" / "demo_ato.txt"]
