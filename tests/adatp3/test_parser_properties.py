@@ -129,9 +129,31 @@ def test_generated_text_round_trips(text: str) -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.binary(max_size=300) | st.text(max_size=300))
+@given(
+    st.binary(max_size=300)
+    | st.text(max_size=300)
+    | st.text(st.characters(blacklist_categories=()), max_size=100)  # surrogates included
+    | st.text("A/-:\n\r ", max_size=200)
+)
 def test_arbitrary_input(data: bytes | str) -> None:
     _parse_checked(data)
+    for strict in (False, True):
+        try:
+            msg = parse(data, strict=strict)
+        except ALLOWED:
+            continue
+        try:
+            out = format_message(msg)
+        except EncodeError:
+            continue
+        assert message_key(parse(out)) == message_key(msg)
+
+
+def test_not_text_is_a_parse_error() -> None:
+    for bad in (None, 12, 3.5, ["MSGID/A//"]):
+        with pytest.raises(ParseError) as exc:
+            parse(bad)  # type: ignore[arg-type]
+        assert exc.value.rule == "ADATP3-ENCODING"
 
 
 @st.composite
