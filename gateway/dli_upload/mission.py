@@ -935,3 +935,55 @@ __all__ = [
     "mission_to_messages",
     "waypoint_groups",
 ]
+
+
+def synthetic_plan(
+    n_waypoints: int,
+    *,
+    plan_id: str = "SYNTH",
+    routes: int = 1,
+    lat: float = 52.0,
+    lon: float = 5.0,
+) -> MissionPlan:
+    """A deterministic plan of ``n_waypoints`` (tests, benchmarks, demos): a zig-zag at 1,500 m,
+    every 10th waypoint with a loiter (loops, converted to a loiter time), every 5th with a
+    payload action staring at a point, every 25th with an airframe action and an intent."""
+    plan = MissionPlan(plan_id=plan_id, name=f"synthetic {n_waypoints}-waypoint plan")
+    per = max(1, math.ceil(n_waypoints / max(1, routes)))
+    num = 0
+    for r in range(max(1, routes)):
+        route = Route(route_id=f"R{r + 1}", type=RouteType.FLIGHT)
+        for _ in range(per):
+            if num >= n_waypoints:
+                break
+            num += 1
+            i = num - 1
+            wp = Waypoint(
+                number=num,
+                position=GeoPoint(lat=lat + 0.002 * (i // 20), lon=lon + 0.003 * (i % 20)),
+                altitude_m=1500.0 + (i % 7) * 10.0,
+                speed_mps=30.0 + (i % 3),
+            )
+            if num % 10 == 0:
+                wp.loiter = Loiter(type=LoiterType.CIRCULAR, radius_m=300.0, loops=2)
+            if num % 5 == 0:
+                wp.payload_actions.append(
+                    PayloadAction(
+                        sensor1_mode=1,
+                        pointing_mode=SensorPointingMode.LAT_LONG_SLAVED,
+                        starepoint=GeoPoint(lat=wp.position.lat + 0.001, lon=wp.position.lon),
+                        starepoint_alt_m=20.0,
+                        starepoint_alt_type=AltitudeType.WGS84,
+                    )
+                )
+            if num % 25 == 0:
+                wp.airframe_actions.append(
+                    AirframeAction(
+                        function=AirframeFunction.STROBE_LIGHTS, state=AirframeState.TURN_ON
+                    )
+                )
+                wp.intents.append(Intent(kind="COMMS_INTENT", properties={"CHANNEL": str(num)}))
+            route.waypoints.append(wp)
+        if route.waypoints:
+            plan.routes.append(route)
+    return plan

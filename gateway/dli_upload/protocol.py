@@ -153,7 +153,8 @@ class ClientConfig:
     vsm_id: int = DEFAULT_VSM_ID
     checksum: int = 2  # optional checksum length on everything we send (0, 2, 4)
     window: int = 256  # unacknowledged messages in flight
-    rto: float = 0.25  # first retransmission timeout, s
+    rto: float = 0.25  # first retransmission timeout, s (then adapted to the measured RTT)
+    min_rto: float = 0.01
     max_rto: float = 2.0
     backoff: float = 2.0
     max_retries: int = 10  # retransmissions per message
@@ -161,7 +162,8 @@ class ClientConfig:
     link_timeout: float = 10.0  # nothing heard from the VSM for this long: link lost
     status_timeout: float = 1.0  # no #14000 after Load Mission / download this long: ask again
     reconnects: int = 2  # resumed uploads after the VSM lost the connection
-    download_rounds: int = 8
+    download_rounds: int = 5  # download rounds in a row that recover nothing: give up
+    max_download_rounds: int = 50
     verify: bool = True
     clear_first: bool = True
     max_datagram: int = MAX_DATAGRAM
@@ -204,6 +206,7 @@ class _Pending:
     tries: int
     deadline: float
     rto: float
+    sent: float
 
 
 def _label(m: DliMessage) -> str:
@@ -264,11 +267,18 @@ class UploadClient:
         self._total = 0
         self._vsm_percent = 0
         self._held: dict[tuple[int, int], DliMessage] = {}
-        self._round_waiting = 0
+        self._waiting_for: set[int] = set()
+        self._held_wp: dict[int, dict[tuple[int, int], DliMessage]] = {}
+        self._sent_img = mis.MissionImage()
         self._diffs: list[str] = []
         self._reconnects_left = self.cfg.reconnects
         self._load_sent = False
         self._now = 0.0
+        self._rto = self.cfg.rto
+        self._srtt: float | None = None
+        self._rttvar = 0.0
+        self._best_diffs: int | None = None
+        self._stale_rounds = 0
 
     # ------------------------------------------------------------------ state machine core
 
@@ -499,11 +509,21 @@ class UploadClient:
             ts = m.fields["time_stamp"] = self._stamp(m.type, now)
         key = (m.type, round(ts * 1000))
         b = self._emit(m)
-        p = _Pending(key, b, _label(m), 1, now + self.cfg.rto, self.cfg.rto)
+        rto = self._rto
+        p = _Pending(key, b, _label(m), 1, now + rto, rto, now)
         self._inflight[key] = p
         self._push_heap(p)
         if on_acked is not None:
             self._on_acked[key] = on_acked
+
+    def _rtt_sample(self, rtt: float) -> None:
+        """Jacobson/Karels RTO estimation (RFC 6298 constants), bounded by min/max_rto."""
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt, rtt / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt
+        self._rto = min(self.cfg.max_rto, max(self.cfg.min_rto, self._srtt + 4 * self._rttvar))
 
     def _pump(self, now: float) -> None:
         q = self._queue
@@ -613,6 +633,7 @@ class UploadClient:
             for m in self.upload:
                 m.ack_requested = True
             self._groups = mis.waypoint_groups(self.upload)
+            self._sent_img = mis.image_of(self.upload)
             self._total = len(self.upload)
             for t, nxt in self._next_stamps(self.upload).items():
                 self._ts_next[t] = max(self._ts_next.get(t, 0), nxt)
@@ -716,13 +737,10 @@ class UploadClient:
         elif self.state is State.DOWNLOADING:
             if status == 2:
                 self._fail("the VSM aborted the download (#14000 status 2)", now)
-            elif status == 1:
-                self._round_waiting -= 1
-                if self._round_waiting <= 0:
-                    self._end_round(now)
-                else:
-                    self._set_retry(now, self._end_round_timer, tries=1)
-                    self._retry_at = now + self._quiet()
+            elif status == 1 and not self._waiting_for:
+                # end of a full download (in a single-waypoint round a #14000 cannot be told
+                # from a late one of an earlier request: those rounds end on completeness)
+                self._end_round(now)
             else:
                 self._set_retry(now, self._end_round_timer, tries=1)
                 self._retry_at = now + self._quiet()
@@ -731,6 +749,8 @@ class UploadClient:
 
     def _start_download(self, now: float) -> None:
         self._held = {}
+        self._held_wp = {}
+        self._best_diffs, self._stale_rounds = None, 0
         self.stats.download_rounds = 0
         self._download_round(now, None)
 
@@ -743,14 +763,7 @@ class UploadClient:
                 )
             ]
         else:
-            drop = set(singles)
-            self._held = {
-                k: v
-                for k, v in self._held.items()
-                if not (
-                    v.type != mis.MSG_ROUTE and int(v.fields.get("waypoint_number", -1)) in drop
-                )
-            }
+            self._waiting_for = set(singles)
             cmds = [
                 mis.mission_command(
                     self.mission_id,
@@ -760,16 +773,24 @@ class UploadClient:
                 )
                 for n in singles
             ]
-        self._round_waiting = len(cmds)
+        if singles is None:
+            self._waiting_for = set()
         for c in cmds:
             self._send_reliable(c, now)
         self._set_retry(now, self._end_round_timer, tries=1)
         self._retry_at = now + self._quiet()
 
+    def _complete(self, n: int) -> bool:
+        img = mis.image_of(self._held_wp.get(n, {}).values())
+        sent = self._sent_img
+        return img.waypoints.get(n) == sent.waypoints.get(n) and img.attachments.get(
+            n, []
+        ) == sent.attachments.get(n, [])
+
     def _quiet(self) -> float:
         """How long a download may stay silent before the round counts as over (the #14000
         that ends it may be lost)."""
-        return max(4 * self.cfg.rto, 0.02)
+        return max(4 * self._rto, 0.02)
 
     def _end_round_timer(self, now: float) -> None:
         self._end_round(now)
@@ -801,17 +822,10 @@ class UploadClient:
                 now,
             )
             return
-        if self.stats.download_rounds >= self.cfg.download_rounds:
-            self._diffs = diffs
-            self._fail("the vehicle does not hold the plan: " + "; ".join(diffs[:5]), now)
-            return
         sent = mis.image_of(self.upload)
         got = mis.image_of(held)
-        if set(sent.routes) - set(got.routes) or sent.attachments.get(0, []) != got.attachments.get(
-            0, []
-        ):
-            self._download_round(now, None)
-            return
+        lost_routes = set(sent.routes) - set(got.routes)
+        generic_bad = sent.attachments.get(0, []) != got.attachments.get(0, [])
         bad = [
             n
             for n in sent.waypoints
@@ -819,6 +833,22 @@ class UploadClient:
             or sent.waypoints[n] != got.waypoints[n]
             or sent.attachments.get(n, []) != got.attachments.get(n, [])
         ]
+        # progress is measured in items still wrong; rounds that recover nothing are counted
+        score = len(bad) + len(lost_routes) + int(generic_bad)
+        if self._best_diffs is None or score < self._best_diffs:
+            self._best_diffs, self._stale_rounds = score, 0
+        else:
+            self._stale_rounds += 1
+        if (
+            self._stale_rounds >= self.cfg.download_rounds
+            or self.stats.download_rounds >= self.cfg.max_download_rounds
+        ):
+            self._diffs = diffs
+            self._fail("the vehicle does not hold the plan: " + "; ".join(diffs[:5]), now)
+            return
+        if lost_routes or generic_bad:
+            self._download_round(now, None)
+            return
         if not bad:  # differences that a new download cannot fix (extra items on the vehicle)
             self._diffs = diffs
             self._fail("the vehicle does not hold the plan: " + "; ".join(diffs[:5]), now)
@@ -838,6 +868,8 @@ class UploadClient:
             p = self._inflight.pop(key, None)
             if p is not None:
                 self.stats.acks_received += 1
+                if p.tries == 1:  # Karn: only unambiguous samples
+                    self._rtt_sample(now - p.sent)
                 cb = self._on_acked.pop(key, None)
                 if cb is not None:
                     cb()
@@ -878,7 +910,16 @@ class UploadClient:
                 self._status(m, now)
             return
         if self.state is State.DOWNLOADING and t in mis.MISSION_TYPES:
-            self._held[(t, round(float(f.get("time_stamp", 0.0)) * 1000))] = m
+            key = (t, round(float(f.get("time_stamp", 0.0)) * 1000))
+            self._held[key] = m
+            if t != mis.MSG_ROUTE:
+                n = int(f.get("waypoint_number", 0))
+                self._held_wp.setdefault(n, {})[key] = m
+                if n in self._waiting_for and self._complete(n):
+                    self._waiting_for.discard(n)
+                    if not self._waiting_for:
+                        self._end_round(now)
+                        return
             if self._retry_at is not None:
                 self._retry_at = max(self._retry_at, now + self._quiet())
             return
