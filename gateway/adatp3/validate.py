@@ -102,6 +102,7 @@ class _Checker:
         self.problems: list[Warning_] = []
         self.stack: list[_Frame] = []
         self.mdef: MessageDef | None = None
+        self._pos = 0
         self.known: frozenset[str] = frozenset()
 
     def add(
@@ -176,7 +177,14 @@ class _Checker:
                     self.add(f"{sid} repeated where it may appear once", R_SET_REPEAT, s)
                     return
         if sid in self.known:
-            self.add(f"{sid} is out of order here", R_SET_ORDER, s)
+            prev = self.sets[self._pos - 1].set_id if self._pos else None
+            after = f" after {prev}" if prev else ""
+            nxt = [
+                (it.label if isinstance(it, Ref) else _label(it))
+                for it in fr.items[fr.k : fr.k + 3]
+            ]
+            hint = f" (expected here: {', '.join(nxt)})" if nxt and not fr.unordered else ""
+            self.add(f"{sid} is out of order{after}{hint}", R_SET_ORDER, s)
         elif not (self.mdef and self.mdef.open):
             ident = self.mdef.identifier if self.mdef else "?"
             self.add(f"{sid} is not a set of {ident}", R_SET_UNKNOWN, s)
@@ -195,6 +203,7 @@ class _Checker:
             if j is None:
                 if not top and self._ancestor_accepts(sid):
                     break
+                self._pos = pos
                 self._stray(s, fr)
                 pos += 1
                 continue
