@@ -472,3 +472,35 @@ def test_newer_header_generation_and_airtask_round_trip() -> None:
     assert type(task).__name__ == "AirTask" and task.missions[0].mission_number == "UA301"
     back = round_trip(task)
     assert comparable(back) == comparable(task) and kept_sets(back) == kept_sets(task)
+
+
+def test_lenient_notes_on_unusual_layouts() -> None:
+    msg = M(
+        *HEAD,
+        "MSNACFT/1/ACTYP:MQ9B/STRAY 1//",  # before any AMSNDAT
+        "TASKCNTRY/GB//",  # the ADT sample's non-standard set name
+        "AMSNDAT/X1/-/-/-/ISR/-/-/-/-/-//",  # 11 fields: no known shape
+        "MSNACFT/1/MQ9B/HAWK 1/-/-/38208/32202//",  # no ACTYP:, an IFF mode twice, 8 in a code
+        "AMSNLOC/131000ZDEC/130900ZDEC/A/200/1/FOO BAR//",  # stop before start, unknown field
+        "ROUTE/-/131000ZDEC/NAME:A//",  # a time before any point
+    )
+    a = decode(msg)
+    assert isinstance(a, AirTaskingOrder)
+    rules = [w.rule for w in msg.warnings]
+    assert rules == [
+        "ADATP3-SEM-SEGMENT",
+        "ADATP3-SEM-SETNAME",
+        "ADATP3-SEM-AMSNDAT-SHAPE",
+        "ADATP3-SEM-ACTYP",
+        "ADATP3-SEM-IFF-OCTAL",
+        "ADATP3-SEM-IFF-REPEAT",
+        "ADATP3-SEM-TIME-ORDER",
+        "ADATP3-SEM-AMSNLOC-FIELD",
+        "ADATP3-SEM-ROUTE",
+    ]
+    m = a.missions[0]
+    assert (m.country, m.mission_number) == ("GB", "X1")
+    assert m.aircraft[0].iff.mode3 == "2202"  # the last token of a mode wins
+    assert [r.set_id for r in a.raw_sets][-2:] == ["MSNACFT", "TASKCNTRY"]
+    for w in msg.warnings:
+        assert w.line is not None and w.set_id is not None
