@@ -1,0 +1,265 @@
+"""The audit trail: an append-only hash chain of every state change.
+
+Each record holds who, when, what (action, target, outcome, details) and the hash of the record
+before it; its own hash is the SHA-256 of a canonical JSON of all of that. ``audit_head`` keeps
+the newest sequence number and hash: an append first updates that single row, which takes the
+write lock on SQLite and a row lock on PostgreSQL, so concurrent appends (threads, processes,
+service instances) get consecutive sequence numbers. :func:`verify` detects an edited record
+(its hash), a deleted or inserted one (sequence gap, broken link) and a deleted tail (the head).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import select, update
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from gateway.store.service import AuditHeadRow, AuditRow
+
+GENESIS = "0" * 64
+OUTCOMES = ("ok", "refused", "failed")
+
+
+def _canonical(d: Any) -> Any:
+    return json.loads(json.dumps(d, sort_keys=True, default=str)) if d is not None else None
+
+
+def record_hash(
+    *,
+    seq: int,
+    at: datetime,
+    actor: str,
+    action: str,
+    target: str | None,
+    outcome: str,
+    details: dict[str, Any] | None,
+    prev_hash: str,
+) -> str:
+    at_utc = at.replace(tzinfo=UTC) if at.tzinfo is None else at.astimezone(UTC)
+    body = {
+        "seq": seq,
+        "at": at_utc.strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
+        "actor": actor,
+        "action": action,
+        "target": target,
+        "outcome": outcome,
+        "details": _canonical(details),
+        "prev": prev_hash,
+    }
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _row_hash(r: AuditRow) -> str:
+    return record_hash(
+        seq=r.seq,
+        at=r.at,
+        actor=r.actor,
+        action=r.action,
+        target=r.target,
+        outcome=r.outcome,
+        details=r.details,
+        prev_hash=r.prev_hash,
+    )
+
+
+def append_in(
+    s: Session,
+    actor: str,
+    action: str,
+    *,
+    target: str | None = None,
+    outcome: str = "ok",
+    details: dict[str, Any] | None = None,
+) -> AuditRow:
+    """Append one record inside the caller's transaction ``s`` (the head row stays locked until
+    it commits)."""
+    if outcome not in OUTCOMES:
+        raise ValueError(f"outcome must be one of {OUTCOMES}")
+    res = s.execute(
+        update(AuditHeadRow).where(AuditHeadRow.id == 1).values(seq=AuditHeadRow.seq + 1)
+    )
+    if res.rowcount == 0:  # first record ever: create the head (a racer fails on the PK)
+        try:
+            with s.begin_nested():
+                s.add(AuditHeadRow(id=1, seq=1, hash=GENESIS))
+        except IntegrityError:
+            s.execute(
+                update(AuditHeadRow).where(AuditHeadRow.id == 1).values(seq=AuditHeadRow.seq + 1)
+            )
+    head = s.execute(
+        select(AuditHeadRow).where(AuditHeadRow.id == 1).execution_options(populate_existing=True)
+    ).scalar_one()
+    seq = head.seq
+    prev = s.scalar(select(AuditRow.hash).where(AuditRow.seq == seq - 1)) if seq > 1 else GENESIS
+    now = datetime.now(UTC)
+    details = _canonical(details)
+    row = AuditRow(
+        seq=seq,
+        at=now,
+        actor=actor,
+        action=action,
+        target=target,
+        outcome=outcome,
+        details=details,
+        prev_hash=prev or GENESIS,
+    )
+    row.hash = _row_hash(row)
+    s.add(row)
+    head.hash = row.hash
+    s.flush()
+    return row
+
+
+def append(
+    engine: Engine,
+    actor: str,
+    action: str,
+    *,
+    target: str | None = None,
+    outcome: str = "ok",
+    details: dict[str, Any] | None = None,
+) -> int:
+    """Append one record in a transaction of its own; returns its sequence number."""
+    with Session(engine) as s, s.begin():
+        return append_in(s, actor, action, target=target, outcome=outcome, details=details).seq
+
+
+def append_many(engine: Engine, records: Iterable[dict[str, Any]]) -> int:
+    """Append several records (dicts of :func:`append`'s arguments) in one transaction."""
+    n = 0
+    with Session(engine) as s, s.begin():
+        for r in records:
+            append_in(s, **r)
+            n += 1
+    return n
+
+
+@dataclass(slots=True)
+class VerifyReport:
+    records: int = 0
+    head_seq: int | None = None
+    problems: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "records": self.records,
+            "head_seq": self.head_seq,
+            "problems": self.problems,
+        }
+
+
+def verify(engine: Engine) -> VerifyReport:
+    """Walk the chain; every edited, deleted, inserted or re-ordered record is a problem."""
+    rep = VerifyReport()
+    with Session(engine) as s:
+        head = s.get(AuditHeadRow, 1)
+        prev_hash = GENESIS
+        expect = 1
+        for r in s.scalars(select(AuditRow).order_by(AuditRow.seq)).yield_per(2000):
+            rep.records += 1
+            if r.seq != expect:
+                rep.problems.append(
+                    {
+                        "seq": r.seq,
+                        "problem": "gap",
+                        "message": f"records {expect}..{r.seq - 1} are missing (deleted?)",
+                    }
+                )
+            elif r.prev_hash != prev_hash:
+                rep.problems.append(
+                    {
+                        "seq": r.seq,
+                        "problem": "link",
+                        "message": "does not hold the hash of the record before it",
+                    }
+                )
+            if _row_hash(r) != r.hash:
+                rep.problems.append(
+                    {
+                        "seq": r.seq,
+                        "problem": "edited",
+                        "message": "its fields do not match its hash (edited?)",
+                    }
+                )
+            prev_hash = r.hash
+            expect = r.seq + 1
+        rep.head_seq = head.seq if head is not None else None
+        if head is None:
+            if rep.records:
+                rep.problems.append({"seq": None, "problem": "head", "message": "head missing"})
+        elif head.seq != expect - 1 or head.hash != prev_hash:
+            rep.problems.append(
+                {
+                    "seq": head.seq,
+                    "problem": "tail",
+                    "message": f"the head names record {head.seq} but the chain ends at "
+                    f"{expect - 1} (records deleted from the end, or the head edited)",
+                }
+            )
+    return rep
+
+
+def record_json(r: AuditRow) -> dict[str, Any]:
+    return {
+        "seq": r.seq,
+        "at": r.at,
+        "actor": r.actor,
+        "action": r.action,
+        "target": r.target,
+        "outcome": r.outcome,
+        "details": r.details,
+        "prev_hash": r.prev_hash,
+        "hash": r.hash,
+    }
+
+
+def list_records(
+    engine: Engine,
+    *,
+    actor: str | None = None,
+    action: str | None = None,
+    target: str | None = None,
+    outcome: str | None = None,
+    since: datetime | None = None,
+    until: datetime | None = None,
+    limit: int | None = None,
+    after_seq: int | None = None,
+) -> list[dict[str, Any]]:
+    """Records in sequence order; ``action`` ending in ``*`` is a prefix (``plan.*``)."""
+    q = select(AuditRow)
+    if actor:
+        q = q.where(AuditRow.actor == actor)
+    if action:
+        if action.endswith("*"):
+            q = q.where(AuditRow.action.startswith(action[:-1], autoescape=True))
+        else:
+            q = q.where(AuditRow.action == action)
+    if target:
+        q = q.where(AuditRow.target == target)
+    if outcome:
+        q = q.where(AuditRow.outcome == outcome)
+    if since:
+        q = q.where(AuditRow.at >= since)
+    if until:
+        q = q.where(AuditRow.at <= until)
+    if after_seq is not None:
+        q = q.where(AuditRow.seq > after_seq)
+    q = q.order_by(AuditRow.seq)
+    if limit:
+        q = q.limit(limit)
+    with Session(engine) as s:
+        return [record_json(r) for r in s.scalars(q)]

@@ -1,0 +1,263 @@
+"""Users, roles, API tokens and consumers of the service (also used by ``gateway users`` and
+``gateway consumers``).
+
+A token is 32 random bytes (``secrets.token_urlsafe``) prefixed ``gw_``; it is shown once and
+only its SHA-256 is stored. Revocation marks the token (or disables the user) in the database,
+and every request looks the token up again, so it takes effect on the next request on every
+service instance. Every change is audited.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import secrets
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from gateway.app import audit
+from gateway.errors import StoreError, ValidationError
+from gateway.model.classification import Classification, Level
+from gateway.store.service import ROLES, ConsumerRow, TokenRow, UserRow
+
+TOKEN_PREFIX = "gw_"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._@-]{0,127}$")
+
+
+@dataclass(slots=True, frozen=True)
+class Principal:
+    """Who is calling: the user behind a valid token."""
+
+    user_id: int
+    name: str
+    role: str
+    token_id: int | None = None
+
+
+def hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode("utf-8")).hexdigest()
+
+
+def _check_name(name: str, what: str = "user") -> str:
+    if not _NAME.match(name or ""):
+        raise ValidationError(
+            f"bad {what} name {name!r}",
+            field="name",
+            rule="1-128 characters: letters, digits, . _ @ - (not first)",
+            got=name,
+        )
+    return name
+
+
+def _check_role(role: str) -> str:
+    if role not in ROLES:
+        raise ValidationError(
+            f"unknown role {role!r}", field="role", expected="|".join(ROLES), got=role
+        )
+    return role
+
+
+def _new_token(s: Session, user: UserRow) -> str:
+    token = TOKEN_PREFIX + secrets.token_urlsafe(32)
+    s.add(
+        TokenRow(
+            user_id=user.id,
+            token_sha256=hash_token(token),
+            prefix=token[:10],
+            created_at=datetime.now(UTC),
+        )
+    )
+    s.flush()
+    return token
+
+
+def add_user(engine: Engine, name: str, role: str, *, by: str = "system") -> str:
+    """Add a user and return its first API token (shown once, stored hashed)."""
+    _check_name(name)
+    _check_role(role)
+    try:
+        with Session(engine) as s, s.begin():
+            u = UserRow(
+                name=name, role=role, active=True, created_at=datetime.now(UTC), created_by=by
+            )
+            s.add(u)
+            s.flush()
+            token = _new_token(s, u)
+            audit.append_in(s, by, "user.added", target=f"user:{name}", details={"role": role})
+            return token
+    except IntegrityError:
+        raise StoreError(
+            f"user {name!r} exists", field="name", rule="user names are unique", got=name
+        ) from None
+
+
+def _require_user(s: Session, name: str) -> UserRow:
+    u = s.scalar(select(UserRow).where(UserRow.name == name))
+    if u is None:
+        raise StoreError(f"no user {name!r}", field="name", rule="user exists", got=name)
+    return u
+
+
+def issue_token(engine: Engine, name: str, *, by: str = "system") -> str:
+    with Session(engine) as s, s.begin():
+        u = _require_user(s, name)
+        token = _new_token(s, u)
+        audit.append_in(s, by, "user.token_issued", target=f"user:{name}")
+        return token
+
+
+def set_role(engine: Engine, name: str, role: str, *, by: str = "system") -> None:
+    _check_role(role)
+    with Session(engine) as s, s.begin():
+        u = _require_user(s, name)
+        old = u.role
+        u.role = role
+        audit.append_in(
+            s, by, "user.role_changed", target=f"user:{name}", details={"from": old, "to": role}
+        )
+
+
+def revoke(engine: Engine, name: str, *, by: str = "system", disable: bool = True) -> int:
+    """Revoke every token of ``name`` (and disable the user); returns how many tokens."""
+    now = datetime.now(UTC)
+    with Session(engine) as s, s.begin():
+        u = _require_user(s, name)
+        n = 0
+        for t in s.scalars(
+            select(TokenRow).where(TokenRow.user_id == u.id, TokenRow.revoked_at.is_(None))
+        ):
+            t.revoked_at = now
+            n += 1
+        if disable:
+            u.active = False
+        audit.append_in(
+            s, by, "user.revoked", target=f"user:{name}", details={"tokens": n, "disabled": disable}
+        )
+        return n
+
+
+def authenticate(engine: Engine, token: str | None) -> Principal | None:
+    """The user behind ``token``, or None (unknown, revoked, disabled user)."""
+    if not token or not token.startswith(TOKEN_PREFIX) or len(token) > 200:
+        return None
+    h = hash_token(token)
+    with Session(engine) as s:
+        row = s.execute(
+            select(TokenRow.id, UserRow.id, UserRow.name, UserRow.role)
+            .join(UserRow, UserRow.id == TokenRow.user_id)
+            .where(
+                TokenRow.token_sha256 == h,
+                TokenRow.revoked_at.is_(None),
+                UserRow.active.is_(True),
+            )
+        ).first()
+    if row is None:
+        return None
+    tid, uid, name, role = row
+    return Principal(user_id=uid, name=name, role=role, token_id=tid)
+
+
+def list_users(engine: Engine) -> list[dict[str, Any]]:
+    with Session(engine) as s:
+        out = []
+        for u in s.scalars(select(UserRow).order_by(UserRow.id)):
+            tokens = s.scalars(select(TokenRow).where(TokenRow.user_id == u.id)).all()
+            out.append(
+                {
+                    "name": u.name,
+                    "role": u.role,
+                    "active": u.active,
+                    "created_at": u.created_at,
+                    "created_by": u.created_by,
+                    "tokens": len([t for t in tokens if t.revoked_at is None]),
+                    "revoked_tokens": len([t for t in tokens if t.revoked_at is not None]),
+                }
+            )
+        return out
+
+
+# --------------------------------------------------------------------------- consumers
+
+
+def parse_clearance(text: str) -> Level:
+    try:
+        return Level.parse(text)
+    except ValueError:
+        raise ValidationError(
+            f"unknown clearance {text!r}",
+            field="clearance",
+            expected="UNCLASSIFIED|RESTRICTED|CONFIDENTIAL|SECRET|TOP SECRET",
+            got=text,
+        ) from None
+
+
+def add_consumer(
+    engine: Engine,
+    name: str,
+    clearance: str,
+    *,
+    releasability: list[str] | None = None,
+    endpoint: str | None = None,
+    by: str = "system",
+) -> dict[str, Any]:
+    _check_name(name, "consumer")
+    level = parse_clearance(clearance)
+    rel = sorted({r.strip().upper() for r in (releasability or []) if r.strip()})
+    try:
+        with Session(engine) as s, s.begin():
+            c = ConsumerRow(
+                name=name,
+                clearance=level.name,
+                releasability=rel,
+                endpoint=endpoint,
+                created_at=datetime.now(UTC),
+            )
+            s.add(c)
+            s.flush()
+            audit.append_in(
+                s,
+                by,
+                "consumer.added",
+                target=f"consumer:{name}",
+                details={"clearance": level.name, "releasability": rel, "endpoint": endpoint},
+            )
+            return consumer_json(c)
+    except IntegrityError:
+        raise StoreError(
+            f"consumer {name!r} exists", field="name", rule="consumer names are unique"
+        ) from None
+
+
+def consumer_json(c: ConsumerRow) -> dict[str, Any]:
+    return {
+        "name": c.name,
+        "clearance": c.clearance,
+        "releasability": list(c.releasability or []),
+        "endpoint": c.endpoint,
+        "created_at": c.created_at,
+    }
+
+
+def list_consumers(engine: Engine) -> list[dict[str, Any]]:
+    with Session(engine) as s:
+        return [consumer_json(c) for c in s.scalars(select(ConsumerRow).order_by(ConsumerRow.id))]
+
+
+def get_consumer(engine: Engine, name: str) -> tuple[dict[str, Any], Classification]:
+    """The consumer and its clearance as a :class:`Classification` (what it may receive)."""
+    with Session(engine) as s:
+        c = s.scalar(select(ConsumerRow).where(ConsumerRow.name == name))
+        if c is None:
+            raise StoreError(
+                f"no consumer {name!r}", field="consumer", rule="consumer registered", got=name
+            )
+        d = consumer_json(c)
+    return d, Classification(
+        level=Level[d["clearance"]], marking=d["clearance"], releasable_to=d["releasability"]
+    )

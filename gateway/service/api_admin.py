@@ -1,0 +1,171 @@
+"""Health, readiness, metrics, users, consumers, audit trail, inbox."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import JSONResponse, PlainTextResponse
+from pydantic import BaseModel, Field
+
+from gateway.app import audit, users
+
+from .common import engine, parse_time, principal
+
+router = APIRouter(tags=["service"])
+
+
+@router.get("/health", summary="Liveness (no token)")
+def health() -> dict[str, str]:
+    return {"status": "ok"}
+
+
+@router.get("/ready", summary="Readiness: the database answers at the expected revision")
+def ready(request: Request) -> JSONResponse:
+    from gateway.store import current_revision, head_revision
+
+    try:
+        rev = current_revision(engine(request))
+    except Exception as exc:
+        return JSONResponse({"ready": False, "reason": type(exc).__name__}, status_code=503)
+    ok = rev == head_revision()
+    return JSONResponse(
+        {"ready": ok, "revision": rev, "expected": head_revision()},
+        status_code=200 if ok else 503,
+    )
+
+
+@router.get("/metrics", response_class=PlainTextResponse, summary="Prometheus metrics")
+def metrics(request: Request) -> PlainTextResponse:
+    st = request.app.state
+    gauges = {"gateway_jobs_running": float(st.runner.running())}
+    for state, n in sorted(st.runner.counts.items()):
+        gauges[f"gateway_jobs_finished_{state}"] = float(n)
+    if st.inbox is not None:
+        gauges["gateway_inbox_files_processed"] = float(st.inbox.processed)
+        gauges["gateway_inbox_files_failed"] = float(st.inbox.failed)
+    return PlainTextResponse(
+        st.metrics.render(gauges), media_type="text/plain; version=0.0.4; charset=utf-8"
+    )
+
+
+@router.get("/whoami", summary="The caller's user name and role")
+def whoami(request: Request) -> dict[str, Any]:
+    p = principal(request)
+    return {"name": p.name, "role": p.role}
+
+
+class NewUser(BaseModel):
+    name: str = Field(min_length=1, max_length=128)
+    role: str = Field(pattern="^(viewer|planner|approver|operator|admin)$")
+
+
+@router.get("/users", summary="Users")
+def list_users(request: Request) -> list[dict[str, Any]]:
+    return users.list_users(engine(request))
+
+
+@router.post("/users", status_code=201, summary="Add a user; its token is returned once")
+def add_user(request: Request, body: NewUser) -> dict[str, Any]:
+    token = users.add_user(engine(request), body.name, body.role, by=principal(request).name)
+    return {"name": body.name, "role": body.role, "token": token}
+
+
+@router.post("/users/{name}/revoke", summary="Revoke every token of a user and disable it")
+def revoke(request: Request, name: str) -> dict[str, Any]:
+    n = users.revoke(engine(request), name, by=principal(request).name)
+    return {"name": name, "revoked_tokens": n, "active": False}
+
+
+@router.post("/users/{name}/tokens", status_code=201, summary="Issue another token")
+def new_token(request: Request, name: str) -> dict[str, Any]:
+    return {
+        "name": name,
+        "token": users.issue_token(engine(request), name, by=principal(request).name),
+    }
+
+
+class NewConsumer(BaseModel):
+    name: str = Field(min_length=1, max_length=128)
+    clearance: str = Field(min_length=1, max_length=32)
+    releasability: list[str] = Field(default_factory=list, max_length=64)
+    endpoint: str | None = Field(None, max_length=500)
+
+
+@router.get("/consumers", summary="Registered consumers and their clearance")
+def list_consumers(request: Request) -> list[dict[str, Any]]:
+    return users.list_consumers(engine(request))
+
+
+@router.post("/consumers", status_code=201, summary="Register a consumer")
+def add_consumer(request: Request, body: NewConsumer) -> dict[str, Any]:
+    return users.add_consumer(
+        engine(request),
+        body.name,
+        body.clearance,
+        releasability=body.releasability,
+        endpoint=body.endpoint,
+        by=principal(request).name,
+    )
+
+
+@router.get("/audit", summary="Audit records (filters)")
+def audit_list(
+    request: Request,
+    actor: str | None = Query(None, max_length=128),
+    action: str | None = Query(None, max_length=64, description="exact, or a prefix ending in *"),
+    target: str | None = Query(None, max_length=200),
+    outcome: str | None = Query(None, pattern="^(ok|refused|failed)$"),
+    since: str | None = Query(None),
+    until: str | None = Query(None),
+    after_seq: int | None = Query(None, ge=0, le=2**62),
+    limit: int = Query(1000, ge=1, le=100_000),
+) -> list[dict[str, Any]]:
+    return audit.list_records(
+        engine(request),
+        actor=actor,
+        action=action,
+        target=target,
+        outcome=outcome,
+        since=parse_time(since, "since"),
+        until=parse_time(until, "until"),
+        after_seq=after_seq,
+        limit=limit,
+    )
+
+
+@router.get("/audit/verify", summary="Verify the audit hash chain")
+def audit_verify(request: Request) -> dict[str, Any]:
+    return audit.verify(engine(request)).to_dict()
+
+
+@router.get("/inbox", summary="Inbox watcher state and recent receipts")
+def inbox(request: Request, limit: int = Query(100, ge=1, le=5000)) -> dict[str, Any]:
+    from sqlalchemy import select
+    from sqlalchemy.orm import Session
+
+    from gateway.store.service import InboxReceiptRow
+
+    w = request.app.state.inbox
+    with Session(engine(request)) as s:
+        rows = s.scalars(
+            select(InboxReceiptRow).order_by(InboxReceiptRow.id.desc()).limit(limit)
+        ).all()
+        receipts = [
+            {
+                "file_name": r.file_name,
+                "sha256": r.sha256,
+                "bytes": r.size_bytes,
+                "outcome": r.outcome,
+                "moved_to": r.moved_to,
+                "received_at": r.received_at,
+                "messages": len(r.results or []),
+            }
+            for r in rows
+        ]
+    return {
+        "watching": str(w.folder) if w is not None else None,
+        "processed": w.processed if w is not None else 0,
+        "failed": w.failed if w is not None else 0,
+        "receipts": receipts,
+    }

@@ -1,0 +1,107 @@
+"""Helpers of the routers: who is calling, the engine, safe file names, body reading."""
+
+from __future__ import annotations
+
+import re
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from fastapi import Request
+
+from gateway.app.users import Principal
+from gateway.errors import ValidationError
+
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,200}$")
+
+
+def principal(request: Request) -> Principal:
+    p = getattr(request.state, "principal", None)
+    if p is None:  # pragma: no cover - every non-public route sets it
+        raise ValidationError("no caller", rule="token")
+    return p
+
+
+def engine(request: Request) -> Any:
+    return request.app.state.engine
+
+
+def safe_name(name: str, *, what: str = "file name") -> str:
+    """A bare file name: no folders, no '..', no hidden files, no control characters."""
+    if not isinstance(name, str) or not _SAFE_NAME.match(name) or ".." in name:
+        raise ValidationError(
+            f"bad {what} {name!r}",
+            field="name",
+            rule="a bare name of letters, digits, '.', '_', '-' (no folders, no '..')",
+            got=name,
+        )
+    return name
+
+
+def inside(folder: Path, name: str) -> Path:
+    """``folder/name`` for a safe ``name``, refusing anything that would leave ``folder``."""
+    p = (folder / safe_name(name)).resolve()
+    if p.parent != folder.resolve():
+        raise ValidationError(f"bad file name {name!r}", field="name", rule="no path traversal")
+    return p
+
+
+def parse_time(text: str | None, field: str) -> datetime | None:
+    if text is None or text == "":
+        return None
+    try:
+        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        raise ValidationError(
+            f"bad time {text!r}", field=field, rule="ISO-8601, e.g. 2026-12-13T12:00:00Z", got=text
+        ) from None
+    return t.replace(tzinfo=UTC) if t.tzinfo is None else t.astimezone(UTC)
+
+
+def parse_bbox(text: str | None) -> tuple[float, float, float, float] | None:
+    """``min_lon,min_lat,max_lon,max_lat`` (the GeoJSON order)."""
+    if not text:
+        return None
+    try:
+        a, b, c, d = (float(x) for x in text.split(","))
+    except ValueError:
+        raise ValidationError(
+            f"bad bbox {text!r}", field="bbox", rule="min_lon,min_lat,max_lon,max_lat", got=text
+        ) from None
+    if not (-180 <= a <= c <= 180 and -90 <= b <= d <= 90):
+        raise ValidationError(
+            f"bad bbox {text!r}", field="bbox", rule="min <= max, lon -180..180, lat -90..90"
+        )
+    return a, b, c, d
+
+
+async def read_body(request: Request) -> tuple[bytes, str | None, str]:
+    """(bytes, file name or None, content type) from a raw body or a multipart ``file``."""
+    ctype = (request.headers.get("content-type") or "").split(";")[0].strip().lower()
+    if ctype == "multipart/form-data":
+        try:
+            form = await request.form()
+        except Exception as exc:
+            raise ValidationError(
+                f"bad multipart body: {exc}", field="body", rule="multipart/form-data"
+            ) from None
+        f = form.get("file")
+        if f is None or isinstance(f, str) or not hasattr(f, "read"):
+            raise ValidationError(
+                "multipart body without a 'file' part", field="file", rule="multipart field file"
+            )
+        data = await f.read()
+        return data, getattr(f, "filename", None), ctype
+    return await request.body(), None, ctype
+
+
+def unsupported(ctype: str, allowed: tuple[str, ...]) -> ValidationError:
+    err = ValidationError(
+        f"unsupported content type {ctype or '(none)'!r}",
+        field="content-type",
+        rule="content type",
+        expected="|".join(allowed),
+        got=ctype or None,
+    )
+    err.http_status = 415  # type: ignore[attr-defined]
+    return err

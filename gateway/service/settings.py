@@ -1,0 +1,135 @@
+"""Service settings: environment variables, or a JSON / TOML file named by ``GATEWAY_CONFIG``
+(or ``gateway serve --config FILE``); the environment wins over the file, command-line
+options over both.
+
+=============================  ====================================  =======================
+variable                       meaning                               default
+=============================  ====================================  =======================
+``GATEWAY_DB_URL``             database URL (SQLite or PostgreSQL)   SQLite under home
+``GATEWAY_HOME``               data folder (SQLite file, files)      ~/.local/share/...
+``GATEWAY_HOST``               listen address                        127.0.0.1
+``GATEWAY_PORT``               listen port                           8586
+``GATEWAY_INBOX``              inbox folder to watch (unset: off)    -
+``GATEWAY_INBOX_POLL_S``       inbox polling interval                1.0
+``GATEWAY_MAX_BODY_BYTES``     largest request body                  16 MiB
+``GATEWAY_JOB_WORKERS``        background job threads                2
+``GATEWAY_ALLOW_SELF_APPROVAL`` approver may approve own plan        false
+``GATEWAY_STRICT_INGEST``      ingest in strict mode                 false
+=============================  ====================================  =======================
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from gateway.errors import ValidationError
+
+_TRUE = {"1", "true", "yes", "on"}
+
+
+@dataclass(slots=True)
+class Settings:
+    db_url: str | None = None
+    home: Path | None = None
+    host: str = "127.0.0.1"
+    port: int = 8586
+    inbox: Path | None = None
+    inbox_poll_s: float = 1.0
+    max_body_bytes: int = 16 * 1024 * 1024
+    job_workers: int = 2
+    allow_self_approval: bool = False
+    strict_ingest: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def data_dir(self) -> Path:
+        from gateway.store.base import gateway_home
+
+        return Path(self.home) if self.home else gateway_home() / "service"
+
+    @property
+    def url(self) -> str:
+        from gateway.store.base import default_db_url
+
+        if self.db_url:
+            return self.db_url
+        if self.home:
+            return f"sqlite:///{Path(self.home) / 'gateway.db'}"
+        return default_db_url()
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str] | None = None, **overrides: Any) -> Settings:
+        """File (``path`` or ``$GATEWAY_CONFIG``), then environment, then ``overrides``."""
+        s = cls()
+        path = path or os.environ.get("GATEWAY_CONFIG")
+        if path:
+            s = s.updated(_read_file(Path(path)))
+        env: dict[str, Any] = {}
+        for f in fields(cls):
+            if f.name == "extra":
+                continue
+            v = os.environ.get("GATEWAY_" + f.name.upper())
+            if v not in (None, ""):
+                env[f.name] = v
+        if os.environ.get("GATEWAY_INBOX"):
+            env["inbox"] = os.environ["GATEWAY_INBOX"]
+        s = s.updated(env)
+        return s.updated({k: v for k, v in overrides.items() if v is not None})
+
+    def updated(self, values: dict[str, Any]) -> Settings:
+        known = {f.name: f for f in fields(self)}
+        conv: dict[str, Any] = {}
+        for k, v in values.items():
+            if k not in known or k == "extra":
+                raise ValidationError(
+                    f"unknown setting {k!r}",
+                    field=k,
+                    expected="|".join(n for n in known if n != "extra"),
+                )
+            conv[k] = _convert(k, v)
+        return replace(self, **conv)
+
+
+def _convert(name: str, v: Any) -> Any:
+    try:
+        if name in ("port", "max_body_bytes", "job_workers"):
+            n = int(v)
+            if n < (0 if name == "port" else 1):
+                raise ValueError
+            return n
+        if name == "inbox_poll_s":
+            x = float(v)
+            if not x > 0:
+                raise ValueError
+            return x
+        if name in ("allow_self_approval", "strict_ingest"):
+            return v if isinstance(v, bool) else str(v).strip().lower() in _TRUE
+        if name in ("home", "inbox"):
+            return Path(v) if v else None
+        return str(v) if v is not None else None
+    except (TypeError, ValueError):
+        raise ValidationError(f"bad value for setting {name}: {v!r}", field=name, got=v) from None
+
+
+def _read_file(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValidationError(f"cannot read settings file: {exc}", source=str(path)) from None
+    try:
+        if path.suffix.lower() == ".toml":
+            import tomllib
+
+            data = tomllib.loads(text)
+            data = data.get("gateway", data)
+        else:
+            data = json.loads(text)
+    except (ValueError, TypeError) as exc:
+        raise ValidationError(f"bad settings file: {exc}", source=str(path)) from None
+    if not isinstance(data, dict):
+        raise ValidationError("settings file must hold an object", source=str(path))
+    return data
