@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -144,13 +145,17 @@ class FrameGeometry:
 
 
 def _ground_range(lat1: float, lon1: float, lat2: float, lon2: float) -> float:
+    """Geodesic distance on WGS-84 (pyproj's Geod, Karney's algorithm)."""
     from pyproj import Geod
 
-    _a, _b, d = _GEOD_CACHE.setdefault("g", Geod(ellps="WGS84")).inv(lon1, lat1, lon2, lat2)
+    g = _GEOD_CACHE.get("g")
+    if g is None:
+        g = _GEOD_CACHE["g"] = Geod(ellps="WGS84")
+    _a, _b, d = g.inv(lon1, lat1, lon2, lat2)
     return float(d)
 
 
-_GEOD_CACHE: dict[str, object] = {}
+_GEOD_CACHE: dict[str, Any] = {}
 
 
 def sensor_rotation(
