@@ -73,6 +73,7 @@ class MessageDef:
     in_b2_2: bool = True
     structure: tuple[Item, ...] | None = None
     open: bool = False  # sets the structure does not name are tolerated
+    gentext: frozenset[str] | None = None  # GENTEXT headings allowed (None: any)
     evidence: str | None = None
     source: str | None = None
 
@@ -262,6 +263,7 @@ def _build(cat: dict[str, Any], msgs: dict[str, Any]) -> Catalogue:
             in_b2_2=True,
             structure=parse_structure(st["structure"], segments) if "structure" in st else None,
             open=bool(st.get("open", False)),
+            gentext=frozenset(st["gentext"]) if "gentext" in st else None,
             evidence=st.get("evidence"),
             source=st.get("source"),
         )
@@ -274,6 +276,7 @@ def _build(cat: dict[str, Any], msgs: dict[str, Any]) -> Catalogue:
             in_b2_2=bool(st.get("b2_2", False)),
             structure=parse_structure(st["structure"], segments),
             open=bool(st.get("open", False)),
+            gentext=frozenset(st["gentext"]) if "gentext" in st else None,
             evidence=st.get("evidence"),
             source=st.get("source"),
         )

@@ -34,6 +34,7 @@ R_FIELD_DESCRIPTOR = "ADATP3-FIELD-DESCRIPTOR"
 R_FIELD_CODE = "ADATP3-FIELD-CODE"
 R_FIELD_LENGTH = "ADATP3-FIELD-LENGTH"
 R_FIELD_CLASS = "ADATP3-FIELD-CLASS"
+R_GENTEXT_HEADING = "ADATP3-GENTEXT-HEADING"
 
 
 def _first_ids(item: Item) -> frozenset[str]:
@@ -398,6 +399,18 @@ def check(
     sdef = cat.structure_for(ident)
     if sdef is not None and sdef.structure is not None:
         ck.run_structure(sdef)
+    if mdef is not None and mdef.gentext is not None:
+        for s in msg.sets:
+            if s.set_id == "GENTEXT" and s.fields:
+                heading = " ".join(s.fields[0].value.upper().split())
+                if heading not in mdef.gentext:
+                    ck.add(
+                        f"GENTEXT heading {heading!r} is not one of the {mdef.identifier} text "
+                        f"indicators",
+                        R_GENTEXT_HEADING,
+                        s,
+                        field=1,
+                    )
     ck.run_fields()
     ck.problems.sort(key=lambda w: (w.line or 0, w.column or 0))
     return ck.problems

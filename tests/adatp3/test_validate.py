@@ -190,3 +190,15 @@ def test_strict_raises_with_every_problem_and_lenient_records_once() -> None:
     first = validate(msg)
     validate(msg)
     assert len(first) == 3 and msg.warnings == first
+
+
+def test_gentext_headings_per_message() -> None:
+    ok = ATO_NEW + "GENTEXT/TANKER PROCEDURES/NONE//\n"
+    assert _rules(ok) == []
+    bad = ATO_NEW + "GENTEXT/MY OWN SECTION/NONE//\n"
+    got = validate(parse(bad))
+    assert [(w.rule, w.set_id, w.field, w.line) for w in got] == [
+        ("ADATP3-GENTEXT-HEADING", "GENTEXT", 1, 12)
+    ]
+    # open messages (NATO layout unknown) take any heading
+    assert _rules("EXER/X//\nMSGID/MISREP/U//\nGENTEXT/ANYTHING/TEXT//\n") == []
