@@ -40,7 +40,7 @@ from gateway.model import (
 )
 
 from . import fields as F
-from ._syntax import Field, Message, Set
+from ._syntax import Field, Message, Set, Warning_
 from .ato import SetMaker, template
 from .decode import (
     R_MANDATORY,
@@ -124,6 +124,38 @@ _JOINED_RE = re.compile(r"(?:LATS|LATM):")
 
 
 def _points(ctx: Ctx, s: Set, flds: list[tuple[int, Field]]) -> list[GeoPoint]:
+    start = len(ctx.msg.warnings)
+    pts = _points_of(ctx, s, flds)
+    _merge_range_warnings(ctx, s, start)
+    return pts
+
+
+def _merge_range_warnings(ctx: Ctx, s: Set, start: int) -> None:
+    """One warning per set for the 60-second repairs (the ICC sample has 140 of them)."""
+    new = ctx.msg.warnings[start:]
+    rng = [w for w in new if w.rule == "position-range"]
+    if len(rng) < 2:
+        return
+    first = rng[0]
+    merged = Warning_(
+        message=f"{len(rng)} positions of {s.set_id} have 60 seconds or minutes, carried over "
+        f"(first: {first.message})",
+        rule="position-range",
+        line=first.line,
+        column=first.column,
+        set_id=s.set_id,
+        field=first.field,
+    )
+    out = []
+    for w in new:
+        if w is first:
+            out.append(merged)
+        elif w.rule != "position-range":
+            out.append(w)
+    ctx.msg.warnings[start:] = out
+
+
+def _points_of(ctx: Ctx, s: Set, flds: list[tuple[int, Field]]) -> list[GeoPoint]:
     pts: list[GeoPoint] = []
     for i, g in flds:
         if g.empty:

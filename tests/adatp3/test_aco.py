@@ -424,3 +424,12 @@ def test_newer_generation_round_trip_keeps_its_set_names() -> None:
         assert line in out.splitlines()
     b = round_trip(a)
     assert comparable(b) == comparable(a) and kept_sets(b) == kept_sets(a)
+
+
+def test_sixty_second_repairs_are_reported_once_per_set() -> None:
+    msg = M(*HEAD, "ACMID/ACM:ROZ/NAME:A3/POLYGON/USE:DZ//",
+            "POLYGON/LATS:391960N1172341W/LATS:333115N1152660W/LATS:332860N1152003W//")  # fmt: skip
+    decode(msg)
+    [w] = msg.warnings
+    assert (w.rule, w.line, w.field, w.set_id) == ("position-range", 6, 1, "POLYGON")
+    assert w.message.startswith("3 positions of POLYGON have 60 seconds")
