@@ -37,6 +37,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gateway.commands.publish",
     "gateway.commands.serve",
     "gateway.commands.users",
+    "gateway.commands.consumers",
     "gateway.commands.audit",
     "gateway.commands.jobs",
 )

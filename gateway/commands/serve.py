@@ -1,0 +1,54 @@
+"""``gateway serve``: run the gateway service (FastAPI on uvicorn).
+
+Settings come from a file (``--config`` or ``$GATEWAY_CONFIG``, JSON or TOML), then from
+``GATEWAY_*`` environment variables, then from the options below (see docs/service.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "serve",
+        help="run the HTTP service (API, inbox watcher, background jobs)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--config", metavar="FILE", help="settings file (JSON or TOML)")
+    p.add_argument("--host", default=None, help="listen address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="listen port (default 8586)")
+    p.add_argument("--inbox", metavar="DIR", default=None, help="inbox folder to watch")
+    p.add_argument("--home", metavar="DIR", default=None, help="service data folder")
+    p.add_argument("--workers", type=int, default=None, help="background job threads")
+    p.add_argument(
+        "--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"]
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from gateway.service.app import create_app
+    from gateway.service.settings import Settings
+
+    settings = Settings.load(
+        args.config,
+        db_url=getattr(args, "db", None),
+        host=args.host,
+        port=args.port,
+        inbox=args.inbox,
+        home=args.home,
+        job_workers=args.workers,
+    )
+    app = create_app(settings)
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        access_log=args.log_level in ("info", "debug"),
+    )
+    return 0
