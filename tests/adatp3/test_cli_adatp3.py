@@ -138,3 +138,15 @@ def test_catalogue_listing(capsys: pytest.CaptureFixture[str]) -> None:
     assert ato["structure"] and ato["direction"] == "Rx" and ato["index_ref"] == "F058"
     assert main(["adatp3", "catalogue", "NOPE"]) == 1
     capsys.readouterr()
+
+
+def test_check_real_aco(capsys: pytest.CaptureFixture[str]) -> None:
+    from conftest import corpus_file
+
+    path = corpus_file("adatp3", "esri_monterey_strike_aco.txt")
+    assert main(["adatp3", "check", str(path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert f"{path}:125:1: warning: blank line between sets (ADATP3-BLANK-LINE)" in out
+    assert any(ln.startswith(f"{path}:843:") and "ADATP3-FIELD-DESCRIPTOR" in ln for ln in out)
+    assert main(["adatp3", "check", str(path), "--strict"]) == 1
+    assert all(": error: " in ln for ln in capsys.readouterr().out.splitlines())
