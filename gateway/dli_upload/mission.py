@@ -182,14 +182,24 @@ def _chain(start: int, nexts: Mapping[int, int]) -> list[int]:
     return out
 
 
+_LSB_SPEED = _DB.by_type(MSG_WAYPOINT).field("waypoint_to_speed").lsb or 0.5
+_LSB_RADIUS = _DB.by_type(MSG_LOITER).field("loiter_radius").lsb or 1.5
+
+
+def _q(v: float | None, lsb: float) -> float | None:
+    return None if v is None else round(v / lsb) * lsb
+
+
 def _loiter_time(wp: Waypoint, lo: Loiter) -> int:
     if lo.duration_s is not None:
         return min(MAX_LOITER_TIME, max(0, round(lo.duration_s)))
     if lo.loops:
-        speed = wp.speed_mps or DEFAULT_LOITER_SPEED
-        r = lo.radius_m or 500.0
+        # computed from the values as the wire carries them, so a downloaded plan converts to
+        # the same time
+        speed = _q(wp.speed_mps, _LSB_SPEED) or DEFAULT_LOITER_SPEED
+        r = _q(lo.radius_m, _LSB_RADIUS) or 500.0
         if lo.type in (LoiterType.RACETRACK, LoiterType.FIGURE_8):
-            perimeter = 2.0 * (lo.length_m or 2 * r) + math.pi * r
+            perimeter = 2.0 * (_q(lo.length_m, _LSB_RADIUS) or 2 * r) + math.pi * r
         elif lo.type is LoiterType.HOVER:
             return 0 if not lo.loops else min(MAX_LOITER_TIME, 60 * lo.loops)
         else:
