@@ -28,7 +28,7 @@ def _vsm_messages(v: VsmSimulator) -> list[DliMessage]:
 
 def test_clean_upload_verifies() -> None:
     plan = demo_plan()
-    c, v, t = run_pair(plan)
+    c, v, _t = run_pair(plan)
     assert c.state is State.DONE and c.result is not None
     assert c.result.ok and c.result.status == "verified", c.result.message
     assert mis.compare(c.upload, _vsm_messages(v)) == []
