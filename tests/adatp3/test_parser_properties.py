@@ -210,3 +210,35 @@ def test_real_messages_round_trip() -> None:
         _round_trip_holds(text)
         msg = parse(text)
         assert message_key(parse(format_message(msg))) == message_key(msg)
+
+
+_BODIES = [
+    "AKNLDG/NO//\nTIMEFRAM/FROM:130600ZDEC2026/TO:140559ZDEC2026//\n",
+    "GEODATUM/W84//\nAMPN/FREE TEXT: WITH / AND :\nOVER TWO LINES//\n",
+    "REF/A/MSG/CAOC1/130600ZDEC/-/-//\n5REFUEL\n/A/B\n/1/2//\n",
+]
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(["", "EXER/X//\n", "OPER/Y//\n"]),
+            st.sampled_from(_BODIES),
+            st.sampled_from(["", "\n", "BT\n", "\n\nBT\n\n"]),
+            st.sampled_from(["", "R 121200Z DEC 26\nFM HQ\n", "ZNR UUUUU\nBT\nUNCLAS\n"]),
+        ),
+        min_size=1,
+        max_size=4,
+    )
+)
+def test_split_messages_finds_each_message(parts: list[tuple[str, str, str, str]]) -> None:
+    texts = []
+    for n, (head, body, gap, envelope) in enumerate(parts):
+        texts.append(envelope + head + f"MSGID/ATO/CAOC1/{n + 1}/DEC//\n" + body + gap)
+    whole = "".join(texts)
+    got = split_messages(whole)
+    assert len(got) == len(parts)
+    for (start, part), original in zip(got, texts, strict=True):
+        assert message_key(parse(part)) == message_key(parse(original))
+        assert whole.splitlines()[start - 1] == part.splitlines()[0]
