@@ -586,7 +586,7 @@ class VsmSimulator:
             down = alt - talt
             az = _wrap(math.atan2(east, north) - psi)
             el = -math.atan2(down, ground) if ground or down else 0.0
-            rng = min(65535.0, math.hypot(ground, down))
+            rng = min(65535, round(math.hypot(ground, down)))  # 0302.21 is Unsigned 2 metres
             hf, vf = self.cfg.sensor_fov_deg
             msgs.append(
                 DliMessage(
