@@ -1,0 +1,86 @@
+"""The UDP transport, with the VSM simulator as a real separate process on 127.0.0.1."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from gateway.dli_upload.protocol import ClientConfig, UploadClient
+from gateway.dli_upload.transport import UdpEndpoint, open_socket, parse_udp_url, run_client
+from gateway.errors import ValidationError
+
+from ._pair import demo_plan, synthetic_plan
+from ._proc import vsm_process
+
+
+def test_parse_udp_url() -> None:
+    assert parse_udp_url("udp://127.0.0.1:4586") == UdpEndpoint("127.0.0.1", 4586)
+    assert parse_udp_url("127.0.0.1:9") == UdpEndpoint("127.0.0.1", 9)
+    assert parse_udp_url("udp://239.1.2.3:5000").multicast
+    assert parse_udp_url("udp://127.0.0.1:0", allow_port_zero=True).port == 0
+    for bad in (
+        "tcp://127.0.0.1:1",
+        "udp://127.0.0.1",
+        "udp://:5",
+        "udp://h:99999",
+        "udp://127.0.0.1:0",
+    ):
+        with pytest.raises(ValidationError):
+            parse_udp_url(bad)
+
+
+def test_upload_over_udp_to_a_separate_process() -> None:
+    with vsm_process() as (url, _proc):
+        client = UploadClient(demo_plan(), ClientConfig(rto=0.1, max_rto=0.5))
+        res = run_client(client, parse_udp_url(url), timeout=20.0)
+    assert res.ok and res.status == "verified", res.message
+    assert res.stats.datagrams_received > 0 and res.stats.acks_received >= len(client.upload)
+
+
+def test_lossy_process_link_with_restart() -> None:
+    with vsm_process(
+        "--loss",
+        "0.2",
+        "--dup",
+        "0.05",
+        "--reorder",
+        "0.05",
+        "--seed",
+        "3",
+        "--restart-after",
+        "40",
+    ) as (url, _p):
+        client = UploadClient(
+            synthetic_plan(300), ClientConfig(rto=0.05, min_rto=0.05, max_rto=0.3, max_retries=30)
+        )
+        res = run_client(client, parse_udp_url(url), timeout=30.0)
+    # a resumed upload (verified) or a clear failure; never success on a partial mission
+    if res.ok:
+        assert res.status == "verified" and res.stats.reconnects >= 1
+    else:
+        assert res.status == "failed" and res.message
+
+
+def test_custom_ids_are_honoured() -> None:
+    with vsm_process("--vsm-id", "0x1B000077") as (url, _p):
+        wrong = UploadClient(demo_plan(), ClientConfig(rto=0.05, max_retries=2, link_timeout=3.0))
+        res = run_client(wrong, parse_udp_url(url), timeout=10.0)
+        assert not res.ok  # the VSM ignores messages for another ID
+        right = UploadClient(
+            demo_plan(), ClientConfig(vsm_id=0x1B000077, cucs_id=0x1B2000AA, rto=0.1)
+        )
+        res = run_client(right, parse_udp_url(url), timeout=20.0)
+        assert res.ok, res.message
+
+
+def test_multicast_socket_on_loopback() -> None:
+    group = UdpEndpoint("239.255.45.86", 0)
+    try:
+        s = open_socket(group=group)
+    except OSError as exc:  # pragma: no cover - host without multicast
+        pytest.skip(f"multicast unavailable: {exc}")
+    try:
+        assert s.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP) == 1
+    finally:
+        s.close()
