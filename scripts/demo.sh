@@ -29,5 +29,50 @@ for fmt in crd kml geojson png; do
   gateway plan export 1 --format "$fmt" -o "$OUT/plan_UA102.$fmt"
 done
 
+# ---- DLI upload stage (owner: dli-upload helper) -------------------------------------------
+step "3. DLI upload: approved plan 1 to a simulated VSM on loopback, recorded and verified"
+gateway vsm-sim --listen udp://127.0.0.1:0 --record "$OUT/vsm.mcap" > "$OUT/vsm-sim.log" 2>&1 &
+VSM_PID=$!
+trap 'kill "$VSM_PID" 2>/dev/null || true' EXIT
+for _ in $(seq 50); do grep -q '^listening ' "$OUT/vsm-sim.log" && break; sleep 0.1; done
+VSM_URL=$(sed -n 's/^listening //p' "$OUT/vsm-sim.log" | head -1)
+[ -n "$VSM_URL" ] || { echo "vsm-sim did not start"; cat "$OUT/vsm-sim.log"; exit 1; }
+gateway upload 1 --vsm "$VSM_URL" --record "$OUT/upload.mcap" --verify
+gateway record dump "$OUT/upload.mcap" | head || true
+kill "$VSM_PID" 2>/dev/null || true
+wait "$VSM_PID" 2>/dev/null || true
+trap - EXIT
+# ---- end of the DLI upload stage -------------------------------------------------------------
+
+# ---- KLV from DLI telemetry (gateway/klv, docs/klv_telemetry.md) -------------------------------
+step "KLV: fly plan 1 in the simulator, EG0601 KLV from its DLI telemetry, check, publish"
+# The simulated VSM flies the approved plan for ~20 s and records its DLI traffic (MCAP); a
+# synthetic H.264 video of the same length gets ST 0601 KLV built per Table B2-5.1 from that
+# telemetry, is checked (ST 1402 / ST 0902) and drawn, then published over UDP on loopback to a
+# consumer that decodes it.
+KLV_VSM_PORT=${DEMO_KLV_VSM_PORT:-47311}
+KLV_TS_PORT=${DEMO_KLV_TS_PORT:-47312}
+FLY_S=20
+gateway vsm-sim --listen "udp://127.0.0.1:$KLV_VSM_PORT" --fly --speed 150 --rate 10 \
+  --record "$OUT/flight.mcap" --duration $((FLY_S + 3)) > "$OUT/vsm_fly.log" 2>&1 &
+KLV_SIM_PID=$!
+sleep 1
+gateway upload 1 --vsm "udp://127.0.0.1:$KLV_VSM_PORT"
+wait "$KLV_SIM_PID"
+cat "$OUT/vsm_fly.log"
+gateway record dump "$OUT/flight.mcap" --summary
+gateway klv synth "$OUT/flight.ts" --frames $((FLY_S * 30)) --fps 30 --size 160x120
+gateway klv insert "$OUT/flight.ts" --telemetry "$OUT/flight.mcap" -o "$OUT/flight_klv.ts"
+gateway klv check "$OUT/flight_klv.ts"
+gateway klv dump "$OUT/flight_klv.ts" --limit 2
+gateway klv quicklook "$OUT/flight_klv.ts" -o "$OUT/flight_klv.png"
+gateway klv receive --from "udp://127.0.0.1:$KLV_TS_PORT" -o "$OUT/received_klv.ts" \
+  --timeout 60 --idle 3 &
+KLV_RX_PID=$!
+sleep 1
+gateway publish "$OUT/flight_klv.ts" --to "udp://127.0.0.1:$KLV_TS_PORT" --speed 4
+wait "$KLV_RX_PID"
+# ---- end of the KLV block ------------------------------------------------------------------------
+
 step "Done: outputs in $OUT/"
 ls -l "$OUT"

@@ -76,6 +76,21 @@ def open_socket(
     rcvbuf: int = 4 << 20,
 ) -> socket.socket:
     """A non-blocking UDP socket, bound (port 0 = any) and joined to ``group`` if multicast."""
+    try:
+        return _open_socket(bind, group, ttl, rcvbuf)
+    except OSError as exc:
+        where = group if group is not None else bind
+        raise ValidationError(
+            f"cannot open a UDP socket on {where}: {exc.strerror or exc}",
+            field="url",
+            rule="a free local UDP port",
+            got=str(where),
+        ) from None
+
+
+def _open_socket(
+    bind: UdpEndpoint | None, group: UdpEndpoint | None, ttl: int, rcvbuf: int
+) -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     try:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
