@@ -262,3 +262,50 @@ def export_product(
         content_type=CONTENT_TYPES[fmt],
         filename=f"plan_{plan_id}{'_v' + str(v) if v else ''}.{fmt}",
     )
+
+
+def from_mission_marked(
+    engine: Engine,
+    mission_number: str,
+    *,
+    user: str | None = None,
+    defaults: Any = None,
+    plan_id: int | None = None,
+) -> plans.VersionRef:
+    """As :func:`gateway.app.plans.from_mission`, with the draft marked (CRD ACTM metadata)
+    with the highest classification of its sources: the mission and the ATO message that
+    holds it, so that the approved CRD carries its marking in its own bytes."""
+    from datetime import UTC, datetime
+
+    from gateway.errors import StoreError
+    from gateway.planning.from_tasking import PlanningDefaults, draft_from_mission
+    from gateway.store import get_mission_record, list_airspaces
+
+    with Session(engine) as s:
+        rec = get_mission_record(s, mission_number)
+        if rec is None:
+            raise StoreError(
+                f"no mission {mission_number} in force in the database",
+                field="mission_number",
+                rule="mission exists (gateway ingest an ATO first)",
+                got=mission_number,
+            )
+        spaces = list_airspaces(s)
+    d = defaults or PlanningDefaults()
+    if d.created is None:
+        d.created = datetime.now(UTC).replace(microsecond=0)
+    draft = draft_from_mission(rec.mission, airspaces=spaces, defaults=d)
+    plan = draft.plan
+    if plan.tasking is not None:
+        plan.tasking.source_message_id = rec.message_id
+    c = highest(
+        plan.classification,
+        rec.mission.classification,
+        message_classification(engine, rec.message_id),
+    )
+    plan.classification = c
+    if plan.tasking is not None and plan.tasking.classification is None:
+        plan.tasking.classification = c
+    return plans.store_plan(
+        engine, plan, user=user, source_format="tasking", notes=draft.notes, plan_id=plan_id
+    )

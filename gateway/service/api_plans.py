@@ -118,7 +118,9 @@ def from_mission(request: Request, body: FromMission) -> dict[str, Any]:
         places = {k.upper(): GeoPoint(lat=v[0], lon=v[1]) for k, v in body.places.items()}
     except ValueError as exc:
         raise ValidationError(f"bad place: {exc}", field="places") from None
-    ref = plans.from_mission(
+    from gateway.app.dissemination import from_mission_marked
+
+    ref = from_mission_marked(
         engine(request),
         body.mission_number,
         user=principal(request).name,

@@ -116,13 +116,22 @@ def authorize(request: Request) -> Principal | None:
     return principal
 
 
+def app_operations(app) -> set[tuple[str, str]]:  # type: ignore[no-untyped-def]
+    """Every (METHOD, path) the application serves: the operations of its OpenAPI document
+    plus the plain routes outside it (the document itself)."""
+    ops = {
+        (m.upper(), path)
+        for path, item in app.openapi().get("paths", {}).items()
+        for m in item
+        if m.upper() in ("GET", "POST", "PUT", "PATCH", "DELETE")
+    }
+    for r in app.routes:
+        for m in getattr(r, "methods", None) or ():
+            if m != "HEAD":
+                ops.add((m, r.path))
+    return ops
+
+
 def routes_without_rule(app) -> list[tuple[str, str]]:  # type: ignore[no-untyped-def]
     """Routes of ``app`` that have no entry in :data:`ROLE_RULES`."""
-    missing = []
-    for r in app.routes:
-        for m in sorted(getattr(r, "methods", None) or ()):
-            if m == "HEAD":
-                continue
-            if (m, r.path) not in ROLE_RULES:
-                missing.append((m, r.path))
-    return missing
+    return sorted(op for op in app_operations(app) if op not in ROLE_RULES)
