@@ -23,6 +23,8 @@ from collections.abc import Callable
 from operator import itemgetter
 from typing import Any
 
+import numpy as np
+
 _INT_FMT = {1: "B", 2: "H", 4: "I", 8: "Q"}
 _SINT_FMT = {1: "b", 2: "h", 4: "i", 8: "q"}
 
@@ -35,9 +37,15 @@ def _lit(x: float) -> str:
     return repr(float(x))
 
 
-def build_encoder(keys: tuple[Any, ...], env: dict[str, Any]) -> Callable[..., bytes] | None:
+def build_encoder(
+    keys: tuple[Any, ...], env: dict[str, Any], sample: Any = None
+) -> Callable[..., bytes] | None:
     """Generate ``f(d, ts, version) -> packet bytes`` for dicts whose keys are exactly ``keys``
-    (tags, in order, 1 and 2 excluded). ``env`` carries the codec's tables (from st0601)."""
+    (tags, in order, 1 and 2 excluded). ``env`` carries the codec's tables (from st0601).
+
+    With a ``sample`` dict, the string lengths it has are assumed to recur: when they do (and
+    no item needs the general encoder), the whole packet, key to checksum item, is one
+    ``struct.pack``; otherwise the pieces are joined."""
     tags = env["TAGS"]
     fam = env["Family"]
     ns: dict[str, Any] = {
@@ -56,27 +64,48 @@ def build_encoder(keys: tuple[Any, ...], env: dict[str, Any]) -> Callable[..., b
         return None
     checks: list[str] = []
     pre: list[str] = []
-    segs: list[str] = []  # expressions joined into the body
+    segs: list[str] = []  # expressions joined into the packet, after the key and BER length
+    sizes: list[str] = []  # their lengths: constants (struct sizes) and len() of the others
+    mapped: list[str] = []  # names of the values that go through float arithmetic
     fmt = [">"]
     args: list[str] = []
 
     def flush() -> None:
         if len(fmt) > 1:
             name = f"_S{len(ns)}"
-            ns[name] = struct.Struct("".join(fmt))
+            ns[name] = st = struct.Struct("".join(fmt))
             segs.append(f"{name}.pack({', '.join(args)})")
+            sizes.append(str(st.size))
             fmt[1:] = []
             args.clear()
 
     fmt.append("2sQ")
     args.extend(["b'\\x02\\x08'", "ts"])
     has65 = 65 in keys
+    # the single-struct variant: every piece but the header, strings at the sample's lengths
+    allfmt: list[str] = []
+    allargs: list[str] = []
+    allsize = 10  # the tag 2 item
+    guards: list[str] = []
+    single = True
+
+    def add(piece: str, *exprs: str) -> None:
+        nonlocal allsize
+        fmt.append(piece)
+        args.extend(exprs)
+        allfmt.append(piece)
+        allargs.extend(exprs)
+        allsize += struct.calcsize(">" + piece)
+
     for i, tag in enumerate(keys):
         v = f"v{i}"
         spec = tags.get(tag)
         if spec is None:
             flush()
-            segs.append(f"_item({tag}, {v})")
+            pre.append(f"x{i} = _item({tag}, {v})")
+            segs.append(f"x{i}")
+            sizes.append(f"len(x{i})")
+            single = False
             continue
         f = spec.family
         pname = f"_P{tag}"
@@ -90,49 +119,83 @@ def build_encoder(keys: tuple[Any, ...], env: dict[str, Any]) -> Callable[..., b
             expr = (
                 f"round({v} * {k!r})" if spec.lo == 0 else f"round(({v} - {_lit(spec.lo)}) * {k!r})"
             )
-            fmt.append(f"{len(ns[pname])}s{_INT_FMT[fl]}")
-            args.extend([pname, expr])
+            add(f"{len(ns[pname])}s{_INT_FMT[fl]}", pname, expr)
+            mapped.append(v)
         elif f is fam.SMAP:
             # above +hi the code word overflows (struct.error); below -hi it could land on the
             # error indicator, so the lower bound is checked
             checks.append(f"{v} >= {_lit(-spec.hi)}")
             k = ((1 << (8 * fl - 1)) - 1) / spec.hi
-            fmt.append(f"{len(ns[pname])}s{_SINT_FMT[fl]}")
-            args.extend([pname, f"round({v} * {k!r})"])
+            add(f"{len(ns[pname])}s{_SINT_FMT[fl]}", pname, f"round({v} * {k!r})")
+            mapped.append(v)
         elif fl in _INT_FMT and f in (fam.UINT, fam.ENUM, fam.FLAGS, fam.TIME):
             pre.append(f"if type({v}) is bool or {v}.__class__ is float: raise _Slow")
-            fmt.append(f"{len(ns[pname])}s{_INT_FMT[fl]}")
-            args.extend([pname, v])
+            add(f"{len(ns[pname])}s{_INT_FMT[fl]}", pname, v)
         elif fl in _SINT_FMT and f is fam.INT:
             pre.append(f"if type({v}) is bool or {v}.__class__ is float: raise _Slow")
-            fmt.append(f"{len(ns[pname])}s{_SINT_FMT[fl]}")
-            args.extend([pname, v])
+            add(f"{len(ns[pname])}s{_SINT_FMT[fl]}", pname, v)
         elif f is fam.UTF8 and tag < 128:
             flush()
             pre.append(f"s{i} = {v}.encode()")
             pre.append(f"if len(s{i}) > {spec.max_len}: raise _Slow")
-            segs.append(f"b'\\x{tag:02x}'")
+            segs.append(f"_T{tag}")
+            ns[f"_T{tag}"] = bytes((tag,))
             segs.append(f"_L[len(s{i})]")
             segs.append(f"s{i}")
+            sizes.append(f"2 + len(s{i})")
+            sv = sample.get(tag) if sample is not None else None
+            sl = len(sv.encode()) if isinstance(sv, str) else -1
+            if 0 <= sl <= spec.max_len:
+                ns[f"_Q{tag}"] = bytes((tag, sl))
+                allfmt.append(f"2s{sl}s")
+                allargs.extend([f"_Q{tag}", f"s{i}"])
+                allsize += 2 + sl
+                guards.append(f"len(s{i}) == {sl}")
+            else:
+                single = False
         else:
             flush()
-            segs.append(f"_item({tag}, {v})")
+            pre.append(f"x{i} = _item({tag}, {v})")
+            segs.append(f"x{i}")
+            sizes.append(f"len(x{i})")
+            single = False
     if not has65:
-        fmt.append("3s")
-        args.append("b'\\x41\\x01' + _V[version]")
-    fmt.append("2s")
-    args.append("b'\\x01\\x02'")
+        add("3s", "b'\\x41\\x01' + _V[version]")
+    add("2s", "b'\\x01\\x02'")
     flush()
+    if single:
+        total = allsize + 2  # + the checksum value
+        ns["_H"] = env["KEY"] + env["ber_length"](total) + bytes((2, 8))
+        ns["_SALL"] = struct.Struct(f">{len(ns['_H'])}sQ" + "".join(allfmt))
     ns["_get"] = itemgetter(*keys)
+    # Python floats and ints (and numpy float64, a float) map in double precision exactly like
+    # the general path; anything else (numpy float32/float16/ints, Decimal...) goes there
+    ns["_OKT"] = frozenset({float, int, np.float64})
     names = ", ".join(f"v{i}" for i in range(len(keys)))
+    const = sum(int(x) for x in sizes if x.isdigit()) + 2  # + the checksum value
+    var = [x for x in sizes if not x.isdigit()]
     lines = ["def _enc(d, ts, version):"]
     lines.append(f"    {names}{',' if len(keys) == 1 else ''} = _get(d)")
+    if mapped:
+        lines.append(f"    if not _OKT.issuperset(map(type, ({', '.join(mapped)},))): raise _Slow")
     if checks:
         lines.append(f"    if not ({' and '.join(checks)}): raise _Slow")
     lines.extend("    " + p for p in pre)
-    lines.append(f"    body = b''.join(({', '.join(segs)},))")
-    lines.append("    n = len(body) + 2")
-    lines.append("    head = _KEY + (_L[n] if n < 128 else _ber(n)) + body")
+    joined = [
+        f"n = {' + '.join([str(const), *var])}",
+        f"head = b''.join((_KEY, _L[n] if n < 128 else _ber(n), {', '.join(segs)}))",
+    ]
+    if single:
+        packed = f"head = _SALL.pack(_H, ts, {', '.join(allargs)})"
+        if guards:
+            lines.append(f"    if {' and '.join(guards)}:")
+            lines.append(f"        {packed}")
+            lines.append("    else:")
+            lines.extend("        " + j for j in joined)
+        else:
+            lines.append(f"    {packed}")
+    else:
+        lines.extend("    " + j for j in joined)
     lines.append("    if len(head) <= 512:")
     lines.append(
         "        ck = ((_ad(head[0::2]) & 0xFFFF) << 8) + (_ad(head[1::2]) & 0xFFFF) - 257"

@@ -34,8 +34,10 @@ input either decodes or raises :class:`gateway.errors.DecodeError`.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import math
+import operator
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -1609,20 +1611,29 @@ def encode_packet(
         ts = datetime_to_misp(ts)
     elif isinstance(ts, Raw):
         ts = int.from_bytes(ts.data, "big")
-    if not isinstance(ts, int) or not 0 <= ts < 1 << 64:
+    elif type(ts) is not int and not isinstance(ts, bool):
+        with contextlib.suppress(TypeError):
+            ts = operator.index(ts)  # numpy integers
+    if type(ts) is not int or not 0 <= ts < 1 << 64:
         raise EncodeError(
             "tag 2 must be microseconds 0..2**64-1", field=2, rule="ST 0601 tag 2", got=ts
         )
     if not 0 <= version <= 255:
         raise EncodeError("version must be 0..255", field=65, got=version)
+    global _LAST_PLAN
     ck = tuple(items)
-    fn = _ENC_PLANS.get(ck)
-    if fn is None and ck not in _ENC_PLANS:
-        if len(_ENC_PLANS) > 1024:
-            _ENC_PLANS.clear()
-        fn = _ENC_PLANS[ck] = _fast.build_encoder(
-            tuple(k for k in ck if k != 1 and k != 2), _FAST_ENV
-        )
+    last = _LAST_PLAN  # a stream repeats its tags: compare instead of hashing the tuple
+    if ck == last[0]:
+        fn = last[1]
+    else:
+        fn = _ENC_PLANS.get(ck)
+        if fn is None and ck not in _ENC_PLANS:
+            if len(_ENC_PLANS) > 1024:
+                _ENC_PLANS.clear()
+            fn = _ENC_PLANS[ck] = _fast.build_encoder(
+                tuple(k for k in ck if k != 1 and k != 2), _FAST_ENV, items
+            )
+        _LAST_PLAN = (ck, fn)
     if fn is not None:
         try:
             return fn(items, ts, version)
@@ -1664,6 +1675,7 @@ def encode_packet(
 
 
 _ENC_PLANS: dict[tuple[Any, ...], Callable[..., bytes] | None] = {}
+_LAST_PLAN: tuple[tuple[Any, ...] | None, Callable[..., bytes] | None] = (None, None)
 _FAST_ENV.update(
     TAGS=TAGS,
     Family=Family,

@@ -42,13 +42,15 @@ TAGS_26 = [
 
 def _general(items: dict[int, object], ts: int) -> bytes:
     st0601._ENC_PLANS.clear()
+    st0601._LAST_PLAN = (None, None)
     saved = st0601._fast.build_encoder
-    st0601._fast.build_encoder = lambda keys, env: None  # type: ignore[assignment]
+    st0601._fast.build_encoder = lambda keys, env, sample=None: None  # type: ignore[assignment]
     try:
         return encode_packet(items, timestamp=ts)
     finally:
         st0601._fast.build_encoder = saved  # type: ignore[assignment]
         st0601._ENC_PLANS.clear()
+        st0601._LAST_PLAN = (None, None)
 
 
 def _values(draw: st.DrawFn) -> dict[int, object]:
@@ -109,3 +111,32 @@ def test_layout_decode_equals_general() -> None:
     bad = bytearray(pkts[1])
     bad[-1] ^= 1
     assert not decode_packet(bytes(bad), strict=False).checksum_ok
+
+
+def test_numpy_scalars_map_in_double_precision() -> None:
+    np = pytest.importorskip("numpy")
+    items = {
+        5: np.float32(10.5),
+        6: np.float64(-3.0),
+        13: np.float16(45),
+        14: np.float32(128.4268),
+        65: np.uint8(19),
+        110: np.int64(5),
+        96: np.float32(100.0),
+        39: np.int8(-5),
+    }
+    ts = np.uint64(10**15)
+    first = encode_packet(items, timestamp=ts)
+    again = encode_packet(items, timestamp=ts)  # compiled plan
+    assert first == again == _general(items, int(ts))
+    p = decode_packet(first)
+    assert p[14] == pytest.approx(float(np.float32(128.4268)), abs=1e-7)
+
+
+def test_single_struct_plan_with_changing_string_lengths() -> None:
+    st0601._ENC_PLANS.clear()
+    st0601._LAST_PLAN = (None, None)
+    seq = ["M1", "MISSION01", "", "M1", "Ünïcødé", "x" * 127]
+    fast = [encode_packet({3: m, 5: 10.0, 13: 45.0, 10: "MQ1-B"}, timestamp=7) for m in seq]
+    assert fast == [_general({3: m, 5: 10.0, 13: 45.0, 10: "MQ1-B"}, 7) for m in seq]
+    assert [decode_packet(p)[3] for p in fast] == seq
