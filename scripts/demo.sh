@@ -44,23 +44,26 @@ wait "$VSM_PID" 2>/dev/null || true
 trap - EXIT
 # ---- end of the DLI upload stage -------------------------------------------------------------
 
-# ---- KLV from DLI telemetry (gateway/klv, docs/klv_telemetry.md) -------------------------------
-step "KLV: fly plan 1 in the simulator, EG0601 KLV from its DLI telemetry, check, publish"
+# ---- KLV from DLI telemetry (owner: klv-telemetry helper; docs/klv_telemetry.md) ------------
+step "4. KLV: fly plan 1 in the simulator, EG0601 KLV from its DLI telemetry, check, publish"
 # The simulated VSM flies the approved plan for ~20 s and records its DLI traffic (MCAP); a
 # synthetic H.264 video of the same length gets ST 0601 KLV built per Table B2-5.1 from that
 # telemetry, is checked (ST 1402 / ST 0902) and drawn, then published over UDP on loopback to a
 # consumer that decodes it.
-KLV_VSM_PORT=${DEMO_KLV_VSM_PORT:-47311}
-KLV_TS_PORT=${DEMO_KLV_TS_PORT:-47312}
 FLY_S=20
-gateway vsm-sim --listen "udp://127.0.0.1:$KLV_VSM_PORT" --fly --speed 150 --rate 10 \
-  --record "$OUT/flight.mcap" --duration $((FLY_S + 3)) > "$OUT/vsm_fly.log" 2>&1 &
-KLV_SIM_PID=$!
-sleep 1
-gateway upload 1 --vsm "udp://127.0.0.1:$KLV_VSM_PORT"
-wait "$KLV_SIM_PID"
-cat "$OUT/vsm_fly.log"
-gateway record dump "$OUT/flight.mcap" --summary
+KLV_TS_PORT=${DEMO_KLV_TS_PORT:-47312}
+gateway vsm-sim --listen udp://127.0.0.1:0 --fly --speed 150 --rate 10 \
+  --record "$OUT/flight.mcap" --duration $((FLY_S + 3)) > "$OUT/vsm-fly.log" 2>&1 &
+FLY_PID=$!
+trap 'kill "$FLY_PID" 2>/dev/null || true' EXIT
+for _ in $(seq 50); do grep -q '^listening ' "$OUT/vsm-fly.log" && break; sleep 0.1; done
+FLY_URL=$(sed -n 's/^listening //p' "$OUT/vsm-fly.log" | head -1)
+[ -n "$FLY_URL" ] || { echo "vsm-sim did not start"; cat "$OUT/vsm-fly.log"; exit 1; }
+gateway upload 1 --vsm "$FLY_URL"
+wait "$FLY_PID"   # the simulator flies until --duration, recording its telemetry
+trap - EXIT
+cat "$OUT/vsm-fly.log"
+gateway record dump "$OUT/flight.mcap" --summary | grep -E 'dli/(rx|tx)|decoded/(4000|3009|3002|21101|3) '
 gateway klv synth "$OUT/flight.ts" --frames $((FLY_S * 30)) --fps 30 --size 160x120
 gateway klv insert "$OUT/flight.ts" --telemetry "$OUT/flight.mcap" -o "$OUT/flight_klv.ts"
 gateway klv check "$OUT/flight_klv.ts"
@@ -68,11 +71,11 @@ gateway klv dump "$OUT/flight_klv.ts" --limit 2
 gateway klv quicklook "$OUT/flight_klv.ts" -o "$OUT/flight_klv.png"
 gateway klv receive --from "udp://127.0.0.1:$KLV_TS_PORT" -o "$OUT/received_klv.ts" \
   --timeout 60 --idle 3 &
-KLV_RX_PID=$!
+RX_PID=$!
 sleep 1
 gateway publish "$OUT/flight_klv.ts" --to "udp://127.0.0.1:$KLV_TS_PORT" --speed 4
-wait "$KLV_RX_PID"
-# ---- end of the KLV block ------------------------------------------------------------------------
+wait "$RX_PID"    # prints the datagrams, frames and KLV packets it decoded
+# ---- end of the KLV stage ----------------------------------------------------------------------
 
 step "Done: outputs in $OUT/"
 ls -l "$OUT"

@@ -16,7 +16,8 @@ docs/decisions.md; :data:`ERRATA`):
   (seed L5984): the call sign is 0020.11 ATC Call Sign (seed L5998);
 * tag 34 Icing Detected is "D&C" with an empty DLI cell (seed L21714): no DLI field; omitted;
 * tag 11 Image Source Sensor is "D&C" with "-" (seed L21691): taken from 0302.09 Image
-  Output State (seed L11182), the only DLI field saying which sensor makes the image;
+  Output State (seed L11182), the DLI field saying which sensor makes the image, else from
+  0302.05 Addressed Sensor (seed L11167);
 * tag 21 Slant Range prints "-" (seed L21701) although 0302.21 Reported Range (seed L11230)
   is a measured range to the reported image location: used when valid (> 0), else computed;
 * tag 58 Platform Fuel Remaining <- 0104.16 (seed L21738) is a percentage of usable energy
@@ -111,7 +112,7 @@ ROWS: tuple[MappingRow, ...] = (
     _r(8, "Platform True Airspeed", False, "Co", "0102.06", ((A, "true_airspeed"),), "dli", "m/s -> m/s (KLV 0..255 m/s)", 21688),
     _r(9, "Platform Indicated Airspeed", False, "Co", "0102.07", ((A, "indicated_airspeed"),), "dli", "m/s -> m/s (KLV 0..255 m/s)", 21689),
     _r(10, "Platform Designation", False, "Co", "0020.06 & 0020.07", ((V, "vehicle_type"), (V, "vehicle_subtype")), "dli", "'VT<type>-<subtype>' (Table B1-37 number; its names are not reliable in the OCR) unless configured", 21690),
-    _r(11, "Image Source Sensor", True, "D&C", "", ((E, "image_output_state"),), "dli", "0302.09 Image Output State: 1 EO, 2 IR, 3 EO/IR, 4 Payload-Specific (0: omitted)", 21691, "D&C but no DLI field printed; 0302.09 is the only field naming the imaging sensor"),
+    _r(11, "Image Source Sensor", True, "D&C", "", ((E, "image_output_state"), (E, "addressed_sensor")), "dli", "0302.09 Image Output State: 1 EO, 2 IR, 3 EO/IR, 4 Payload-Specific (0: none); without it 0302.05 Addressed Sensor (0x01 EO, 0x02 IR)", 21691, "D&C but no DLI field printed; 0302.09 (else 0302.05) names the imaging sensor"),
     _r(12, "Image Coordinate System", True, "Co", "", (), "encoder", "'Geodetic WGS84'", 21692),
     _r(13, "Sensor Latitude", True, "D&C", "0101.04", ((I, "latitude"),), "dli", "rad -> deg (the AV position is the sensor position)", 21693),
     _r(14, "Sensor Longitude", True, "D&C", "0101.05", ((I, "longitude"),), "dli", "rad -> deg", 21694),
@@ -196,6 +197,16 @@ ERRATA: dict[int, tuple[str, str, str]] = {
 }
 
 IMAGE_SOURCE = {1: "EO", 2: "IR", 3: "EO/IR", 4: "Payload-Specific"}
+#: 0302.05 Addressed Sensor bits (seed L11167): the fallback for tag 11 without 0302.09
+ADDRESSED_SOURCE = {
+    1: "EO",
+    2: "IR",
+    3: "EO/IR",
+    4: "Payload-Specific",
+    5: "EO",
+    6: "IR",
+    7: "EO/IR",
+}
 
 
 # ----------------------------------------------------------------------------- ISA helpers
@@ -372,6 +383,8 @@ def items_from_state(
 
     # #21101 EO/IR/Laser Operating State (0302.xx)
     src = opt.image_source_sensor or IMAGE_SOURCE.get(eo.get("image_output_state", 0))
+    if not src and eo.get("addressed_sensor"):  # 0302.05 bitmap: 0x01 EO, 0x02 IR, 0x04 other
+        src = ADDRESSED_SOURCE.get(eo["addressed_sensor"] & 0x07)
     if src:
         out[11] = src
     for tag, key, conv in (
@@ -619,6 +632,7 @@ def parse_classification(marking: str | None) -> Any:
 
 
 __all__ = [
+    "ADDRESSED_SOURCE",
     "ERRATA",
     "IMAGE_SOURCE",
     "PREFIX_TO_MESSAGE",

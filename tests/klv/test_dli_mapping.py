@@ -417,3 +417,18 @@ def test_any_dli_state_encodes_to_a_strictly_valid_packet(
     p = decode_packet(encode_state(s), strict=True)
     assert p.checksum_ok
     assert p.values[2] == round(T * 1e6)
+
+
+@pytest.mark.parametrize(
+    ("eo", "expected"),
+    [
+        ({"image_output_state": 3, "addressed_sensor": 2}, "EO/IR"),
+        ({"addressed_sensor": 2}, "IR"),
+        ({"addressed_sensor": 1}, "EO"),
+        ({"image_output_state": 0}, None),
+        ({}, None),
+    ],
+)
+def test_image_source_sensor(eo, expected):
+    assert items_from_state(state(eo=eo)).get(11) == expected
+    assert items_from_state(state(eo=eo), MappingOptions(image_source_sensor="SAR"))[11] == "SAR"
