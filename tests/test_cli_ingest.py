@@ -193,6 +193,7 @@ def test_missions_list_json_has_the_issue_keys(
     assert isinstance(data, list) and [m["mission_number"] for m in data] == ["UAV101", "UAV102"]
     m = data[0]
     assert set(m) >= MISSION_KEYS
+    assert "raw_sets" not in m  # listings leave the verbatim sets out; `missions show` has them
     assert (m["country"], m["service"], m["unit"]) == ("DE", "F", "ISR SQN 51")
     assert m["primary_mission_type"] == "ISR" and m["secondary_mission_type"] == "RECCE"
     assert m["departure"] == m["departure"] | {"location": "ETNS", "time": "2026-08-02T07:00:00Z"}
@@ -230,6 +231,7 @@ def test_missions_show_current_version(
     run(capsys, "--db", db_url, "ingest", str(files["ato"]), str(files["chg"]))
     m = run_json(capsys, "--db", db_url, "missions", "show", "UAV101")
     assert isinstance(m, dict) and m["status"] == "amended"
+    assert [r["set_id"] for r in m["raw_sets"]][:2] == ["AMSNDAT", "MSNACFT"]
     assert m["targets"][0]["tot"] == "2026-08-02T10:30:00Z"
     every = run_json(capsys, "--db", db_url, "missions", "list", "--all", "--mission", "UAV101")
     assert [x["status"] for x in every] == ["superseded", "amended"]  # type: ignore[index]

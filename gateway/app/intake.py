@@ -460,11 +460,11 @@ def ingest_message(
             dup = repo.find_by_sha256(s, sha)
             if dup is not None:  # another process stored the same text first
                 return _duplicate(dup.id, header, source=source, line=start_line, sha256=sha)
-        err = StoreError(f"the database refused the message: {exc.orig}", rule="integrity")
+        refused = StoreError(f"the database refused the message: {exc.orig}", rule="integrity")
         return _reject(
             engine,
             text,
-            _error_dicts(err, source, start_line),
+            _error_dicts(refused, source, start_line),
             source=source,
             start_line=start_line,
             sha=sha,

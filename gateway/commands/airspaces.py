@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from datetime import datetime
 
-from gateway.commands._util import add_json_flag, db_url, print_json
+from gateway.commands._util import add_json_flag, db_url
 from gateway.errors import ValidationError
 
 
@@ -67,7 +68,7 @@ def run_list(args: argparse.Namespace) -> int:
 
     from gateway.commands._table import print_table
     from gateway.store import list_airspace_records, open_database
-    from gateway.store.views import airspace_json
+    from gateway.store.views import airspace_json, dump_json_array
 
     active = parse_instant(args.active_at) if args.active_at else None
     engine = open_database(db_url(args))
@@ -82,7 +83,7 @@ def run_list(args: argparse.Namespace) -> int:
     engine.dispose()
     items = [airspace_json(r) for r in recs]
     if args.json:
-        print_json(items)
+        dump_json_array(items, sys.stdout)
         return 0
     rows = []
     for a in items:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from gateway.commands._util import add_json_flag, db_url, print_json
 from gateway.errors import StoreError
@@ -34,7 +35,7 @@ def run_list(args: argparse.Namespace) -> int:
 
     from gateway.commands._table import print_table
     from gateway.store import list_mission_records, open_database
-    from gateway.store.views import mission_json
+    from gateway.store.views import dump_json_array, mission_json
 
     engine = open_database(db_url(args))
     with Session(engine) as s:
@@ -43,11 +44,12 @@ def run_list(args: argparse.Namespace) -> int:
             message_id=args.message,
             mission_number=args.mission,
             include_superseded=args.all,
+            raw_sets=False,
         )
     engine.dispose()
-    items = [mission_json(r) for r in recs]
+    items = [mission_json(r, raw_sets=False) for r in recs]
     if args.json:
-        print_json(items)
+        dump_json_array(items, sys.stdout)
         return 0
     rows = []
     for m in items:

@@ -354,7 +354,9 @@ def route_rows(mission_id: int, items: list[RoutePointRef]) -> list[dict[str, An
     ]
 
 
-def mission_from_row(row: MissionRow) -> Mission:
+def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
+    """The model of a stored mission; ``raw_sets=False`` leaves the verbatim sets out (and
+    does not load them)."""
     u = row.unit_row
     tg: tuple[str, str] | None = None
     if u is not None and (u.task_grouping_category or u.task_grouping_value):
@@ -450,7 +452,7 @@ def mission_from_row(row: MissionRow) -> Mission:
             for p in row.route
         ],
         remarks=list(row.remarks or []),
-        raw_sets=[raw_set_from_row(r) for r in row.raw_sets],
+        raw_sets=[raw_set_from_row(r) for r in row.raw_sets] if raw_sets else [],
         classification=classification_from_json(row.classification),
     )
 

@@ -593,8 +593,13 @@ _MISSION_LOAD = (
     selectinload(MissionRow.locations),
     selectinload(MissionRow.targets),
     selectinload(MissionRow.route),
-    selectinload(MissionRow.raw_sets),
 )
+
+
+def _mission_load(raw_sets: bool) -> tuple[Any, ...]:
+    if raw_sets:
+        return (*_MISSION_LOAD, selectinload(MissionRow.raw_sets))
+    return _MISSION_LOAD  # and the conversion does not touch MissionRow.raw_sets
 
 
 def list_mission_records(
@@ -604,13 +609,15 @@ def list_mission_records(
     message_id: int | None = None,
     include_superseded: bool = False,
     limit: int | None = None,
+    raw_sets: bool = True,
 ) -> list[MissionRecord]:
     """Missions with their message id and status; by default only those of messages in force,
-    in order of message then mission."""
+    in order of message then mission. ``raw_sets=False`` leaves the verbatim sets out (the
+    missions then have empty ``raw_sets``), which makes long listings much cheaper."""
     stmt = (
         select(MissionRow, MessageRow.status)
         .join(MessageRow, MessageRow.id == MissionRow.message_id)
-        .options(*_MISSION_LOAD)
+        .options(*_mission_load(raw_sets))
     )
     if not include_superseded:
         stmt = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
@@ -626,7 +633,7 @@ def list_mission_records(
             message_id=m.message_id,
             mission_id=m.id,
             status=status,
-            mission=convert.mission_from_row(m),
+            mission=convert.mission_from_row(m, raw_sets=raw_sets),
         )
         for m, status in session.execute(stmt).all()
     ]
@@ -646,7 +653,7 @@ def get_mission_record(
         .join(MessageRow, MessageRow.id == MissionRow.message_id)
         .where(MissionRow.mission_number == mission_number)
         .where(MessageRow.status.in_(CURRENT_STATUSES))
-        .options(*_MISSION_LOAD)
+        .options(*_mission_load(True))
         .order_by(MessageRow.id.desc(), MissionRow.seq)
         .limit(1)
     )

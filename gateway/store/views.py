@@ -7,6 +7,7 @@ geometry is GeoJSON (``[lon, lat]`` order), a circle also as ``centre`` plus ``r
 
 from __future__ import annotations
 
+import json
 from datetime import datetime
 from typing import Any
 
@@ -26,9 +27,10 @@ def latlon(p: GeoPoint | None) -> dict[str, float] | None:
     return {"lat": p.lat, "lon": p.lon} if p is not None else None
 
 
-def mission_json(rec: MissionRecord) -> dict[str, Any]:
+def mission_json(rec: MissionRecord, *, raw_sets: bool = True) -> dict[str, Any]:
+    """A mission as JSON; ``raw_sets=False`` leaves the verbatim sets out (listings)."""
     m = rec.mission
-    return {
+    out = {
         "message_id": rec.message_id,
         "mission_id": rec.mission_id,
         "status": rec.status,
@@ -118,8 +120,25 @@ def mission_json(rec: MissionRecord) -> dict[str, Any]:
             for p in m.route
         ],
         "remarks": list(m.remarks),
-        "raw_sets": [{"set_id": r.set_id, "line": r.line, "text": r.text} for r in m.raw_sets],
     }
+    if raw_sets:
+        out["raw_sets"] = [{"set_id": r.set_id, "line": r.line, "text": r.text} for r in m.raw_sets]
+    return out
+
+
+def dump_json_array(items: list[dict[str, Any]], out: Any) -> None:
+    """A JSON array with one compact object per line: valid JSON, fast for long listings
+    (the C encoder does each object), still readable line by line."""
+    enc = json.JSONEncoder(ensure_ascii=False).encode
+    if not items:
+        out.write("[]\n")
+        return
+    out.write("[\n")
+    last = len(items) - 1
+    for i, item in enumerate(items):
+        out.write(enc(item))
+        out.write(",\n" if i < last else "\n")
+    out.write("]\n")
 
 
 def limit_json(v: VerticalLimit | None) -> dict[str, Any] | None:

@@ -448,3 +448,16 @@ def test_mission_rows_are_bulk_written(engine) -> None:  # type: ignore[no-untyp
         assert s.execute(select(func.count()).select_from(MissionRow)).scalar_one() == 300
         got = list_missions(s)
         assert got == ms
+
+
+def test_listing_without_raw_sets(engine) -> None:  # type: ignore[no-untyped-def]
+    import dataclasses
+
+    m = mission("L1")
+    with Session(engine) as s, s.begin():
+        save_message(s, ato(m), raw_text="lean")
+    with Session(engine) as s:
+        [lean] = list_mission_records(s, raw_sets=False)
+        [full] = list_mission_records(s)
+    assert lean.mission.raw_sets == [] and full.mission.raw_sets == m.raw_sets
+    assert lean.mission == dataclasses.replace(m, raw_sets=[])
