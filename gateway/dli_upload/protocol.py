@@ -152,7 +152,8 @@ class ClientConfig:
     cucs_id: int = DEFAULT_CUCS_ID
     vsm_id: int = DEFAULT_VSM_ID
     checksum: int = 2  # optional checksum length on everything we send (0, 2, 4)
-    window: int = 256  # unacknowledged messages in flight
+    window: int = 256  # unacknowledged messages in flight (at most)
+    initial_window: int = 32  # slow start: the window grows by one per acknowledgement
     rto: float = 0.25  # first retransmission timeout, s (then adapted to the measured RTT)
     min_rto: float = 0.01
     max_rto: float = 2.0
@@ -275,6 +276,7 @@ class UploadClient:
         self._load_sent = False
         self._now = 0.0
         self._rto = self.cfg.rto
+        self._cwnd = max(1, min(self.cfg.window, self.cfg.initial_window))
         self._srtt: float | None = None
         self._rttvar = 0.0
         self._best_diffs: int | None = None
@@ -527,7 +529,8 @@ class UploadClient:
 
     def _pump(self, now: float) -> None:
         q = self._queue
-        while self._qpos < len(q) and len(self._inflight) < self.cfg.window:
+        limit = min(self.cfg.window, self._cwnd)
+        while self._qpos < len(q) and len(self._inflight) < limit:
             m = q[self._qpos]
             self._qpos += 1
             self._send_reliable(m, now, self._count_ack)
@@ -870,6 +873,8 @@ class UploadClient:
                 self.stats.acks_received += 1
                 if p.tries == 1:  # Karn: only unambiguous samples
                     self._rtt_sample(now - p.sent)
+                if self._cwnd < self.cfg.window:
+                    self._cwnd += 1
                 cb = self._on_acked.pop(key, None)
                 if cb is not None:
                     cb()
