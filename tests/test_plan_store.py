@@ -10,7 +10,7 @@ from sqlalchemy.orm import Session
 
 from gateway.errors import StoreError
 from gateway.store import open_database
-from gateway.store.database import current_revision
+from gateway.store.database import current_revision, head_revision
 from gateway.store.plans import (
     PlanVersionRow,
     add_version,
@@ -40,7 +40,18 @@ def _new(session: Session, content: str = "<CRD/>", author: str = "alice") -> Pl
 
 
 def test_migration_reaches_plans_revision(engine) -> None:  # type: ignore[no-untyped-def]
-    assert current_revision(engine) == "0002_plans"
+    """The database is at the head revision, and the plan tables are part of that history."""
+    assert current_revision(engine) == head_revision()
+    with engine.connect() as conn:
+        names = {r[0] for r in conn.execute(text("SELECT version_num FROM alembic_version"))}
+        assert names == {head_revision()}
+    from alembic.script import ScriptDirectory
+
+    from gateway.store.database import alembic_config
+
+    script = ScriptDirectory.from_config(alembic_config(str(engine.url)))
+    history = {rev.revision for rev in script.walk_revisions()}
+    assert "0002_plans" in history
 
 
 def test_versions_number_up_and_keep_hash(engine) -> None:  # type: ignore[no-untyped-def]
