@@ -41,20 +41,27 @@ from ._util import add_json_flag, db_url, print_json
 
 
 def mission_from_store(url: str, mission_number: str, message_id: int | None = None) -> Mission:
-    """The mission ``mission_number`` from the mission database at ``url``.
+    """The current version of mission ``mission_number`` from the mission database at ``url``
+    (or the version held by message ``message_id``)."""
+    from sqlalchemy.orm import Session
 
-    TODO(store): wire to the store's lookup once it exists; this is the one place to change.
-    It must return a :class:`gateway.model.Mission` (the ATO header it came from is optional,
-    see :func:`ato_header_from_store`)."""
+    from gateway.store import open_database
+    from gateway.store.repository import get_mission_record
+
+    engine = open_database(url)
     try:
-        from gateway.store import lookup_mission  # type: ignore[attr-defined]
-    except ImportError:
+        with Session(engine) as session:
+            rec = get_mission_record(session, mission_number, message_id=message_id)
+    finally:
+        engine.dispose()
+    if rec is None:
         raise GatewayError(
-            "reading missions from the database is not available yet; "
-            "use --mission-file (JSON) or --message (ATO text)",
+            f"no mission {mission_number!r} in the database",
+            source=url,
+            field="mission_number",
             rule="ADATP3-CLI-STORE",
-        ) from None
-    return lookup_mission(url, mission_number, message_id=message_id)  # type: ignore[no-any-return]
+        )
+    return rec.mission
 
 
 def _dt(v: Any) -> datetime | None:

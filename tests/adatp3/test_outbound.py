@@ -166,9 +166,26 @@ def test_cli_misrep_from_message_and_json(
         run(
             ["generate", "misrep", "--message", ato, "--originator", "U", "--serial", "1"]
         )  # 4 missions
+
+
+def test_cli_misrep_from_database(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--from-db reads the current mission from the mission database; a missing one is refused."""
+    from gateway.app.intake import ingest_text
+    from gateway.store import open_database
+
+    url = f"sqlite:///{tmp_path / 'g.db'}"
+    engine = open_database(url)
+    results = ingest_text(engine, (EXAMPLES / "demo_ato.txt").read_text(), source="demo_ato.txt")
+    assert [r.status for r in results] == ["stored"]
+    engine.dispose()
+    argv = ["--db", url, "generate", "misrep", "--from-db", "UA101", "--originator", "U"]
+    assert run([*argv, "--serial", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "MSGID/MISREP/U/1/" in out and "MISNINFO/UA101/" in out
     with pytest.raises(GatewayError) as ei:
-        run(["generate", "misrep", "--from-db", "UA101", "--originator", "U", "--serial", "1"])
-    assert ei.value.rule == "ADATP3-CLI-STORE"  # until gateway.store provides lookup_mission
+        run(["--db", url, "generate", "misrep", "--from-db", "NOPE", "--originator", "U",
+             "--serial", "1"])  # fmt: skip
+    assert ei.value.rule == "ADATP3-CLI-STORE"
 
 
 def test_cli_acmreq_and_reply(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
