@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 from datetime import UTC, datetime
+from typing import Any
 
 from ._util import add_json_flag, print_json
 
@@ -48,7 +49,7 @@ def run_dump(args: argparse.Namespace) -> int:
                 print(f"attachment {a['name']} ({a['media_type']}, {a['bytes']} bytes)")
         return 0
     db = load_database()
-    rows = []
+    rows: list[dict[str, Any]] = []
     for t_ns, direction, data in read_recording(args.file):
         try:
             msgs = decode_datagram(data, strict=False)

@@ -917,6 +917,8 @@ class UploadClient:
         if self.state is State.DOWNLOADING and t in mis.MISSION_TYPES:
             key = (t, round(float(f.get("time_stamp", 0.0)) * 1000))
             self._held[key] = m
+            if self.on_progress is not None:
+                self.on_progress(min(len(self._held), self._total), self._total, "verify")
             if t != mis.MSG_ROUTE:
                 n = int(f.get("waypoint_number", 0))
                 self._held_wp.setdefault(n, {})[key] = m

@@ -20,6 +20,7 @@ Layout (stable: the KLV path reads simulator telemetry recordings through
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -131,7 +132,7 @@ class Recorder:
                 "source_id": m.source_id,
                 "dest_id": m.dest_id,
                 "ack_requested": m.ack_requested,
-                "fields": m.fields,
+                "fields": _finite(m.fields),
             }
             self._w.add_message(
                 self._channel(m.type),
@@ -162,6 +163,17 @@ class Recorder:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+def _finite(fields: dict[str, Any]) -> dict[str, Any]:
+    """JSON has no NaN/Infinity: such float values (IEEE fields) are written as null."""
+    for v in fields.values():
+        if isinstance(v, float) and not math.isfinite(v):
+            return {
+                k: (None if isinstance(x, float) and not math.isfinite(x) else x)
+                for k, x in fields.items()
+            }
+    return fields
 
 
 def read_recording(path: str | Path) -> Iterator[tuple[int, str, bytes]]:

@@ -212,9 +212,9 @@ def run_vsm(
         if should_stop is not None and should_stop():
             break
         waits = [0.05]
-        for d in (sim.next_deadline(), link_in.next_deadline(), link_out.next_deadline()):
-            if d is not None:
-                waits.append(max(0.0, d - now))
+        for t in (sim.next_deadline(), link_in.next_deadline(), link_out.next_deadline()):
+            if t is not None:
+                waits.append(max(0.0, t - now))
         r, _, _ = select.select([sock], [], [], min(waits))
         now = clock()
         if r:

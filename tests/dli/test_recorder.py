@@ -78,3 +78,18 @@ def test_not_an_mcap_file(tmp_path: Path) -> None:
 def test_bad_direction(tmp_path: Path) -> None:
     with Recorder(tmp_path / "y.mcap") as rec, pytest.raises(ValueError):
         rec.record("up", b"")
+
+
+def test_non_finite_floats_written_as_null(tmp_path: Path) -> None:
+    p = tmp_path / "n.mcap"
+    d = encode_datagram(
+        DliMessage(41001, {"time_stamp": 1.0, "default_value": float("nan"), "max_value": 2.5})
+    )
+    with Recorder(p) as rec:
+        rec.record("rx", d, 5)
+    with open(p, "rb") as fh:
+        msgs = [
+            json.loads(m.data)
+            for _s, _c, m in make_reader(fh).iter_messages(topics=["/dli/decoded/41001"])
+        ]
+    assert msgs[0]["fields"]["default_value"] is None and msgs[0]["fields"]["max_value"] == 2.5
