@@ -82,9 +82,11 @@ def test_bad_direction(tmp_path: Path) -> None:
 
 def test_non_finite_floats_written_as_null(tmp_path: Path) -> None:
     p = tmp_path / "n.mcap"
-    d = encode_datagram(
-        DliMessage(41001, {"time_stamp": 1.0, "default_value": float("nan"), "max_value": 2.5})
+    good = encode_datagram(
+        DliMessage(41001, {"time_stamp": 1.0, "default_value": 1.0, "max_value": 2.5})
     )
+    d = good.replace(bytes.fromhex("3f800000"), bytes.fromhex("7fc00000"))  # encoder refuses NaN
+    assert d != good
     with Recorder(p) as rec:
         rec.record("rx", d, 5)
     with open(p, "rb") as fh:
