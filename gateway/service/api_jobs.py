@@ -97,9 +97,11 @@ def start_upload(request: Request, body: UploadBody) -> dict[str, Any]:
     from sqlalchemy.orm import Session
 
     from gateway.app.plans import get_approved_version
+    from gateway.store.plans import require_plan
 
     with Session(engine(request)) as s:
-        get_approved_version(s, body.plan_id)
+        require_plan(s, body.plan_id)  # 404 when there is no such plan
+        get_approved_version(s, body.plan_id)  # 409 when it has no approved version
     job_id = request.app.state.runner.submit(
         "upload",
         body.model_dump(),

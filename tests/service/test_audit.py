@@ -1,0 +1,112 @@
+"""The audit hash chain: every edit, deletion, insertion or cut tail is found."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import pytest
+from sqlalchemy import delete, select, update
+from sqlalchemy.orm import Session
+
+from gateway.app import audit
+from gateway.store import open_database
+from gateway.store.service import AuditHeadRow, AuditRow
+
+
+@pytest.fixture
+def eng(db_url):  # type: ignore[no-untyped-def]
+    e = open_database(db_url)
+    for i in range(6):
+        audit.append(e, f"u{i % 2}", "plan.created", target=f"plan:{i}", details={"i": i})
+    yield e
+    e.dispose()
+
+
+def test_intact_chain_verifies(eng) -> None:
+    rep = audit.verify(eng)
+    assert rep.ok and rep.records == 6 and rep.head_seq == 6
+
+
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("actor", "mallory"),
+        ("action", "plan.deleted"),
+        ("details", {"i": 99}),
+        ("outcome", "failed"),
+    ],
+)
+def test_edited_record_is_found(eng, field, value) -> None:
+    with Session(eng) as s, s.begin():
+        s.execute(update(AuditRow).where(AuditRow.seq == 3).values({field: value}))
+    rep = audit.verify(eng)
+    assert not rep.ok
+    assert [p["seq"] for p in rep.problems if p["problem"] == "edited"] == [3]
+
+
+def test_rehashed_edit_breaks_the_next_link(eng) -> None:
+    with Session(eng) as s, s.begin():
+        r = s.scalar(select(AuditRow).where(AuditRow.seq == 2))
+        r.actor = "mallory"
+        r.hash = audit._row_hash(r)
+    rep = audit.verify(eng)
+    assert any(p["seq"] == 3 and p["problem"] == "link" for p in rep.problems)
+
+
+def test_deleted_record_is_found(eng) -> None:
+    with Session(eng) as s, s.begin():
+        s.execute(delete(AuditRow).where(AuditRow.seq == 4))
+    rep = audit.verify(eng)
+    assert any(p["problem"] == "gap" and p["seq"] == 5 for p in rep.problems)
+
+
+def test_deleted_tail_is_found(eng) -> None:
+    with Session(eng) as s, s.begin():
+        s.execute(delete(AuditRow).where(AuditRow.seq == 6))
+    rep = audit.verify(eng)
+    assert any(p["problem"] == "tail" for p in rep.problems)
+    with Session(eng) as s, s.begin():  # and rewinding the head too is a changed hash
+        s.execute(delete(AuditHeadRow))
+    assert not audit.verify(eng).ok
+
+
+def test_concurrent_appends_stay_a_chain(eng) -> None:
+    errors: list[BaseException] = []
+
+    def work(k: int) -> None:
+        try:
+            for i in range(10):
+                audit.append(eng, f"t{k}", "message.stored", target=f"m:{k}:{i}")
+        except BaseException as exc:  # pragma: no cover - shown below
+            errors.append(exc)
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(60)
+    assert not errors
+    rep = audit.verify(eng)
+    assert rep.ok and rep.records == 46
+
+
+def test_cli_list_and_verify(eng, db_url, capsys) -> None:
+    from gateway.cli import main
+
+    def run(*args: str) -> tuple[int, str]:
+        code = main(["--db", db_url, "audit", *args])
+        return code, capsys.readouterr().out
+
+    code, out = run("list", "--json", "--actor", "u1")
+    assert code == 0
+    assert [r["target"] for r in json.loads(out)] == ["plan:1", "plan:3", "plan:5"]
+    code, out = run("list", "--json", "--action", "plan.*", "--limit", "2")
+    assert len(json.loads(out)) == 2
+    code, out = run("verify")
+    assert code == 0 and "OK" in out
+    with Session(eng) as s, s.begin():
+        s.execute(update(AuditRow).where(AuditRow.seq == 1).values(target="plan:666"))
+    code, out = run("verify", "--json")
+    assert code == 1
+    assert json.loads(out)["problems"][0]["seq"] == 1
