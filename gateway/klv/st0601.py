@@ -950,9 +950,21 @@ def _blob_enc(spec: TagSpec | None, tag: int) -> _Enc:
             return encode_security(value)
         if tag in (100, 101) and isinstance(value, Mapping):
             return NestedSet.from_items(value).raw
-        to_bytes = getattr(value, "to_bytes", None) or getattr(value, "encode", None)
+        if isinstance(value, (int, float, str)):  # int.to_bytes / str.encode are not meant
+            to_bytes = None
+        else:
+            to_bytes = getattr(value, "to_bytes", None) or getattr(value, "encode", None)
         if callable(to_bytes):
-            out = to_bytes()
+            try:
+                out = to_bytes()
+            except EncodeError:
+                raise
+            except Exception as exc:
+                raise EncodeError(
+                    f"tag {tag}: {type(value).__name__}.to_bytes() failed: {exc}",
+                    field=tag,
+                    rule="ST 0601 nested set / pack",
+                ) from exc
             if isinstance(out, (bytes, bytearray)):
                 return bytes(out)
         raise EncodeError(

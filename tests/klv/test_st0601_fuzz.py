@@ -117,3 +117,31 @@ def test_every_value_decoder(tag: int, value: bytes) -> None:
     from gateway.klv.st0601 import _jsonable
 
     json.dumps(_jsonable(v), allow_nan=False)
+
+
+_ANY_VALUE = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**70), 2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=140),
+    st.binary(max_size=20),
+    st.lists(st.integers(), max_size=2),
+    st.dictionaries(st.integers(1, 30), st.floats(-10, 10), max_size=2),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.dictionaries(st.integers(1, 160), _ANY_VALUE, min_size=1, max_size=6),
+    st.sampled_from(["error", "clamp", "indicator"]),
+)
+def test_encode_arbitrary_values(items: dict[int, Any], policy: str) -> None:
+    from gateway.errors import EncodeError
+
+    try:
+        pkt = encode_packet(items, timestamp=1, out_of_range=policy)
+    except EncodeError:
+        return
+    p = decode_packet(pkt, strict=False)
+    assert p.checksum_ok and p.tags()[0] == 2 and p.tags()[-1] == 1
