@@ -96,6 +96,15 @@ def _check_range(tag: int, v: npt.NDArray[np.float64], lo: float, hi: float) -> 
 
 def _map_column(tag: int, col: Any, policy: str) -> tuple[npt.NDArray[Any], int]:
     """Big-endian code words (an array of dtype ``>u{n}`` / ``>i{n}``) and their size."""
+    arr = np.asarray(col)
+    if arr.ndim != 1 or arr.dtype.kind not in "biuf":
+        raise EncodeError(
+            f"tag {tag} column must be a 1-D array of numbers",
+            field=tag,
+            rule="batch columns",
+            got=f"{arr.ndim}-D {arr.dtype}",
+        )
+    col = arr
     spec = TAGS[tag]
     f = spec.family
     n = spec.fixed_len or spec.default_len
@@ -176,18 +185,20 @@ def _map_column(tag: int, col: Any, policy: str) -> tuple[npt.NDArray[Any], int]
     signed = f is Family.INT
     lo, hi = (-(1 << (8 * n - 1)), (1 << (8 * n - 1)) - 1) if signed else (0, (1 << (8 * n)) - 1)
     if a.size and (int(a.min()) < lo or int(a.max()) > hi):
-        _range_error(tag, a, (a < lo) | (a > hi))
+        _range_error(tag, a, (a < lo) | (a > hi), f"[{lo}, {hi}] (integer)")
     return a.astype(f">i{n}" if signed else f">u{n}"), n
 
 
-def _range_error(tag: int, v: npt.NDArray[Any], bad: npt.NDArray[np.bool_]) -> None:
+def _range_error(
+    tag: int, v: npt.NDArray[Any], bad: npt.NDArray[np.bool_], expected: str | None = None
+) -> None:
     i = int(np.argmax(bad))
     spec = TAGS[tag]
     raise EncodeError(
         f"{spec.name} out of range in row {i}",
         field=tag,
         rule="ST 0601 mapped range",
-        expected=f"[{spec.lo:g}, {spec.hi:g}]",
+        expected=expected or f"[{spec.lo:g}, {spec.hi:g}]",
         got=v[i].item(),
     )
 

@@ -215,3 +215,23 @@ def test_lenient_decode_columns_skips_undecodable_rows() -> None:
     assert np.isnan(dec.values[5][0]) and dec.values[5][1:].tolist() == [
         decode_packet(r)[5] for r in rows[1:]
     ]
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {5: np.array(["a", "b", "c"])},
+        {5: np.array([1, None, 2], dtype=object)},
+        {5: np.zeros((3, 2))},
+        {5: np.zeros(3) + 1j},
+        {3: np.array(["a", "b", "c"])},
+        {999: np.zeros(3)},
+        {"nope": 1},
+        {2: np.array([-1, 2, 3])},
+    ],
+)
+def test_bad_columns_raise_encode_error(bad: dict[object, object]) -> None:
+    cols: dict[object, object] = {2: np.arange(3)}
+    cols.update(bad)
+    with pytest.raises(EncodeError):
+        encode_columns(cols)  # type: ignore[arg-type]
