@@ -47,9 +47,13 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from gateway.errors import ValidationError
+from gateway.model import UNCLASSIFIED
 
 from .frame_geometry import frame_geometry
+from .st0102 import encode_security
+from .st0601 import ERROR, Raw, encode_packet
 from .telemetry import TelemetrySeries, TelemetryState
+from .ts import PTS_CLOCK, pts_diff
 
 # DLI message numbers (Ed 3)
 INERTIAL = 4000  # 0101
@@ -283,8 +287,6 @@ def _deg360(v: float) -> float:
 def _range_pair(items: dict[int, Any], tag: int, full_tag: int, v: float, lim: float) -> None:
     """``tag`` gets ``v`` when within +-lim; beyond, ``tag`` gets the error indicator and the
     full-range ``full_tag`` the value (ST 0601 tags 90-93)."""
-    from .st0601 import ERROR
-
     if -lim <= v <= lim:
         items[tag] = v
     else:
@@ -419,8 +421,6 @@ def complete_geometry(
     the platform (13-15, 5-7 or 90/91) and sensor (16-20) items. Needs position, heading and
     the sensor's azimuth and elevation; pitch/roll/sensor roll default to 0. In place; returns
     ``items``."""
-    from .st0601 import ERROR
-
     opt = options or MappingOptions()
     need = (13, 14, 15, 5, 18, 19)
     if any(items.get(t) is None for t in need):
@@ -484,15 +484,28 @@ def complete_geometry(
     return items
 
 
+_SECURITY: dict[int, tuple[Any, Raw]] = {}
+
+
+def security_item(classification: Any = None) -> Raw:
+    """Tag 48 (ST 0102 set) for a classification (None: UNCLASSIFIED), encoded once per
+    classification object and reused for every packet."""
+    c = UNCLASSIFIED if classification is None else classification
+    hit = _SECURITY.get(id(c))
+    if hit is None or hit[0] is not c:
+        if len(_SECURITY) > 64:
+            _SECURITY.clear()
+        hit = _SECURITY[id(c)] = (c, Raw(encode_security(c)))
+    return hit[1]
+
+
 def packet_items(state: TelemetryState, options: MappingOptions | None = None) -> dict[int, Any]:
     """Every item of the packet for ``state``: mapped, geometry completed, time (tag 2 = the
     state's time) and security (tag 48) set."""
-    from gateway.model import UNCLASSIFIED
-
     opt = options or MappingOptions()
     items = complete_geometry(items_from_state(state, opt), opt)
     items[2] = round(state.time * 1e6)
-    items[48] = UNCLASSIFIED if opt.classification is None else opt.classification
+    items[48] = security_item(opt.classification)
     for k, v in opt.extra.items():
         items.setdefault(k, v)
     return items
@@ -500,8 +513,6 @@ def packet_items(state: TelemetryState, options: MappingOptions | None = None) -
 
 def encode_state(state: TelemetryState, options: MappingOptions | None = None) -> bytes:
     """One ST 0601 packet for ``state`` (out-of-range values: the tag's error indicator)."""
-    from .st0601 import encode_packet
-
     return encode_packet(packet_items(state, options), out_of_range="indicator")
 
 
@@ -530,8 +541,6 @@ class DliPacketSource:
         self.frame_times: list[float] = []
 
     def frame_time(self, index: int, pts: int) -> float:
-        from .ts import PTS_CLOCK, pts_diff
-
         if self.time_of_frame is not None:
             return self.time_of_frame(index, pts)
         if self._first_pts is None:
@@ -556,11 +565,7 @@ def csv_geometry_source(
 ) -> Callable[[int, int], bytes]:
     """The telemetry CSV of :mod:`gateway.klv.csv_source` (ST 0601-level columns), with the
     geometry :func:`complete_geometry` adds where the CSV has no frame centre / corners."""
-    from gateway.model import UNCLASSIFIED
-
     from .csv_source import read_telemetry_csv
-    from .st0601 import encode_packet
-    from .ts import PTS_CLOCK, pts_diff
 
     opt = options or MappingOptions()
     table = read_telemetry_csv(path)
@@ -575,7 +580,7 @@ def csv_geometry_source(
         items.update(table.at(t))
         complete_geometry(items, opt)
         items[2] = round(t * 1e6)
-        items.setdefault(48, UNCLASSIFIED if opt.classification is None else opt.classification)
+        items.setdefault(48, security_item(opt.classification))
         for k, v in opt.extra.items():
             items.setdefault(k, v)
         return encode_packet(items, out_of_range="clamp")
@@ -651,5 +656,6 @@ __all__ = [
     "items_from_state",
     "packet_items",
     "parse_classification",
+    "security_item",
     "telemetry_packet_source",
 ]

@@ -165,6 +165,83 @@ def sensor_rotation(
     return euler_321(heading, pitch, roll) @ euler_321(az, el, sensor_roll)
 
 
+def _mat_321(yaw: float, pitch: float, roll: float) -> tuple[tuple[float, ...], ...]:
+    """:func:`euler_321` in plain floats (degrees in), rows of the 3x3 matrix."""
+    y, p, r = math.radians(yaw), math.radians(pitch), math.radians(roll)
+    cy, sy = math.cos(y), math.sin(y)
+    cp, sp = math.cos(p), math.sin(p)
+    cr, sr = math.cos(r), math.sin(r)
+    return (
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    )
+
+
+def _mul(
+    a: tuple[tuple[float, ...], ...], b: tuple[tuple[float, ...], ...]
+) -> tuple[tuple[float, ...], ...]:
+    return tuple(
+        tuple(a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3))
+        for i in range(3)
+    )
+
+
+def _geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
+    lon = math.atan2(y, x)
+    r = math.hypot(x, y)
+    if r < 1e-9:
+        return (90.0 if z >= 0 else -90.0), math.degrees(lon), abs(z) - WGS84_B
+    ep2 = WGS84_E2 / (1.0 - WGS84_E2)
+    beta = math.atan2(z * WGS84_A, r * WGS84_B)
+    lat = 0.0
+    for _ in range(4):
+        lat = math.atan2(
+            z + ep2 * WGS84_B * math.sin(beta) ** 3, r - WGS84_E2 * WGS84_A * math.cos(beta) ** 3
+        )
+        beta = math.atan2((1.0 - WGS84_F) * math.sin(lat), math.cos(lat))
+    sl = math.sin(lat)
+    n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+    h = r * math.cos(lat) + (z + WGS84_E2 * n * sl) * sl - n
+    return math.degrees(lat), math.degrees(lon), h
+
+
+def _hits(
+    origin: tuple[float, float, float],
+    r: tuple[tuple[float, ...], ...],
+    rays: list[tuple[float, float]],
+    height: float,
+) -> list[GroundPoint | None]:
+    """Sensor-frame rays (1, y, z) rotated by ``r`` into ECEF and intersected with the raised
+    ellipsoid (plain floats: a 3x3 problem is faster without numpy)."""
+    ia = 1.0 / (WGS84_A + height)
+    ib = 1.0 / (WGS84_B + height)
+    ox, oy, oz = origin
+    sx, sy, sz = ox * ia, oy * ia, oz * ib
+    qc = sx * sx + sy * sy + sz * sz - 1.0
+    out: list[GroundPoint | None] = [None] * len(rays)
+    if qc < 0.0:
+        return out
+    for k, (vy, vz) in enumerate(rays):
+        norm = math.sqrt(1.0 + vy * vy + vz * vz)
+        v0, v1, v2 = 1.0 / norm, vy / norm, vz / norm
+        dx = r[0][0] * v0 + r[0][1] * v1 + r[0][2] * v2
+        dy = r[1][0] * v0 + r[1][1] * v1 + r[1][2] * v2
+        dz = r[2][0] * v0 + r[2][1] * v1 + r[2][2] * v2
+        ex, ey, ez = dx * ia, dy * ia, dz * ib
+        qa = ex * ex + ey * ey + ez * ez
+        qb = 2.0 * (sx * ex + sy * ey + sz * ez)
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0 or qa == 0.0:
+            continue
+        t = (-qb - math.sqrt(disc)) / (2.0 * qa)
+        if t <= 0.0:
+            continue
+        lat, lon, h = _geodetic(ox + t * dx, oy + t * dy, oz + t * dz)
+        out[k] = GroundPoint(lat, lon, h, t)
+    return out
+
+
 def frame_geometry(
     lat: float,
     lon: float,
@@ -183,24 +260,28 @@ def frame_geometry(
 ) -> FrameGeometry:
     """Intersect the boresight (and the corner rays when both FOVs are given) with the
     surface. Angles in degrees (ST 0601 conventions), heights in metres."""
-    origin = geodetic_to_ecef(lat, lon, alt_msl + geoid_offset_m)
-    r = ned_to_ecef_matrix(lat, lon) @ sensor_rotation(heading, pitch, roll, az, el, sensor_roll)
-
-    def hit(vec_sensor: np.ndarray) -> GroundPoint | None:
-        d = r @ (vec_sensor / np.linalg.norm(vec_sensor))
-        s = ray_ellipsoid(origin, d, terrain_m)
-        if s is None:
-            return None
-        plat, plon, ph = ecef_to_geodetic(origin + s * d)
-        return GroundPoint(plat, plon, ph, s)
-
-    centre = hit(np.array([1.0, 0.0, 0.0]))
-    corners: list[GroundPoint | None] = [None] * 4
-    if hfov is not None and vfov is not None and 0.0 < hfov < 180.0 and 0.0 < vfov < 180.0:
+    h = alt_msl + geoid_offset_m
+    la, lo = math.radians(lat), math.radians(lon)
+    sla, cla, slo, clo = math.sin(la), math.cos(la), math.sin(lo), math.cos(lo)
+    nn = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sla * sla)
+    origin = ((nn + h) * cla * clo, (nn + h) * cla * slo, (nn * (1.0 - WGS84_E2) + h) * sla)
+    ned = (
+        (-sla * clo, -slo, -cla * clo),
+        (-sla * slo, clo, -cla * slo),
+        (cla, 0.0, -sla),
+    )
+    r = _mul(ned, _mul(_mat_321(heading, pitch, roll), _mat_321(az, el, sensor_roll)))
+    rays = [(0.0, 0.0)]
+    with_corners = (
+        hfov is not None and vfov is not None and 0.0 < hfov < 180.0 and 0.0 < vfov < 180.0
+    )
+    if with_corners:
+        assert hfov is not None and vfov is not None
         th, tv = math.tan(math.radians(hfov) / 2), math.tan(math.radians(vfov) / 2)
-        corners = [
-            hit(np.array([1.0, yy, zz])) for yy, zz in ((-th, -tv), (th, -tv), (th, tv), (-th, tv))
-        ]
+        rays += [(-th, -tv), (th, -tv), (th, tv), (-th, tv)]
+    pts = _hits(origin, r, rays, terrain_m)
+    centre = pts[0]
+    corners: list[GroundPoint | None] = pts[1:] if with_corners else [None] * 4
     width = None
     ground = None
     if centre is not None:
