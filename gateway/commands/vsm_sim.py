@@ -86,6 +86,8 @@ def run(args: argparse.Namespace) -> int:
     sim = VsmSimulator(cfg)
     sock = open_socket(listen, group=listen if listen.multicast else None)
     host, port = sock.getsockname()[:2]
+    if listen.multicast:
+        host = listen.host  # we listen on the group
     if args.json:
         print_json({"listening": f"udp://{host}:{port}", "port": port})
     else:

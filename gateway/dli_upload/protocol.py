@@ -397,9 +397,9 @@ class UploadClient:
                 continue
             try:
                 self._handle(m, now)
-            except (KeyError, ValueError, TypeError) as exc:  # a field we needed was absent
+            except (KeyError, ValueError, TypeError, DecodeError, EncodeError):
+                # a field we needed was absent or unusable: counted and dropped
                 self.stats.bad_messages += 1
-                _ = exc
         for a in acks:
             self._emit(a)
 

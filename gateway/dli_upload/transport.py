@@ -143,7 +143,11 @@ def run_client(
     on_tick: Callable[[], None] | None = None,
 ) -> UploadResult:
     """Drive ``client`` over UDP until it is done or ``timeout`` s have passed."""
-    sock = open_socket(bind, group=vsm if vsm.multicast else None)
+    # to a multicast group we only send (TTL 1, looped back): the VSM answers our address
+    sock = open_socket(bind)
+    if vsm.multicast:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
     try:
         start = clock()
         client.start(start)

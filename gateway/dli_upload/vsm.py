@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from gateway.errors import DecodeError
+from gateway.errors import DecodeError, EncodeError
 
 from . import mission as mis
 from .codec import MAX_DATAGRAM, DliMessage, datetime_to_dli_time, decode_datagram, encode_message
@@ -165,8 +165,8 @@ class VsmSimulator:
                 continue
             try:
                 self._handle(m, now)
-            except (KeyError, ValueError, TypeError):
-                self.stats.bad_messages += 1
+            except (KeyError, ValueError, TypeError, DecodeError, EncodeError):
+                self.stats.bad_messages += 1  # content we cannot act on: counted, dropped
 
     def datagrams_to_send(self) -> list[bytes]:
         out = _pack(self._out, self.cfg.max_datagram)

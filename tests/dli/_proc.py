@@ -23,10 +23,12 @@ def env() -> dict[str, str]:
 
 
 @contextlib.contextmanager
-def vsm_process(*extra: str, timeout: float = 20.0) -> Iterator[tuple[str, subprocess.Popen[str]]]:
+def vsm_process(
+    *extra: str, timeout: float = 20.0, listen: str = "udp://127.0.0.1:0"
+) -> Iterator[tuple[str, subprocess.Popen[str]]]:
     """Yields (``udp://127.0.0.1:PORT``, process); stops the process afterwards."""
     proc = subprocess.Popen(
-        gateway_cmd("vsm-sim", "--listen", "udp://127.0.0.1:0", "--duration", str(timeout), *extra),
+        gateway_cmd("vsm-sim", "--listen", listen, "--duration", str(timeout), *extra),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -36,7 +38,7 @@ def vsm_process(*extra: str, timeout: float = 20.0) -> Iterator[tuple[str, subpr
     try:
         assert proc.stdout is not None
         line = proc.stdout.readline().strip()
-        assert line.startswith("listening udp://127.0.0.1:"), line + (
+        assert line.startswith("listening udp://"), line + (
             proc.stderr.read() if proc.stderr else ""
         )
         yield line.split(" ", 1)[1], proc

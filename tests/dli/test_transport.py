@@ -74,13 +74,21 @@ def test_custom_ids_are_honoured() -> None:
         assert res.ok, res.message
 
 
-def test_multicast_socket_on_loopback() -> None:
-    group = UdpEndpoint("239.255.45.86", 0)
+def test_upload_through_a_multicast_group_on_loopback() -> None:
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    group = f"udp://239.255.45.86:{port}"
     try:
-        s = open_socket(group=group)
-    except OSError as exc:  # pragma: no cover - host without multicast
-        pytest.skip(f"multicast unavailable: {exc}")
-    try:
-        assert s.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP) == 1
-    finally:
+        s = open_socket(group=UdpEndpoint("239.255.45.86", port))
         s.close()
+    except ValidationError as exc:  # pragma: no cover - host without multicast
+        pytest.skip(f"multicast unavailable: {exc}")
+    from ._proc import vsm_process as _vp
+
+    with _vp(timeout=20.0, listen=group) as (url, _p):
+        assert url == group
+        client = UploadClient(demo_plan(), ClientConfig(rto=0.1))
+        res = run_client(client, parse_udp_url(url), timeout=15.0)
+    assert res.ok and res.status == "verified", res.message
