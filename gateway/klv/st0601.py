@@ -1410,6 +1410,7 @@ def _decode_at(data: bytes, start: int, strict: bool) -> Packet:
 
 _LAYOUTS: dict[int, list[_fast.Layout]] = {}  # packet length -> compiled layouts
 _SEEN: dict[int, int] = {}
+_MAX_LAYOUT_SIZES = 64  # packet lengths with compiled layouts (up to 4 layouts each)
 _FAST_ENV: dict[str, Any] = {}
 
 
@@ -1425,6 +1426,9 @@ def _learn(lkey: int, data: bytes, items: list[tuple[int, int, int, int]]) -> No
     lays = _LAYOUTS.setdefault(lkey, [])
     if len(lays) >= 4:
         return
+    if len(_LAYOUTS) > _MAX_LAYOUT_SIZES:  # bounded memory whatever the input
+        _LAYOUTS.clear()
+        lays = _LAYOUTS.setdefault(lkey, [])
     lay = _fast.build_layout(data, items, _FAST_ENV)
     if lay is not None:
         lays.append(lay)
