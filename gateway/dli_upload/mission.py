@@ -766,6 +766,29 @@ def messages_to_mission(
     Routes come from #13001 (Initial Waypoint Number, then the Next Waypoint chain, seed
     L8701-8709), or from the ``GW-CRD`` route positions when the chain does not give them.
     Waypoints in no route go into a FLIGHT route named ``UNROUTED``. Raises DecodeError for
+    broken #13006 tag blocks and for content (``GW-CRD`` or enumerations) that does not fit the
+    model.
+    """
+    try:
+        return _messages_to_mission(messages, mission_id=mission_id)
+    except DecodeError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        raise DecodeError(
+            f"mission messages do not rebuild a plan: {type(exc).__name__}: {exc}",
+            set_id="#13001-#13006",
+            rule="mission messages / GW-CRD content",
+        ) from None
+
+
+def _messages_to_mission(
+    messages: Iterable[DliMessage], *, mission_id: str = "MISSION"
+) -> MissionPlan:
+    """Rebuild a MissionPlan from downloaded (or uploaded) mission messages.
+
+    Routes come from #13001 (Initial Waypoint Number, then the Next Waypoint chain, seed
+    L8701-8709), or from the ``GW-CRD`` route positions when the chain does not give them.
+    Waypoints in no route go into a FLIGHT route named ``UNROUTED``. Raises DecodeError for
     broken #13006 tag blocks.
     """
     msgs = [m for m in messages if m.type in MISSION_TYPES and m.fields]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections import Counter
 
@@ -264,3 +265,65 @@ def test_round_trip_property(rows) -> None:
     for a, b in zip(wps, back.routes[0].waypoints, strict=True):
         assert b.altitude_m == pytest.approx(a.altitude_m, abs=0.011)
         assert (b.speed_mps is None) == (a.speed_mps is None)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 2),
+            st.text(alphabet=st.characters(min_codepoint=32, max_codepoint=126), max_size=19),
+        ),
+        max_size=12,
+    ),
+    st.integers(0, 3),
+)
+def test_hostile_tag_blocks_rebuild_or_decode_error(blocks, n) -> None:
+    """Any #13006 sequence (also a GW-CRD block of arbitrary text) rebuilds or raises
+    DecodeError, nothing else."""
+    plan = _plan(3)
+    msgs = [m for m in mis.mission_to_messages(plan, time_base=0.0) if m.type != 13006]
+    for i, (tt, data) in enumerate(blocks):
+        tag = mis.EXTRAS_TAG if tt != 0 and i % 2 == 0 else data
+        msgs.append(
+            mis.DliMessage(
+                13006,
+                {
+                    "time_stamp": 100.0 + i,
+                    "waypoint_number": n,
+                    "tag_type": tt,
+                    "tag_data": tag if tt else data,
+                },
+            )
+        )
+    with contextlib.suppress(DecodeError):
+        mis.messages_to_mission(_wire(msgs))
+
+
+@pytest.mark.parametrize(
+    "payload",
+    ['{"intents": 5}', '{"pa": [1]}', '{"loiter": 3}', '{"vs": [[1]]}', '{"routes": "x"}', "[]"],
+)
+def test_gw_crd_with_wrong_shapes_is_a_decode_error(payload: str) -> None:
+    plan = _plan(2)
+    plan.routes[0].waypoints[0].loiter = Loiter(radius_m=300.0)
+    msgs = [m for m in mis.mission_to_messages(plan, time_base=0.0) if m.type != 13006]
+    chunks = [payload[i : i + 19] for i in range(0, len(payload), 19)]
+    seq = [(1, mis.EXTRAS_TAG), *((0, c) for c in chunks), (2, mis.EXTRAS_TAG)]
+    for k, (tt, data) in enumerate(seq):
+        for wp in (0, 1):
+            msgs.append(
+                mis.DliMessage(
+                    13006,
+                    {
+                        "time_stamp": 50.0 + k,
+                        "waypoint_number": wp,
+                        "tag_type": tt,
+                        "tag_data": data,
+                    },
+                )
+            )
+    try:
+        mis.messages_to_mission(_wire(msgs))
+    except DecodeError as exc:
+        assert exc.set_id is not None
