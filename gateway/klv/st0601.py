@@ -1644,12 +1644,18 @@ def encode_packet(
     else:
         fn = _ENC_PLANS.get(ck)
         if fn is None and ck not in _ENC_PLANS:
-            if len(_ENC_PLANS) > 1024:
-                _ENC_PLANS.clear()
-            fn = _ENC_PLANS[ck] = _fast.build_encoder(
-                tuple(k for k in ck if k != 1 and k != 2), _FAST_ENV, items
-            )
-        _LAST_PLAN = (ck, fn)
+            if ck in _ENC_SEEN:  # compiled on the second sighting: one-off key sets stay cheap
+                if len(_ENC_PLANS) > 1024:
+                    _ENC_PLANS.clear()
+                fn = _ENC_PLANS[ck] = _fast.build_encoder(
+                    tuple(k for k in ck if k != 1 and k != 2), _FAST_ENV, items
+                )
+            else:
+                if len(_ENC_SEEN) > 4096:
+                    _ENC_SEEN.clear()
+                _ENC_SEEN.add(ck)
+        if ck in _ENC_PLANS:
+            _LAST_PLAN = (ck, fn)
     if fn is not None:
         try:
             return fn(items, ts, version)
@@ -1692,6 +1698,7 @@ def encode_packet(
 
 _ENC_PLANS: dict[tuple[Any, ...], Callable[..., bytes] | None] = {}
 _LAST_PLAN: tuple[tuple[Any, ...] | None, Callable[..., bytes] | None] = (None, None)
+_ENC_SEEN: set[tuple[Any, ...]] = set()
 _FAST_ENV.update(
     TAGS=TAGS,
     Family=Family,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import pytest
@@ -53,6 +54,16 @@ def _general(items: dict[int, object], ts: int) -> bytes:
         st0601._LAST_PLAN = (None, None)
 
 
+def _fast(items: dict[int, object], ts: int, **kw: object) -> bytes:
+    """encode_packet on its compiled plan (plans are compiled on a key set's second use)."""
+    with contextlib.suppress(EncodeError):
+        encode_packet(items, timestamp=ts, **kw)  # type: ignore[arg-type]
+    assert st0601._ENC_PLANS.get(tuple(items)) is not None or tuple(items) in st0601._ENC_SEEN
+    out = encode_packet(items, timestamp=ts, **kw)  # type: ignore[arg-type]
+    assert st0601._ENC_PLANS.get(tuple(items)) is not None
+    return out
+
+
 def _values(draw: st.DrawFn) -> dict[int, object]:
     out: dict[int, object] = {}
     for tag in TAGS_26:
@@ -74,7 +85,7 @@ def test_fast_encoder_equals_general(data: st.DataObject) -> None:
     items = _values(data.draw)
     ts = data.draw(st.integers(0, 2**64 - 1))
     try:
-        fast: bytes | None = encode_packet(items, timestamp=ts)
+        fast: bytes | None = _fast(items, ts)
     except EncodeError:
         fast = None
     try:
@@ -86,7 +97,7 @@ def test_fast_encoder_equals_general(data: st.DataObject) -> None:
 
 def test_fast_encoder_falls_back_for_errors_and_specials() -> None:
     base = {5: 10.0, 6: 1.0, 13: 45.0}
-    encode_packet(base, timestamp=1)  # plan compiled
+    _fast(base, 1)  # plan compiled
     with pytest.raises(EncodeError):
         encode_packet({5: 400.0, 6: 1.0, 13: 45.0}, timestamp=1)
     with pytest.raises(EncodeError):
@@ -127,7 +138,7 @@ def test_numpy_scalars_map_in_double_precision() -> None:
     }
     ts = np.uint64(10**15)
     first = encode_packet(items, timestamp=ts)
-    again = encode_packet(items, timestamp=ts)  # compiled plan
+    again = _fast(items, ts)  # type: ignore[arg-type]  # compiled plan
     assert first == again == _general(items, int(ts))
     p = decode_packet(first)
     assert p[14] == pytest.approx(float(np.float32(128.4268)), abs=1e-7)
@@ -137,6 +148,7 @@ def test_single_struct_plan_with_changing_string_lengths() -> None:
     st0601._ENC_PLANS.clear()
     st0601._LAST_PLAN = (None, None)
     seq = ["M1", "MISSION01", "", "M1", "Ünïcødé", "x" * 127]
+    _fast({3: seq[0], 5: 10.0, 13: 45.0, 10: "MQ1-B"}, 7)  # plan compiled for "M1"
     fast = [encode_packet({3: m, 5: 10.0, 13: 45.0, 10: "MQ1-B"}, timestamp=7) for m in seq]
     assert fast == [_general({3: m, 5: 10.0, 13: 45.0, 10: "MQ1-B"}, 7) for m in seq]
     assert [decode_packet(p)[3] for p in fast] == seq
