@@ -306,15 +306,24 @@ def iter_mcap_datagrams(path: str | os.PathLike[str]) -> Iterator[tuple[int, str
                 got=magic[:5].hex(" "),
             )
         f.seek(0)
-        reader = make_reader(f)
         try:
+            reader = make_reader(f)
             for _schema, channel, message in reader.iter_messages(log_time_order=True):
                 if channel.message_encoding != DLI_MESSAGE_ENCODING:
                     continue
                 yield message.log_time, channel.topic, bytes(message.data)
-        except (McapError, ValueError, EOFError, KeyError) as exc:
+        except McapError as exc:
             raise ParseError(
-                f"damaged MCAP recording: {exc}", source=src, rule="MCAP format"
+                f"damaged MCAP recording: {exc}", source=src, offset=f.tell(), rule="MCAP format"
+            ) from None
+        except GatewayError:
+            raise
+        except Exception as exc:  # the mcap reader's own faults on damaged input (struct, zstd...)
+            raise ParseError(
+                f"damaged MCAP recording: {type(exc).__name__}: {exc}",
+                source=src,
+                offset=f.tell(),
+                rule="MCAP format",
             ) from None
 
 

@@ -321,3 +321,39 @@ def test_udp_listener_receives_telemetry():
     assert abs(s.last_time(4000) - now) < 5  # receipt clock
     with pytest.raises(ValidationError):
         DliUdpListener("http://127.0.0.1:1")
+
+
+# ----------------------------------------------------------------------------- fuzz
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from gateway.errors import GatewayError  # noqa: E402
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=600))
+def test_any_datagram_is_counted_never_raises(data):
+    s = TelemetrySeries()
+    s.add_datagram(data, T0)
+    assert s.stats["datagrams"] == 1
+    assert s.stats["bad_datagrams"] + s.stats["messages"] >= 1 or data == b""
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.binary(max_size=400), st.integers(0, 2000), st.integers(0, 255))
+def test_damaged_recordings_raise_only_project_errors(tmp_path_factory, junk, pos, byte):
+    d = tmp_path_factory.mktemp("fz")
+    path = d / "r.mcap"
+    flight = synthetic_flight(0.3, start=T0)
+    write_dli_mcap(path, [(int(t * 1e9), "rx", g) for t, g in synthetic_datagrams(flight)])
+    raw = bytearray(path.read_bytes())
+    if pos < len(raw):
+        raw[pos] = byte
+    bad = d / "bad.mcap"
+    bad.write_bytes(bytes(raw[: max(len(raw) - len(junk), 0)]) + junk)
+    try:
+        s = read_mcap_telemetry(bad)
+    except GatewayError:
+        return
+    assert len(s) >= 0
