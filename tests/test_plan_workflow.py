@@ -96,6 +96,10 @@ def test_from_mission_check_approve_export(
     assert any(
         c["airspace_name"] == "HAWK" and c["severity"] == "admitted" for c in rep["conflicts"]
     )
+    # TEXACO (ROZ, USE:AAR, FL130-FL150, 0800Z-1200Z) lies across the ENTRY1 -> RTE leg
+    (tx,) = [c for c in rep["conflicts"] if c["airspace_name"] == "TEXACO"]
+    assert tx["severity"] == "blocking" and not tx["usage_admits_uav"]
+    assert rc == 1 and rep["blocking"] >= 1
 
     # CRD export is refused before approval, and nothing is written
     out_crd = tmp_path / "plan.xml"

@@ -275,6 +275,7 @@ def test_demo_aco_values() -> None:
         ("RANGE GATE", "ADAREA", "POLYARC", ["BDZ"]),
         ("IP KILO", "REFPT", "POINT", ["UAV"]),
         ("SAFE LANE", "CORRTE", "LINE", ["SL"]),
+        ("TEXACO", "ROZ", "ORBIT", ["AAR"]),
     ]
     hawk = a.airspaces[0]
     assert (
