@@ -281,6 +281,7 @@ class UploadClient:
         self._rttvar = 0.0
         self._best_diffs: int | None = None
         self._stale_rounds = 0
+        self._denied: int | None = None
 
     # ------------------------------------------------------------------ state machine core
 
@@ -594,6 +595,11 @@ class UploadClient:
             or self._reconnects_left <= 0
             or self.state not in _ACTIVE
         ):
+            if self.state is State.CONNECTING and self._denied is not None:
+                why = (
+                    f"the VSM did not grant control (#2 Access Granted 0x{self._denied:02X}: "
+                    f"{'monitor only' if self._denied else 'not authorised'})"
+                )
             self._fail(f"{why} (state {self.state.value})", now)
             return
         self._reconnects_left -= 1
@@ -886,6 +892,8 @@ class UploadClient:
             if self.state is State.CONNECTING:
                 if granted:
                     self._granted(now)
+                else:
+                    self._denied = int(f.get("access_granted", 0))
             elif not granted and self.state in _ACTIVE:
                 self._lost("the VSM withdrew our connection (#2 without control; restarted?)", now)
             return

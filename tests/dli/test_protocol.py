@@ -335,3 +335,12 @@ def test_fuzz_mutated_valid_traffic(pos: int, byte: int, phase: int) -> None:
         b = bytearray(d)
         b[pos % len(b)] = byte
         c.receive_datagram(bytes(b), 0.0)
+
+
+def test_vsm_controlled_by_another_cucs_is_a_clear_failure() -> None:
+    v = VsmSimulator()
+    v.cucs_id = 0x1B2000FF  # someone else holds control
+    c, v, _ = run_pair(demo_plan(), vsm=v, max_retries=3)
+    assert c.result is not None and not c.result.ok
+    assert "did not grant control" in c.result.message and "monitor only" in c.result.message
+    assert not v.waypoints
