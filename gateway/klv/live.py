@@ -134,6 +134,30 @@ class LiveInserter:
             source=video,
         )
 
+        self._warm_up(options)
+
+    @staticmethod
+    def _warm_up(options: MappingOptions | None) -> None:
+        """Build one packet before any video arrives, so that the first frame does not pay for
+        imports (pyproj) and the encoder's compiled layouts (~100 ms once)."""
+        from .dli_mapping import encode_state
+        from .telemetry import TelemetryState
+
+        st = TelemetryState(
+            time.time(),
+            {
+                INERTIAL: {"latitude": 0.8, "longitude": 0.1, "altitude": 1000.0, "psi": 0.0},
+                21101: {
+                    "actual_centreline_azimuth_angle": 0.0,
+                    "actual_centreline_elevation_angle": -0.8,
+                    "actual_horizontal_field_of_view": 0.3,
+                    "actual_vertical_field_of_view": 0.2,
+                },
+            },
+            {INERTIAL: 0.0, 21101: 0.0},
+        )
+        encode_state(st, options)
+
     def _frame_time(self, index: int, pts: int) -> float:
         return self._now
 
