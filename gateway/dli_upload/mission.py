@@ -684,6 +684,60 @@ def _ranges(nums: list[int]) -> str:
     return text + (", ..." if len(out) > 8 else "")
 
 
+def balanced(attachments: Mapping[tuple[int, int], DliMessage]) -> bool:
+    """Whether the #13006 tag blocks of one waypoint (keyed by (type, stamp ms)) balance."""
+    depth = 0
+    for k in sorted(k for k in attachments if k[0] == MSG_VEHICLE_SPECIFIC):
+        tt = attachments[k].fields.get("tag_type", TAG_DATA)
+        if tt == TAG_START:
+            depth += 1
+        elif tt == TAG_STOP:
+            depth -= 1
+            if depth < 0:
+                return False
+    return depth == 0
+
+
+def incomplete(
+    routes: Mapping[str, DliMessage],
+    waypoints: Mapping[int, DliMessage],
+    attachments: Mapping[int, Mapping[tuple[int, int], DliMessage]],
+) -> list[int]:
+    """Waypoints a mission refers to (route start, Next, Contingency A/B) but lacks, or holds
+    without an attachment its 0802.17 bits announce (seed L8727-8735), or with unbalanced #13006
+    tag blocks, or attachments without their #13002; in the order found."""
+    need: list[int] = []
+    seen: set[int] = set()
+
+    def want(n: int) -> None:
+        if n and n not in seen:
+            seen.add(n)
+            need.append(n)
+
+    for rm in routes.values():
+        n = int(rm.fields.get("initial_waypoint_number", 0))
+        if n and n not in waypoints:
+            want(n)
+    for n, w in sorted(waypoints.items()):
+        wf = w.fields
+        for k in ("next_waypoint", "contingency_waypoint_a", "contingency_waypoint_b"):
+            r = int(wf.get(k, 0))
+            if r and r not in waypoints:
+                want(r)
+        bits = int(wf.get("optional_messages_for_waypoint", 0))
+        att = attachments.get(n, {})
+        have = {k[0] for k in att}
+        for t, bit in OPT_BITS.items():
+            if bits & bit and t not in have:
+                want(n)
+        if not balanced(att):
+            want(n)
+    for n in attachments:
+        if n and n not in waypoints:
+            want(n)
+    return need
+
+
 def _read_blocks(
     items: list[DliMessage], where: str
 ) -> tuple[list[tuple[str, str]], dict[str, Any]]:
@@ -958,14 +1012,17 @@ __all__ = [
     "MissionImage",
     "RouteCapacity",
     "VsmCapabilities",
+    "balanced",
     "canonical",
     "compare",
     "dli_time_to_datetime",
     "image_of",
+    "incomplete",
     "messages_to_mission",
     "mission_command",
     "mission_id_for",
     "mission_to_messages",
+    "synthetic_plan",
     "waypoint_groups",
 ]
 

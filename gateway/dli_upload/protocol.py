@@ -790,6 +790,13 @@ class UploadClient:
         self._retry_at = now + self._quiet()
 
     def _complete(self, n: int) -> bool:
+        if self.operation is Operation.DOWNLOAD:
+            held = self._held_wp.get(n, {})
+            wp = [m for m in held.values() if m.type == mis.MSG_WAYPOINT]
+            if not wp:
+                return False
+            att = {k: m for k, m in held.items() if m.type != mis.MSG_WAYPOINT}
+            return n not in mis.incomplete({}, {n: wp[0]}, {n: att})
         img = mis.image_of(self._held_wp.get(n, {}).values())
         sent = self._sent_img
         return img.waypoints.get(n) == sent.waypoints.get(n) and img.attachments.get(
@@ -810,6 +817,30 @@ class UploadClient:
         self._retry_at = None
         held = list(self._held.values())
         if self.operation is Operation.DOWNLOAD:
+            # nothing to compare with: the download must at least be complete in itself
+            routes = {str(m.fields.get("route_id", "")): m for m in held if m.type == mis.MSG_ROUTE}
+            wps = {int(m.fields["waypoint_number"]): m for m in held if m.type == mis.MSG_WAYPOINT}
+            att: dict[int, dict[tuple[int, int], DliMessage]] = {}
+            for k, m in self._held.items():
+                if m.type not in (mis.MSG_ROUTE, mis.MSG_WAYPOINT):
+                    att.setdefault(int(m.fields.get("waypoint_number", 0)), {})[k] = m
+            need = mis.incomplete(routes, wps, att)
+            if need or not held:
+                score = len(need) + (0 if held else 1)
+                if self._best_diffs is None or score < self._best_diffs:
+                    self._best_diffs, self._stale_rounds = score, 0
+                else:
+                    self._stale_rounds += 1
+                if (
+                    self._stale_rounds < self.cfg.download_rounds
+                    and self.stats.download_rounds < self.cfg.max_download_rounds
+                ):
+                    self._download_round(now, need if held and routes else None)
+                    return
+                if need:
+                    self._diffs = [f"incomplete waypoint(s) in the download: {mis._ranges(need)}"]
+                    self._fail("the download is incomplete: " + self._diffs[0], now)
+                    return
             self._finish(
                 True,
                 "downloaded",

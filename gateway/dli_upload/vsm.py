@@ -420,35 +420,7 @@ class VsmSimulator:
 
     def missing(self) -> list[int]:
         """Waypoints the stored mission refers to or announces but does not hold completely."""
-        need: list[int] = []
-        seen: set[int] = set()
-
-        def want(n: int) -> None:
-            if n and n not in seen:
-                seen.add(n)
-                need.append(n)
-
-        for rm in self.routes.values():
-            n = int(rm.fields.get("initial_waypoint_number", 0))
-            if n and n not in self.waypoints:
-                want(n)
-        for n, w in sorted(self.waypoints.items()):
-            wf = w.fields
-            for k in ("next_waypoint", "contingency_waypoint_a", "contingency_waypoint_b"):
-                r = int(wf.get(k, 0))
-                if r and r not in self.waypoints:
-                    want(r)
-            bits = int(wf.get("optional_messages_for_waypoint", 0))
-            have = {k[0] for k in self.attachments.get(n, {})}
-            for t, bit in mis.OPT_BITS.items():
-                if bits & bit and t not in have:
-                    want(n)
-            if not _balanced(self.attachments.get(n, {})):
-                want(n)
-        for n in self.attachments:
-            if n and n not in self.waypoints:
-                want(n)
-        return need
+        return mis.incomplete(self.routes, self.waypoints, self.attachments)
 
     def _percent(self) -> int:
         have = len(self.waypoints)
@@ -613,19 +585,6 @@ class VsmSimulator:
         for m in msgs:
             self._emit(m, telemetry=True)
         self.stats.telemetry_sent += len(msgs)
-
-
-def _balanced(d: dict[tuple[int, int], DliMessage]) -> bool:
-    depth = 0
-    for k in sorted(k for k in d if k[0] == mis.MSG_VEHICLE_SPECIFIC):
-        tt = d[k].fields.get("tag_type", 0)
-        if tt == mis.TAG_START:
-            depth += 1
-        elif tt == mis.TAG_STOP:
-            depth -= 1
-            if depth < 0:
-                return False
-    return depth == 0
 
 
 def _pack(items: list[bytes], limit: int) -> list[bytes]:

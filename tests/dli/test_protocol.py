@@ -344,3 +344,37 @@ def test_vsm_controlled_by_another_cucs_is_a_clear_failure() -> None:
     assert c.result is not None and not c.result.ok
     assert "did not grant control" in c.result.message and "monitor only" in c.result.message
     assert not v.waypoints
+
+
+def test_download_only_over_a_lossy_link_is_complete() -> None:
+    plan = synthetic_plan(120)
+    c, v, _ = run_pair(plan)
+    assert c.result is not None and c.result.ok
+    d, v, _ = run_pair(
+        None,
+        vsm=v,
+        loss=0.2,
+        seed=5,
+        client_kw={"operation": Operation.DOWNLOAD, "mission_id": c.mission_id},
+    )
+    assert d.result is not None and d.result.ok, d.result.message
+    assert mis.compare(c.upload, d.result.downloaded) == []
+
+
+def test_incomplete_lists_what_a_mission_lacks() -> None:
+    msgs = mis.mission_to_messages(synthetic_plan(20), time_base=0.0)
+    routes = {m.fields["route_id"]: m for m in msgs if m.type == 13001}
+    wps = {
+        m.fields["waypoint_number"]: m
+        for m in msgs
+        if m.type == 13002 and m.fields["waypoint_number"] != 8
+    }
+    att: dict = {}
+    for m in msgs:
+        if m.type not in (13001, 13002) and not (
+            m.type == 13003 and m.fields["waypoint_number"] == 10
+        ):
+            att.setdefault(m.fields["waypoint_number"], {})[
+                (m.type, round(m.fields["time_stamp"] * 1000))
+            ] = m
+    assert mis.incomplete(routes, wps, att) == [8, 10]
