@@ -194,6 +194,7 @@ def _where(w: Any) -> str:
 
 def _run_check(args: argparse.Namespace) -> int:
     from gateway.adatp3.catalogue import load_catalogue
+    from gateway.adatp3.decode import decode
     from gateway.adatp3.validate import check
 
     name, text = _read(args.file)
@@ -220,6 +221,19 @@ def _run_check(args: argparse.Namespace) -> int:
             continue
         msg.source = name
         msg.warnings.extend(check(msg, catalogue=cat, dialect=args.dialect))
+        # The typed fields too (positions, DTGs, EFFLEVEL...), as ingest reads them: a lenient
+        # decode records its repairs as warnings (errors under --strict); a field that cannot
+        # be read at all is an error in both modes.
+        try:
+            decode(msg, strict=False)
+        except GatewayError as exc:
+            if exc.line is not None:
+                exc.line += start - 1
+            entry["problems"].append(exc.to_dict() | {"severity": "error"})
+            errors += 1
+            if not args.json:
+                print(f"{name}:{exc.line or start}:{exc.column or 1}: error: {_where(exc)}"
+                      f"{exc.message} ({exc.rule})")  # fmt: skip
         shift_lines(msg, start - 1)
         entry["identifier"] = msg.identifier
         for w in sorted(msg.warnings, key=lambda w: (w.line or 0, w.column or 0)):

@@ -91,6 +91,31 @@ def test_check_json(two: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert prob["rule"] == "ADATP3-FIELD-CODE" and prob["line"] == 14 and prob["field"] == 1
 
 
+def test_check_reads_typed_fields(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A field the catalogue's classes allow but that cannot be read (longitude 195 degrees in
+    the second message) is an error of ``check`` in both modes, located in the file."""
+    bad = tmp_path / "bad.aco"
+    text = TWO.rsplit("CIRCLE/LATM:5200N00500E/", 1)
+    bad.write_text(text[0] + "CIRCLE/LATM:5200N19500E/" + text[1])
+    for strict in ([], ["--strict"]):
+        assert main(["adatp3", "check", str(bad), "--dialect", "any", *strict]) == 1
+        assert capsys.readouterr().out.splitlines() == [
+            f"{bad}:17:8: error: [CIRCLE/field 1] longitude out of range in '5200N19500E' "
+            "(position-range)"
+        ]
+    assert main(["adatp3", "check", str(bad), "--dialect", "any", "--json"]) == 1
+    rep = json.loads(capsys.readouterr().out)
+    assert (rep["ok"], rep["errors"]) == (False, 1) and rep["messages"][0]["problems"] == []
+    (prob,) = rep["messages"][1]["problems"]
+    assert (prob["line"], prob["column"], prob["set_id"], prob["field"], prob["rule"]) == (
+        17,
+        8,
+        "CIRCLE",
+        1,
+        "position-range",
+    )
+
+
 def test_check_catalogue_file(
     two: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
