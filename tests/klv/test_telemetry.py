@@ -357,3 +357,23 @@ def test_damaged_recordings_raise_only_project_errors(tmp_path_factory, junk, po
     except GatewayError:
         return
     assert len(s) >= 0
+
+
+def test_reads_the_mission_recorders_files(tmp_path):
+    """A recording written by gateway/dli_upload/recorder.py (raw + decoded JSON channels)
+    gives the same telemetry as one written by write_dli_mcap."""
+    recorder = pytest.importorskip("gateway.dli_upload.recorder")
+    flight = synthetic_flight(2.0, start=T0)
+    dgs = synthetic_datagrams(flight)
+    theirs = tmp_path / "rec.mcap"
+    rec = recorder.Recorder(theirs, role="vsm")
+    for t, d in dgs:
+        rec.record("tx", d, int(t * 1e9))
+    rec.close()
+    ours = tmp_path / "ours.mcap"
+    write_dli_mcap(ours, [(int(t * 1e9), "tx", d) for t, d in dgs])
+    a, b = read_mcap_telemetry(theirs), read_mcap_telemetry(ours)
+    assert a.stats["by_type"] == b.stats["by_type"]
+    assert a.samples(4000) == b.samples(4000)
+    if hasattr(recorder, "read_recording"):
+        assert [x[2] for x in recorder.read_recording(ours)] == [d for _t, d in dgs]
