@@ -19,7 +19,7 @@ from gateway.app.dissemination import (
 )
 from gateway.errors import ValidationError
 
-from .common import engine, inside, principal, read_body, safe_name
+from .common import JobId, engine, inside, principal, read_body, safe_name
 
 router = APIRouter(tags=["jobs"])
 
@@ -113,11 +113,11 @@ def start_upload(request: Request, body: UploadBody) -> dict[str, Any]:
 
 
 @router.get("/uploads/{job_id}", summary="Progress and result of an upload")
-def get_upload(request: Request, job_id: int) -> dict[str, Any]:
+def get_upload(request: Request, job_id: JobId) -> dict[str, Any]:
     return _job_of_kind(request, job_id, "upload")
 
 
-def _job_of_kind(request: Request, job_id: int, kind: str) -> dict[str, Any]:
+def _job_of_kind(request: Request, job_id: JobId, kind: str) -> dict[str, Any]:
     d = jobs.get_job(engine(request), job_id)
     if d["kind"] != kind:
         from gateway.errors import StoreError
@@ -127,13 +127,13 @@ def _job_of_kind(request: Request, job_id: int, kind: str) -> dict[str, Any]:
 
 
 @router.post("/uploads/{job_id}/cancel", summary="Cancel an upload")
-def cancel_upload(request: Request, job_id: int) -> dict[str, Any]:
+def cancel_upload(request: Request, job_id: JobId) -> dict[str, Any]:
     _job_of_kind(request, job_id, "upload")
     return request.app.state.runner.cancel(job_id, by=principal(request).name)
 
 
 @router.get("/uploads/{job_id}/recording", summary="The MCAP recording of an upload")
-def upload_recording(request: Request, job_id: int) -> FileResponse:
+def upload_recording(request: Request, job_id: JobId) -> FileResponse:
     _job_of_kind(request, job_id, "upload")
     return _output(request, job_id, "recording.mcap")
 
@@ -250,17 +250,17 @@ def start_job(request: Request, body: JobBody) -> dict[str, Any]:
 
 
 @router.get("/jobs/{job_id}", summary="One job: state, progress, result")
-def get_job(request: Request, job_id: int) -> dict[str, Any]:
+def get_job(request: Request, job_id: JobId) -> dict[str, Any]:
     return jobs.get_job(engine(request), job_id)
 
 
 @router.post("/jobs/{job_id}/cancel", summary="Cancel a job")
-def cancel_job(request: Request, job_id: int) -> dict[str, Any]:
+def cancel_job(request: Request, job_id: JobId) -> dict[str, Any]:
     return request.app.state.runner.cancel(job_id, by=principal(request).name)
 
 
 @router.get("/jobs/{job_id}/outputs", summary="Output files of a job")
-def job_outputs(request: Request, job_id: int) -> list[dict[str, Any]]:
+def job_outputs(request: Request, job_id: JobId) -> list[dict[str, Any]]:
     jobs.get_job(engine(request), job_id)
     folder = request.app.state.runner.workroot / str(job_id)
     if not folder.is_dir():
@@ -272,7 +272,7 @@ def job_outputs(request: Request, job_id: int) -> list[dict[str, Any]]:
     ]
 
 
-def _output(request: Request, job_id: int, name: str) -> FileResponse:
+def _output(request: Request, job_id: JobId, name: str) -> FileResponse:
     from gateway.errors import StoreError
 
     folder = request.app.state.runner.workroot / str(job_id)
@@ -284,7 +284,7 @@ def _output(request: Request, job_id: int, name: str) -> FileResponse:
 
 
 @router.get("/jobs/{job_id}/outputs/{name}", summary="Download an output of a job")
-def job_output(request: Request, job_id: int, name: str) -> FileResponse:
+def job_output(request: Request, job_id: JobId, name: str) -> FileResponse:
     jobs.get_job(engine(request), job_id)
     return _output(request, job_id, name)
 

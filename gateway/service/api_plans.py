@@ -15,7 +15,7 @@ from gateway.app import audit, plans
 from gateway.app.dissemination import banner, classification_json, export_product
 from gateway.errors import ValidationError
 
-from .common import engine, principal, read_body, unsupported
+from .common import PlanId, VersionNo, engine, principal, read_body, unsupported
 from .locks import named_lock
 
 router = APIRouter(prefix="/plans", tags=["plans"])
@@ -133,7 +133,7 @@ def from_mission(request: Request, body: FromMission) -> dict[str, Any]:
 
 @router.get("/{plan_id}", summary="A plan, its versions and one version's content")
 def show_plan(
-    request: Request, plan_id: int, version: int | None = Query(None, ge=1, le=2**31)
+    request: Request, plan_id: PlanId, version: int | None = Query(None, ge=1, le=2**31)
 ) -> dict[str, Any]:
     d = plans.show_plan(engine(request), plan_id, version=version)
     from gateway.app.dissemination import plan_classification
@@ -145,7 +145,7 @@ def show_plan(
 
 
 @router.get("/{plan_id}/versions", summary="Versions of a plan")
-def versions(request: Request, plan_id: int) -> list[dict[str, Any]]:
+def versions(request: Request, plan_id: PlanId) -> list[dict[str, Any]]:
     from gateway.store import plans as store
 
     with Session(engine(request)) as s:
@@ -154,7 +154,7 @@ def versions(request: Request, plan_id: int) -> list[dict[str, Any]]:
 
 
 @router.get("/{plan_id}/versions/{version}", summary="One version's CRD text")
-def version_content(request: Request, plan_id: int, version: int) -> Response:
+def version_content(request: Request, plan_id: PlanId, version: VersionNo) -> Response:
     text = plans.version_content(engine(request), plan_id, version)
     return Response(text, media_type="application/xml")
 
@@ -162,12 +162,12 @@ def version_content(request: Request, plan_id: int, version: int) -> Response:
 @router.post(
     "/{plan_id}/versions", openapi_extra=_PLAN_BODY, status_code=201, summary="Add a version"
 )
-async def add_version(request: Request, plan_id: int) -> dict[str, Any]:
+async def add_version(request: Request, plan_id: PlanId) -> dict[str, Any]:
     return await _import(request, plan_id)
 
 
 @router.post("/{plan_id}/revise", status_code=201, summary="New draft from the newest version")
-def revise(request: Request, plan_id: int) -> dict[str, Any]:
+def revise(request: Request, plan_id: PlanId) -> dict[str, Any]:
     ref = plans.revise(engine(request), plan_id, user=principal(request).name)
     _audit(request, "plan.revised", ref)
     return _ref(ref)
@@ -180,7 +180,7 @@ class CheckBody(BaseModel):
 
 
 @router.post("/{plan_id}/check", summary="Deconflict against the airspaces in force")
-def check(request: Request, plan_id: int, body: CheckBody | None = Body(None)) -> dict[str, Any]:
+def check(request: Request, plan_id: PlanId, body: CheckBody | None = Body(None)) -> dict[str, Any]:
     b = body or CheckBody()
     ref, rep = plans.check(
         engine(request), plan_id, version=b.version, uav_usage=b.uav_usage, buffer_m=b.buffer_m
@@ -196,7 +196,7 @@ class StepBody(BaseModel):
 
 
 @router.post("/{plan_id}/submit", summary="Submit a draft for approval (freezes it)")
-def submit(request: Request, plan_id: int, body: StepBody | None = Body(None)) -> dict[str, Any]:
+def submit(request: Request, plan_id: PlanId, body: StepBody | None = Body(None)) -> dict[str, Any]:
     b = body or StepBody()
     with named_lock(engine(request), f"plan:{plan_id}"):
         ref = plans.submit(
@@ -206,7 +206,7 @@ def submit(request: Request, plan_id: int, body: StepBody | None = Body(None)) -
     return _ref(ref)
 
 
-def _decide(request: Request, plan_id: int, body: StepBody | None, approve: bool) -> Any:
+def _decide(request: Request, plan_id: PlanId, body: StepBody | None, approve: bool) -> Any:
     b = body or StepBody()
     p = principal(request)
     eng = engine(request)
@@ -240,18 +240,20 @@ def _decide(request: Request, plan_id: int, body: StepBody | None, approve: bool
 
 
 @router.post("/{plan_id}/approve", summary="Approve the submitted version (not its author)")
-def approve(request: Request, plan_id: int, body: StepBody | None = Body(None)) -> dict[str, Any]:
+def approve(
+    request: Request, plan_id: PlanId, body: StepBody | None = Body(None)
+) -> dict[str, Any]:
     return _decide(request, plan_id, body, True)
 
 
 @router.post("/{plan_id}/reject", summary="Reject the submitted version")
-def reject(request: Request, plan_id: int, body: StepBody | None = Body(None)) -> dict[str, Any]:
+def reject(request: Request, plan_id: PlanId, body: StepBody | None = Body(None)) -> dict[str, Any]:
     return _decide(request, plan_id, body, False)
 
 
 @router.get("/{plan_id}/classification", summary="The classification a product of it carries")
 def classification(
-    request: Request, plan_id: int, version: int | None = Query(None, ge=1, le=2**31)
+    request: Request, plan_id: PlanId, version: int | None = Query(None, ge=1, le=2**31)
 ) -> dict[str, Any]:
     from gateway.app.dissemination import version_classification
 
@@ -261,7 +263,7 @@ def classification(
 @router.get("/{plan_id}/export/{fmt}", summary="Export: crd (approved only), kml, geojson, png")
 def export(
     request: Request,
-    plan_id: int,
+    plan_id: PlanId,
     fmt: str,
     version: int | None = Query(None, ge=1, le=2**31),
     consumer: str | None = Query(

@@ -5,8 +5,9 @@ from __future__ import annotations
 import re
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
+from fastapi import Path as FPath
 from fastapi import Request
 
 from gateway.app.users import Principal
@@ -105,3 +106,9 @@ def unsupported(ctype: str, allowed: tuple[str, ...]) -> ValidationError:
     )
     err.http_status = 415  # type: ignore[attr-defined]
     return err
+
+
+#: Path parameters: database ids fit in 63 bits (beyond that SQLite cannot bind them).
+PlanId = Annotated[int, FPath(ge=1, le=2**62, description="plan id")]
+JobId = Annotated[int, FPath(ge=1, le=2**62, description="job id")]
+VersionNo = Annotated[int, FPath(ge=1, le=2**31, description="version number")]

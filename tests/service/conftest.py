@@ -150,3 +150,10 @@ class ServerProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(timeout=10)
+
+
+def pg_url_or_skip() -> str:
+    url = os.environ.get("GATEWAY_TEST_PG_URL")
+    if not url:
+        pytest.skip("GATEWAY_TEST_PG_URL is not set")
+    return url
