@@ -140,3 +140,30 @@ def test_live_bad_urls():
         LiveInserter("udp://127.0.0.1:0", "udp://127.0.0.1:0", "nope")
     with pytest.raises(ValidationError):
         LiveInserter("udp://127.0.0.1:0", "udp://127.0.0.1:0", "udp://127.0.0.1:9", mode="x")
+
+
+def test_cli_live_bounded_without_video(capsys):
+    from gateway.cli import main
+
+    rc = main(
+        [
+            "klv",
+            "live",
+            "--video",
+            "udp://127.0.0.1:0",
+            "--telemetry",
+            "udp://127.0.0.1:0",
+            "--to",
+            "udp://127.0.0.1:9",
+            "--duration",
+            "0.3",
+            "--json",
+        ]
+    )
+    out = capsys.readouterr()
+    assert rc == 1  # nothing received is a failure
+    assert "no video received" in out.err
+    import json
+
+    rep = json.loads(out.out)
+    assert rep["stopped_by"] == "duration" and rep["datagrams_in"] == 0
