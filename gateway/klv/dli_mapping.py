@@ -266,7 +266,9 @@ class MappingOptions:
     fuel_capacity_kg: float | None = None
     use_reported_image_position: bool = True
     use_reported_range: bool = True
-    max_age_s: float | None = 10.0  #: a message type older than this is ignored
+    #: a dynamic message type (#4000, #3009, #3002, #21101) older than this is ignored; #3
+    #: Vehicle ID (identity, mission, call sign) never goes stale
+    max_age_s: float | None = 10.0
     extra: dict[int, Any] = field(default_factory=dict)  #: fixed items added to every packet
 
     def __post_init__(self) -> None:
@@ -302,7 +304,11 @@ def items_from_state(
     opt = options or MappingOptions()
     msgs = state.messages
     if opt.max_age_s is not None:
-        msgs = {t: m for t, m in msgs.items() if state.ages.get(t, 0.0) <= opt.max_age_s}
+        msgs = {
+            t: m
+            for t, m in msgs.items()
+            if t == VEHICLE_ID or state.ages.get(t, 0.0) <= opt.max_age_s
+        }
     ins = msgs.get(INERTIAL, {})
     air = msgs.get(AIR_GROUND, {})
     ops = msgs.get(OPERATING, {})

@@ -255,8 +255,10 @@ def test_vehicle_id_designation():
 
 
 def test_stale_messages_are_ignored():
-    s = TelemetryState(T, {4000: {"psi": 0.5}}, {4000: 30.0})
-    assert 5 not in items_from_state(s)
+    s = TelemetryState(T, {4000: {"psi": 0.5}, 3: {"mission_id": "M"}}, {4000: 30.0, 3: 600.0})
+    it = items_from_state(s)
+    assert 5 not in it
+    assert it[3] == "M"  # the vehicle's identity does not go stale
     assert 5 in items_from_state(s, MappingOptions(max_age_s=None))
 
 
