@@ -316,8 +316,9 @@ def _worker(url: str, text: str, out: Any, barrier: Any) -> None:  # runs in a c
 
 
 def test_concurrent_processes_store_each_message_once(db_url: str) -> None:
-    if not db_url.startswith("postgresql"):
-        pytest.skip("the concurrency test runs against PostgreSQL (GATEWAY_TEST_PG_URL)")
+    """Four processes ingest the same 20 messages at the same moment: PostgreSQL (the case
+    that matters, several gateway processes on one server) and SQLite (WAL, one writer at a
+    time) both end with each message stored exactly once."""
     eng = open_database(db_url, migrate=True)
     eng.dispose()
     n_msgs = 20
