@@ -286,3 +286,50 @@ def test_places_file(db: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
     places.write_text("KINS, north, -115.6\n")
     rc, _, err = run(db, "plan", "from-mission", "UA101", "--places", str(places), capsys=capsys)
     assert rc == 1 and "places.csv:1" in err
+
+
+_NESTED = """<crd:CRD xmlns:crd="urn:stanag4586-gateway:crd-core:reconstruction:1" VERSION="1">
+<crd:MISSION ID="N"><crd:ROUTE ID="r" TYPE="FLIGHT"><crd:PATH>
+ <crd:STATE NUMBER="1"><crd:ROUTE_POINT LAT="0" LON="0"/>
+  <crd:ALTITUDE UNITS="meters" REFERENCE="AGL">100</crd:ALTITUDE>
+  <crd:TRANSITION TURN="FLYOVER" NEXT="2"><crd:PATH>
+   <crd:STATE NUMBER="11"><crd:ROUTE_POINT LAT="0.1" LON="0"/>
+    <crd:ALTITUDE UNITS="meters" REFERENCE="AGL">100</crd:ALTITUDE></crd:STATE>
+  </crd:PATH></crd:TRANSITION>
+ </crd:STATE>
+ <crd:STATE NUMBER="2"><crd:ROUTE_POINT LAT="1" LON="0"/>
+  <crd:ALTITUDE UNITS="meters" REFERENCE="AGL">100</crd:ALTITUDE></crd:STATE>
+</crd:PATH></crd:ROUTE></crd:MISSION></crd:CRD>
+"""
+
+
+def test_import_validate_refuses_schema_invalid_crd_and_stores_nothing(
+    db: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.crd"
+    bad.write_text(_NESTED.replace('<crd:MISSION ID="N">', '<crd:MISSION ID="N"><crd:BOGUS/>'))
+    rc, _, err = run(db, "plan", "import", str(bad), "--validate", capsys=capsys)
+    assert rc == 1 and f"{bad}:2:" in err and "crd_core.xsd" in err and "BOGUS" in err
+    rc, out, _ = run(db, "plan", "list", "--json", capsys=capsys)
+    assert rc == 0 and json.loads(out) == []
+    # without --validate the unknown element is kept verbatim (a draft, for a person to fix)
+    rc, out, _ = run(db, "plan", "import", str(bad), "--json", capsys=capsys)
+    assert rc == 0 and json.loads(out)["version"] == 1
+
+
+def test_import_flatten_transitions(
+    db: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "nested.crd"
+    f.write_text(_NESTED)
+    numbers = []
+    for extra in ([], ["--flatten-transitions"]):
+        rc, out, _ = run(
+            db, "plan", "import", str(f), "--validate", *extra, "--json", capsys=capsys
+        )
+        assert rc == 0, out
+        pid = json.loads(out)["plan_id"]
+        rc, out, _ = run(db, "plan", "show", str(pid), "--json", capsys=capsys)
+        (route,) = json.loads(out)["plan"]["routes"]
+        numbers.append([w["number"] for w in route["waypoints"]])
+    assert numbers == [[1, 2], [1, 11, 2]]

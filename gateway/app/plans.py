@@ -114,9 +114,16 @@ def store_plan(
         return _ref(v, notes)
 
 
-def read_plan_file(path: str | Path) -> tuple[MissionPlan, str, list[str]]:
+def read_plan_file(
+    path: str | Path, *, validate: bool = False, flatten_transitions: bool = False
+) -> tuple[MissionPlan, str, list[str]]:
     """A plan file by its suffix: CRD XML (``.xml``/``.crd``), QGroundControl ``.plan`` or
-    Mission Planner ``.waypoints``/``.txt``; returns (plan, source format, warnings)."""
+    Mission Planner ``.waypoints``/``.txt``; returns (plan, source format, warnings).
+
+    For CRD input, ``validate=True`` first checks the document against the core reconstruction
+    and the UAS custom-tag schemas (a :class:`ValidationError` with line and schema path for
+    the first problem); ``flatten_transitions=True`` turns nested TRANSITION paths into
+    waypoints. Neither applies to the QGroundControl and Mission Planner formats."""
     p = Path(path)
     if not p.is_file():
         raise ValidationError(f"no such file: {p}", source=str(p), rule="file exists")
@@ -128,13 +135,23 @@ def read_plan_file(path: str | Path) -> tuple[MissionPlan, str, list[str]]:
         return plan, ("qgc-plan" if suffix == ".plan" else "mp-waypoints"), list(warnings)
     from gateway.crd import load_file
 
-    return load_file(p), "crd", []
+    return load_file(p, validate=validate, flatten_transitions=flatten_transitions), "crd", []
 
 
 def import_file(
-    engine: Engine, path: str | Path, *, user: str | None = None, plan_id: int | None = None
+    engine: Engine,
+    path: str | Path,
+    *,
+    user: str | None = None,
+    plan_id: int | None = None,
+    validate: bool = False,
+    flatten_transitions: bool = False,
 ) -> VersionRef:
-    plan, fmt, warnings = read_plan_file(path)
+    """Read a plan file (:func:`read_plan_file`) and store it as a draft version; nothing is
+    stored when the file is refused."""
+    plan, fmt, warnings = read_plan_file(
+        path, validate=validate, flatten_transitions=flatten_transitions
+    )
     return store_plan(engine, plan, user=user, source_format=fmt, notes=warnings, plan_id=plan_id)
 
 

@@ -73,6 +73,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     imp.add_argument("file", metavar="FILE")
     imp.add_argument("--plan", type=int, metavar="ID", help="as a new version of this plan")
+    imp.add_argument(
+        "--validate",
+        action="store_true",
+        help="CRD input: refuse it (nothing stored) unless it is valid against the core and "
+        "UAS custom-tag schemas (errors with line and schema path)",
+    )
+    imp.add_argument(
+        "--flatten-transitions",
+        action="store_true",
+        help="CRD input: turn nested TRANSITION paths into waypoints of their route",
+    )
     _user(imp)
     add_json_flag(imp)
     imp.set_defaults(func=run_import)
@@ -185,7 +196,14 @@ def run_import(args: argparse.Namespace) -> int:
 
     engine = _engine(args)
     try:
-        ref = plans.import_file(engine, args.file, user=args.user, plan_id=args.plan)
+        ref = plans.import_file(
+            engine,
+            args.file,
+            user=args.user,
+            plan_id=args.plan,
+            validate=args.validate,
+            flatten_transitions=args.flatten_transitions,
+        )
     finally:
         engine.dispose()
     _print_ref(args, ref, "imported")
