@@ -122,12 +122,14 @@ class _Track:
 
     def at(self, t: float, max_gap: float) -> tuple[dict[str, Any], float] | None:
         times = self.times
-        i = bisect_right(times, t) - 1
+        # 1 us of slack: a frame time computed as start + n / fps that lands on a sample's
+        # (ms-resolution) time within float rounding takes that sample, not the one before
+        i = bisect_right(times, t + 1e-6) - 1
         if i < 0:
             return None
         a = self.samples[i]
-        age = t - times[i]
-        if i + 1 >= len(times) or t == times[i] or times[i + 1] - times[i] > max_gap:
+        age = max(t - times[i], 0.0)
+        if i + 1 >= len(times) or t <= times[i] or times[i + 1] - times[i] > max_gap:
             return dict(a), age
         b = self.samples[i + 1]
         w = (t - times[i]) / (times[i + 1] - times[i])
