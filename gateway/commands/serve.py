@@ -23,6 +23,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--home", metavar="DIR", default=None, help="service data folder")
     p.add_argument("--workers", type=int, default=None, help="background job threads")
     p.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        help="uvicorn worker processes (default 1); they share the database, one watches the inbox",
+    )
+    p.add_argument(
         "--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"]
     )
     p.set_defaults(func=run)
@@ -43,6 +49,26 @@ def run(args: argparse.Namespace) -> int:
         home=args.home,
         job_workers=args.workers,
     )
+    if args.processes > 1:
+        import os
+
+        os.environ["GATEWAY_DB_URL"] = settings.url
+        os.environ["GATEWAY_HOME"] = str(settings.data_dir)
+        os.environ["GATEWAY_SERVICE_HOME"] = str(settings.data_dir)
+        if settings.inbox is not None:
+            os.environ["GATEWAY_INBOX"] = str(settings.inbox)
+        if args.config:
+            os.environ["GATEWAY_CONFIG"] = args.config
+        uvicorn.run(
+            "gateway.service.app:app_from_env",
+            factory=True,
+            host=settings.host,
+            port=settings.port,
+            workers=args.processes,
+            log_level=args.log_level,
+            access_log=args.log_level in ("info", "debug"),
+        )
+        return 0
     app = create_app(settings)
     uvicorn.run(
         app,

@@ -93,10 +93,13 @@ async def ingest(
     eng = engine(request)
 
     def work() -> list[Any]:
-        results = ingest_bytes(eng, data, source=src, strict=strict or settings.strict_ingest)
-        recs = audit_records(results, p.name, src)
-        if recs:
-            audit.append_many(eng, recs)
+        # SQLite has one writer: queueing here beats its busy-wait back-off (sleeps of up to
+        # 100 ms) when several requests write at once. PostgreSQL writers run in parallel.
+        with request.app.state.write_lock:
+            results = ingest_bytes(eng, data, source=src, strict=strict or settings.strict_ingest)
+            recs = audit_records(results, p.name, src)
+            if recs:
+                audit.append_many(eng, recs)
         return results
 
     results = await run_in_threadpool(work)

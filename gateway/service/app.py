@@ -231,6 +231,12 @@ def create_app(settings: Settings | None = None, *, engine: Any = None) -> FastA
     app.state.files_dir = data / "files"
     app.state.runner = JobRunner(app.state.engine, data / "jobs", workers=settings.job_workers)
     app.state.inbox = None
+    import contextlib
+    import threading
+
+    app.state.write_lock = (
+        threading.Lock() if app.state.engine.dialect.name == "sqlite" else contextlib.nullcontext()
+    )
     job_kinds.register_all()
     job_kinds.FILES_DIR["files"] = app.state.files_dir
 
@@ -272,3 +278,12 @@ def create_app(settings: Settings | None = None, *, engine: Any = None) -> FastA
     app.add_middleware(_BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(_Timing, metrics=metrics)
     return app
+
+
+def app_from_env() -> FastAPI:
+    """Application factory for uvicorn worker processes (``gateway serve --processes N``):
+    settings from the environment ``gateway serve`` prepared."""
+    import os
+
+    home = os.environ.get("GATEWAY_SERVICE_HOME")
+    return create_app(Settings.load(home=home))

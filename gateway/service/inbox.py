@@ -210,6 +210,19 @@ class InboxWatcher:
         return out
 
     def _loop(self) -> None:
+        import fcntl
+
+        # one watcher per inbox folder, whatever the number of processes serving
+        with open(self.folder / ".watcher.lock", "a+") as lock:
+            while not self._stop.is_set():
+                try:
+                    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except OSError:
+                    self._stop.wait(self.poll_s)
+            self._watch()
+
+    def _watch(self) -> None:
         while not self._stop.is_set():
             with contextlib.suppress(Exception):  # keep watching
                 self.scan_once()
