@@ -348,6 +348,52 @@ def test_concurrent_processes_store_each_message_once(db_url: str) -> None:
     eng.dispose()
 
 
+def _amend_worker(url: str, texts: list[str], barrier: Any, out: Any) -> None:
+    eng = open_database(url, migrate=False)
+    try:
+        barrier.wait(timeout=60)
+        out.put(
+            [ingest_text(eng, t, source="amend", decoder=fake_decoder)[0].status for t in texts]
+        )
+    finally:
+        eng.dispose()
+
+
+def test_concurrent_amendments_of_one_message_chain(db_url: str) -> None:
+    """CHG/1 and CHG/2 of the same ATO ingested by two processes at the same moment: in every
+    round exactly one version is in force at the end, and it is CHG/2."""
+    eng = open_database(db_url, migrate=True)
+    rounds = 6
+    for k in range(rounds):
+        ingest_text(
+            eng, f"MSGID/ATO/RACE/{k}/JUL/INI//\nAMSNDAT/R{k}/0900//\n", decoder=fake_decoder
+        )
+    chg = [
+        [f"MSGID/ATO/RACE/{k}/JUL/CHG/{q}//\nAMSNDAT/R{k}/09{q}0//\n" for k in range(rounds)]
+        for q in (1, 2)
+    ]
+    ctx = multiprocessing.get_context("fork")
+    out = ctx.Queue()
+    barrier = ctx.Barrier(2)
+    procs = [ctx.Process(target=_amend_worker, args=(db_url, c, barrier, out)) for c in chg]
+    for p in procs:
+        p.start()
+    results = [out.get(timeout=120) for _ in procs]
+    for p in procs:
+        p.join(timeout=60)
+        assert p.exitcode == 0
+    assert all(st in ("amended", "stored") for res in results for st in res)
+    with Session(eng) as s:
+        for k in range(rounds):
+            rows = s.execute(select(MessageRow).where(MessageRow.serial == str(k))).scalars().all()
+            in_force = [r for r in rows if r.status in ("stored", "amended")]
+            assert [(r.qualifier, r.qualifier_serial) for r in in_force] == [("CHG", 2)], k
+            assert sorted(r.status for r in rows) == ["amended", "superseded", "superseded"]
+            rec = get_mission_record(s, f"R{k}")
+            assert rec is not None and rec.message_id == in_force[0].id
+    eng.dispose()
+
+
 # ----------------------------------------------------------------------------- the real engine
 
 

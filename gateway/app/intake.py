@@ -292,8 +292,9 @@ def _apply_airspace_changes(s: Session, decoded: Any, warnings: list[dict[str, A
         return decoded
     if not any(a.status for a in decoded.airspaces):
         return decoded  # a full re-issue: it replaces the earlier version as a whole
-    previous = repo.current_versions(s, header.identifier, header.originator, header.serial, -1)
-    if not previous:
+    key = (header.identifier, header.originator, header.serial)
+    previous = repo.current_versions(s, *key, -1) or repo.current_versions(s, *key, -1)
+    if not previous:  # (asked twice: see repository.supersede_previous)
         return decoded
     merged, notes = repo.merge_airspace_changes(s, previous[-1].id, decoded.airspaces)
     warnings.extend(notes)

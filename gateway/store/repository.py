@@ -368,6 +368,11 @@ def supersede_previous(session: Session, row: MessageRow) -> MessageRow | None:
     """
     previous = current_versions(session, row.identifier, row.originator, row.serial, row.id)
     if not previous:
+        # PostgreSQL, READ COMMITTED: when the version we waited for was superseded meanwhile
+        # by another process, that statement could not see the newer version; a new statement
+        # (a new snapshot) does.
+        previous = current_versions(session, row.identifier, row.originator, row.serial, row.id)
+    if not previous:
         return None
     latest = previous[-1]
     if (
