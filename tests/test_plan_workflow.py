@@ -86,6 +86,11 @@ def test_from_mission_check_approve_export(
     shown = json.loads(out)
     assert shown["mission_number"] == "UA102"
     assert shown["plan"]["tasking"]["mission_number"] == "UA102"
+    # the ATO's marking (AMPN/CLASSIFICATION:NATO UNCLASSIFIED) and originator reach the plan
+    trace = shown["plan"]["tasking"]
+    assert trace["classification"]["marking"] == "NATO UNCLASSIFIED"
+    assert shown["plan"]["classification"] == trace["classification"]
+    assert (trace["originator"], trace["source_message_id"]) == ("CAOC7", 1)
     kinds = [r["route_id"] for r in shown["plan"]["routes"]]
     assert kinds == ["LAUNCH", "FLIGHT", "APPROACH"]  # KINS given by --place
 

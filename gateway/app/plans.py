@@ -163,8 +163,12 @@ def from_mission(
     defaults: PlanningDefaults | None = None,
     plan_id: int | None = None,
 ) -> VersionRef:
-    """A draft plan for an ATO mission of the database (see gateway.planning.from_tasking)."""
-    from gateway.store import get_mission_record, list_airspaces
+    """A draft plan for an ATO mission of the database (see gateway.planning.from_tasking).
+
+    A mission without a marking of its own carries its ATO's (the store keeps a mission's
+    classification only where it differs from the message's), so the plan and its ACTM tasking
+    trace are marked; the trace's originator is the ATO's."""
+    from gateway.store import get_message, get_mission_record, list_airspaces
 
     with Session(engine) as s:
         rec = get_mission_record(s, mission_number)
@@ -176,12 +180,18 @@ def from_mission(
                 got=mission_number,
             )
         spaces = list_airspaces(s)
+        msg = get_message(s, rec.message_id, with_text=False)
+    header = msg.header if msg is not None else None
+    if rec.mission.classification is None and header is not None:
+        rec.mission.classification = header.classification
     d = defaults or PlanningDefaults()
     if d.created is None:
         d.created = datetime.now(UTC).replace(microsecond=0)
     draft = draft_from_mission(rec.mission, airspaces=spaces, defaults=d)
     if draft.plan.tasking is not None:
         draft.plan.tasking.source_message_id = rec.message_id
+        if draft.plan.tasking.originator is None and header is not None:
+            draft.plan.tasking.originator = header.originator
     return store_plan(
         engine, draft.plan, user=user, source_format="tasking", notes=draft.notes, plan_id=plan_id
     )
