@@ -45,6 +45,14 @@ def _messages(n: int, seed0: int) -> list[str]:
     return out
 
 
+def _one(i: int) -> str:
+    """A distinct message (its own serial and mission numbers): 3 ATOs for every ACO."""
+    from bench.gen_adatp3 import generate_aco, generate_ato
+
+    seed = 1 + i
+    return generate_aco(4, seed=seed) if i % 4 == 3 else generate_ato(3, seed=seed)
+
+
 def _start(url: str, home: Path, port: int, processes: int = 1) -> subprocess.Popen[bytes]:
     env = dict(os.environ, GATEWAY_DB_URL=url)
     proc = subprocess.Popen(
@@ -102,9 +110,7 @@ async def _run(base: str, tokens: dict[str, str], args: argparse.Namespace) -> d
                 for _ in range(args.batch):
                     i = seed[0]
                     seed[0] += 1
-                    # distinct text per request: a pooled message with a unique EXER line
-                    body = pool[i % len(pool)]
-                    batch.append(f"EXER/LOAD {i}//\n{body}")
+                    batch.append(pool[i % len(pool)] if args.repeat_pool else _one(i))
                 t0 = time.perf_counter()
                 r = await c.post("/ingest", content="\n".join(batch).encode(), headers=ih)
                 dt = time.perf_counter() - t0
@@ -206,7 +212,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--ingest-clients", type=int, default=4)
     p.add_argument("--query-clients", type=int, default=4)
     p.add_argument("--batch", type=int, default=1, help="messages per ingest request")
-    p.add_argument("--pool", type=int, default=64, help="distinct generated bodies")
+    p.add_argument("--pool", type=int, default=64, help="bodies for --repeat-pool")
+    p.add_argument(
+        "--repeat-pool",
+        action="store_true",
+        help="cycle through --pool bodies (duplicates after the first round)",
+    )
     p.add_argument("--db", default=None, help="database URL (default: fresh SQLite)")
     p.add_argument("--pg", action="store_true", help="use $GATEWAY_TEST_PG_URL (scratch schema)")
     p.add_argument("--processes", type=int, default=1, help="gateway serve --processes N")

@@ -77,5 +77,65 @@ gateway publish "$OUT/flight_klv.ts" --to "udp://127.0.0.1:$KLV_TS_PORT" --speed
 wait "$RX_PID"    # prints the datagrams, frames and KLV packets it decoded
 # ---- end of the KLV stage ----------------------------------------------------------------------
 
+# ---- Service stage (owner: service helper; docs/service.md) --------------------------------
+step "5. Service: gateway serve on loopback; the chain through the HTTP API with role tokens"
+SVC_DIR="$OUT/service"
+mkdir -p "$SVC_DIR"
+SVC_DB="sqlite:///$PWD/$SVC_DIR/gateway.db"
+SVC_PORT=$(python -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+ADMIN_TOKEN=$(gateway --db "$SVC_DB" users add demo-admin --role admin --by demo)
+gateway --db "$SVC_DB" serve --host 127.0.0.1 --port "$SVC_PORT" --home "$SVC_DIR" \
+  --inbox "$SVC_DIR/inbox" > "$SVC_DIR/serve.log" 2>&1 &
+SVC_PID=$!
+trap 'kill "$SVC_PID" 2>/dev/null || true' EXIT
+SVC_URL="http://127.0.0.1:$SVC_PORT" ADMIN_TOKEN="$ADMIN_TOKEN" SVC_OUT="$SVC_DIR" python - <<'PY'
+import json, os, time
+import httpx
+
+url, out = os.environ["SVC_URL"], os.environ["SVC_OUT"]
+for _ in range(300):  # wait for readiness
+    try:
+        if httpx.get(url + "/ready", timeout=1).status_code == 200:
+            break
+    except httpx.HTTPError:
+        pass
+    time.sleep(0.1)
+c = httpx.Client(base_url=url, timeout=60)
+admin = {"Authorization": "Bearer " + os.environ["ADMIN_TOKEN"]}
+tok = {}
+for name in ("planner", "approver", "viewer"):  # the admin adds the other users through the API
+    r = c.post("/users", json={"name": f"demo-{name}", "role": name}, headers=admin)
+    tok[name] = {"Authorization": "Bearer " + r.json()["token"]}
+def show(label, r):
+    body = r.json() if r.headers.get("content-type", "").startswith("application/json") else f"{len(r.content)} bytes"
+    print(f"{label}: HTTP {r.status_code} {json.dumps(body)[:160]}")
+    return r
+for f in ("examples/demo_ato.txt", "examples/demo_aco.txt"):
+    r = show(f"POST /ingest {f}", c.post("/ingest", content=open(f, "rb").read(), headers=tok["planner"] | {"content-type": "text/plain"}))
+ms = c.get("/missions", headers=tok["viewer"]).json()
+print("GET /missions:", ", ".join(m["mission_number"] for m in ms))
+r = show("POST /plans/from-mission UA102", c.post("/plans/from-mission", json={"mission_number": "UA102", "places": {"KINS": [36.5872, -115.6733]}}, headers=tok["planner"]))
+pid = r.json()["plan_id"]
+r = c.post(f"/plans/{pid}/check", headers=tok["planner"]).json()
+print(f"POST /plans/{pid}/check: {r['report']['blocking']} blocking conflict(s) of {len(r['report']['conflicts'])}")
+show(f"POST /plans/{pid}/submit (planner)", c.post(f"/plans/{pid}/submit", headers=tok["planner"]))
+show(f"POST /plans/{pid}/approve (planner: refused)", c.post(f"/plans/{pid}/approve", headers=tok["planner"]))
+show(f"POST /plans/{pid}/approve (approver)", c.post(f"/plans/{pid}/approve", json={"reason": "demo"}, headers=tok["approver"]))
+for fmt in ("crd", "kml", "geojson", "png"):
+    r = c.get(f"/plans/{pid}/export/{fmt}", headers=tok["approver"])
+    open(os.path.join(out, f"plan_{pid}.{fmt}"), "wb").write(r.content)
+    print(f"GET /plans/{pid}/export/{fmt}: HTTP {r.status_code}, {len(r.content)} bytes, {r.headers.get('x-classification')}")
+c.post("/consumers", json={"name": "demo-c2", "clearance": "UNCLASSIFIED", "releasability": ["GBR"]}, headers=admin)
+show(f"GET /plans/{pid}/export/crd?consumer=demo-c2", c.get(f"/plans/{pid}/export/crd", params={"consumer": "demo-c2"}, headers=tok["approver"]))
+show("GET /audit/verify", c.get("/audit/verify", headers=admin))
+print("GET /metrics:", [l for l in c.get("/metrics", headers=tok["viewer"]).text.splitlines() if l.startswith("gateway_messages")])
+PY
+gateway --db "$SVC_DB" audit verify
+gateway --db "$SVC_DB" audit list --action 'plan.*'
+kill "$SVC_PID" 2>/dev/null || true
+wait "$SVC_PID" 2>/dev/null || true
+trap - EXIT
+# ---- end of the Service stage ----------------------------------------------------------------
+
 step "Done: outputs in $OUT/"
 ls -l "$OUT"
