@@ -27,16 +27,62 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
+from gateway import __version__
 from gateway.errors import DecodeError
 
 from .codec import decode_datagram
-from .table import load_database
+from .table import MessageDef, load_database
 
 RAW_ENCODING = "stanag4586-dli"
 TOPIC_TX = "/dli/tx"
 TOPIC_RX = "/dli/rx"
 DECODED_PREFIX = "/dli/decoded/"
 _DIRECTIONS = {TOPIC_TX: "tx", TOPIC_RX: "rx"}
+PROFILE = ""
+LIBRARY = f"stanag4586-gateway {__version__}"
+
+
+def channel_schema(mtype: int, mdef: MessageDef | None) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of one ``/dli/decoded/<type>`` message.
+
+    Its ``fields`` are :meth:`MessageDef.json_schema`, except that an IEEE float field may
+    also be ``null``: the recorder writes NaN/Infinity as null because JSON has neither.
+    """
+    if mdef is None:
+        fschema: dict[str, Any] = {"type": "object"}
+    else:
+        fields = mdef.json_schema()
+        floats = {f.key for f in mdef.fields if f.kind == "float"}
+        fschema = {k: v for k, v in fields.items() if k != "$schema"}  # one root $schema
+        fschema["properties"] = {
+            k: (dict(p, type=["number", "null"]) if k in floats else p)
+            for k, p in fields["properties"].items()
+        }
+    u32 = {"type": "integer", "minimum": 0, "maximum": 0xFFFFFFFF}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": f"dli.{mtype}",
+        "type": "object",
+        "properties": {
+            "direction": {"type": "string", "enum": ["tx", "rx"]},
+            "type": {"type": "integer", "const": mtype},
+            "name": {"type": "string"},
+            "source_id": u32,
+            "dest_id": u32,
+            "ack_requested": {"type": "boolean"},
+            "fields": fschema,
+        },
+        "required": [
+            "direction",
+            "type",
+            "name",
+            "source_id",
+            "dest_id",
+            "ack_requested",
+            "fields",
+        ],
+        "additionalProperties": False,
+    }
 
 
 class Recorder:
@@ -55,7 +101,9 @@ class Recorder:
         self.path = Path(path)
         self._fh: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         self._w = Writer(self._fh, compression=CompressionType.NONE)
-        self._w.start(profile="", library="stanag4586-gateway")
+        # profile "": no well-known MCAP profile (ros1/ros2) applies to DLI; the library
+        # field names the writer and its version, as the MCAP spec recommends
+        self._w.start(profile=PROFILE, library=LIBRARY)
         self._raw = {
             d: self._w.register_channel(topic=t, message_encoding=RAW_ENCODING, schema_id=0)
             for t, d in _DIRECTIONS.items()
@@ -82,18 +130,7 @@ class Recorder:
         ch = self._decoded.get(mtype)
         if ch is None:
             mdef = self._db.get(mtype)
-            schema = {
-                "type": "object",
-                "properties": {
-                    "direction": {"type": "string", "enum": ["tx", "rx"]},
-                    "type": {"type": "integer"},
-                    "name": {"type": "string"},
-                    "source_id": {"type": "integer"},
-                    "dest_id": {"type": "integer"},
-                    "ack_requested": {"type": "boolean"},
-                    "fields": mdef.json_schema() if mdef else {"type": "object"},
-                },
-            }
+            schema = channel_schema(mtype, mdef)
             sid = self._w.register_schema(
                 name=f"dli.{mtype}", encoding="jsonschema", data=json.dumps(schema).encode()
             )

@@ -16,6 +16,7 @@ from gateway.dli_upload.recorder import (
     read_recording,
     recording_summary,
 )
+from gateway.dli_upload.table import load_database
 from gateway.errors import DecodeError
 
 
@@ -95,3 +96,64 @@ def test_non_finite_floats_written_as_null(tmp_path: Path) -> None:
             for _s, _c, m in make_reader(fh).iter_messages(topics=["/dli/decoded/41001"])
         ]
     assert msgs[0]["fields"]["default_value"] is None and msgs[0]["fields"]["max_value"] == 2.5
+
+
+def test_decoded_channels_validate_against_their_json_schema(tmp_path: Path) -> None:
+    """What Foxglove needs: every decoded channel has a ``jsonschema`` schema that is a valid
+    draft 2020-12 schema, and every message on it validates; the header names the writer."""
+    import jsonschema
+
+    from gateway import __version__
+
+    from .test_wireshark import _datagrams
+
+    grams = _datagrams()  # every message of the table, random in-range values
+    nan = encode_datagram(
+        DliMessage(41001, {"time_stamp": 1.0, "default_value": 1.0, "max_value": 2.5})
+    ).replace(bytes.fromhex("3f800000"), bytes.fromhex("7fc00000"))
+    p = tmp_path / "all.mcap"
+    with Recorder(p) as rec:
+        for i, d in enumerate([*grams, nan]):
+            rec.record("tx" if i % 2 else "rx", d, 1_000 + i)
+    expected = sum(len(decode_datagram(d)) for d in grams) + 1
+    with open(p, "rb") as fh:
+        reader = make_reader(fh)
+        header = reader.get_header()
+        assert header.profile == "" and header.library == f"stanag4586-gateway {__version__}"
+        validators: dict[int, jsonschema.protocols.Validator] = {}
+        seen = 0
+        types = set()
+        for schema, channel, msg in reader.iter_messages():
+            if channel.message_encoding == RAW_ENCODING:
+                assert schema is None
+                continue
+            assert schema is not None and schema.encoding == "jsonschema"
+            assert channel.message_encoding == "json"
+            if schema.id not in validators:
+                js = json.loads(schema.data)
+                assert js["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+                jsonschema.Draft202012Validator.check_schema(js)
+                validators[schema.id] = jsonschema.Draft202012Validator(js)
+            doc = json.loads(msg.data)
+            v = validators[schema.id]
+            v.validate(doc)
+            assert channel.topic == f"/dli/decoded/{doc['type']}"
+            types.add(doc["type"])
+            seen += 1
+            # the schema is not vacuous: a foreign field, a wrong type or envelope fails
+            assert not v.is_valid(dict(doc, fields=dict(doc["fields"], bogus=1)))
+            assert not v.is_valid(dict(doc, type=doc["type"] + 1))
+            assert not v.is_valid(dict(doc, direction="up"))
+    assert seen == expected
+    assert types == {m.type for m in load_database()}
+    # a decoded value out of its declared range fails validation
+    with open(p, "rb") as fh:
+        reader = make_reader(fh)
+        for schema, _c, msg in reader.iter_messages(topics=["/dli/decoded/13002"]):
+            assert schema is not None
+            doc = json.loads(msg.data)
+            v = jsonschema.Draft202012Validator(json.loads(schema.data))
+            assert not v.is_valid(dict(doc, fields=dict(doc["fields"], waypoint_number=0)))
+            break
+        else:
+            raise AssertionError("no #13002 recorded")
