@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -338,3 +339,28 @@ def test_import_flatten_transitions(
         (route,) = json.loads(out)["plan"]["routes"]
         numbers.append([w["number"] for w in route["waypoints"]])
     assert numbers == [[1, 2], [1, 11, 2]]
+
+
+@pytest.mark.parametrize(
+    ("make", "limit", "rule"),
+    [
+        # oversized: the demo plan against a 1 kB limit
+        (lambda: (EXAMPLES / "demo_plan.crd").read_text(), ["--max-bytes", "1000"], "max-bytes"),
+        # too deep: 40 nested elements against a depth limit of 16
+        (lambda: "<a>" * 40 + "</a>" * 40, ["--max-depth", "16"], "depth"),
+    ],
+)
+def test_oversized_and_too_deep_crd_refused_and_nothing_stored(
+    db: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    make: Callable[[], str],
+    limit: list[str],
+    rule: str,
+) -> None:
+    f = tmp_path / "big.crd"
+    f.write_text(make())
+    rc, _, err = run(db, "plan", "import", str(f), *limit, capsys=capsys)
+    assert rc == 1 and "big.crd" in err and rule in err
+    rc, out, _ = run(db, "plan", "list", "--json", capsys=capsys)
+    assert rc == 0 and json.loads(out) == []

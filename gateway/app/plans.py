@@ -20,7 +20,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
@@ -31,6 +31,9 @@ from gateway.planning.deconflict import DeconflictionReport, deconflict
 from gateway.planning.from_tasking import PlanningDefaults, draft_from_mission
 from gateway.planning.geometry import VerticalFrame
 from gateway.store import plans as store
+
+if TYPE_CHECKING:
+    from gateway.crd import Limits
 
 EXPORT_FORMATS = ("crd", "kml", "geojson", "png")
 _TRUE = {"1", "true", "yes", "on"}
@@ -115,7 +118,11 @@ def store_plan(
 
 
 def read_plan_file(
-    path: str | Path, *, validate: bool = False, flatten_transitions: bool = False
+    path: str | Path,
+    *,
+    validate: bool = False,
+    flatten_transitions: bool = False,
+    limits: Limits | None = None,
 ) -> tuple[MissionPlan, str, list[str]]:
     """A plan file by its suffix: CRD XML (``.xml``/``.crd``), QGroundControl ``.plan`` or
     Mission Planner ``.waypoints``/``.txt``; returns (plan, source format, warnings).
@@ -123,7 +130,9 @@ def read_plan_file(
     For CRD input, ``validate=True`` first checks the document against the core reconstruction
     and the UAS custom-tag schemas (a :class:`ValidationError` with line and schema path for
     the first problem); ``flatten_transitions=True`` turns nested TRANSITION paths into
-    waypoints. Neither applies to the QGroundControl and Mission Planner formats."""
+    waypoints. Neither applies to the QGroundControl and Mission Planner formats. ``limits``
+    (size, depth, element count; :data:`gateway.crd.DEFAULT_LIMITS` by default) bound every
+    format: a file over them is a :class:`~gateway.errors.LimitError`."""
     p = Path(path)
     if not p.is_file():
         raise ValidationError(f"no such file: {p}", source=str(p), rule="file exists")
@@ -131,11 +140,17 @@ def read_plan_file(
     if suffix in (".plan", ".waypoints", ".txt", ".wpl"):
         from gateway.crd.interop import load_path
 
-        plan, warnings = load_path(p)
+        plan, warnings = load_path(p, limits=limits)
         return plan, ("qgc-plan" if suffix == ".plan" else "mp-waypoints"), list(warnings)
-    from gateway.crd import load_file
+    from gateway.crd import DEFAULT_LIMITS, load_file
 
-    return load_file(p, validate=validate, flatten_transitions=flatten_transitions), "crd", []
+    plan = load_file(
+        p,
+        validate=validate,
+        flatten_transitions=flatten_transitions,
+        limits=limits or DEFAULT_LIMITS,
+    )
+    return plan, "crd", []
 
 
 def import_file(
@@ -146,11 +161,12 @@ def import_file(
     plan_id: int | None = None,
     validate: bool = False,
     flatten_transitions: bool = False,
+    limits: Limits | None = None,
 ) -> VersionRef:
     """Read a plan file (:func:`read_plan_file`) and store it as a draft version; nothing is
     stored when the file is refused."""
     plan, fmt, warnings = read_plan_file(
-        path, validate=validate, flatten_transitions=flatten_transitions
+        path, validate=validate, flatten_transitions=flatten_transitions, limits=limits
     )
     return store_plan(engine, plan, user=user, source_format=fmt, notes=warnings, plan_id=plan_id)
 

@@ -84,6 +84,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="CRD input: turn nested TRANSITION paths into waypoints of their route",
     )
+    from gateway.crd import DEFAULT_LIMITS
+
+    imp.add_argument(
+        "--max-bytes",
+        type=int,
+        default=DEFAULT_LIMITS.max_bytes,
+        metavar="N",
+        help=f"refuse a file over N bytes (default {DEFAULT_LIMITS.max_bytes})",
+    )
+    imp.add_argument(
+        "--max-depth",
+        type=int,
+        default=DEFAULT_LIMITS.max_depth,
+        metavar="N",
+        help=f"refuse XML nested deeper than N (default {DEFAULT_LIMITS.max_depth})",
+    )
     _user(imp)
     add_json_flag(imp)
     imp.set_defaults(func=run_import)
@@ -193,7 +209,13 @@ def _print_ref(args: argparse.Namespace, ref: Any, verb: str) -> None:
 
 def run_import(args: argparse.Namespace) -> int:
     from gateway.app import plans
+    from gateway.crd import DEFAULT_LIMITS, Limits
 
+    limits = Limits(
+        max_bytes=args.max_bytes,
+        max_depth=args.max_depth,
+        max_elements=DEFAULT_LIMITS.max_elements,
+    )
     engine = _engine(args)
     try:
         ref = plans.import_file(
@@ -203,6 +225,7 @@ def run_import(args: argparse.Namespace) -> int:
             plan_id=args.plan,
             validate=args.validate,
             flatten_transitions=args.flatten_transitions,
+            limits=limits,
         )
     finally:
         engine.dispose()
