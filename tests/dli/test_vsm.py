@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from gateway.dli_upload import mission as mis
 from gateway.dli_upload.codec import DliMessage, decode_datagram, encode_datagram
 from gateway.dli_upload.protocol import DEFAULT_CUCS_ID, DEFAULT_VSM_ID
 from gateway.dli_upload.vsm import Faults, FaultyLink, VsmConfig, VsmSimulator
+from gateway.model.geo import GeoPoint
+from gateway.model.plan import MissionPlan
 
 from ._pair import run_pair, synthetic_plan
 
@@ -171,3 +175,100 @@ def test_faulty_link_statistics() -> None:
     order = [int.from_bytes(b, "big") for b in got]
     assert order != sorted(order)  # reordered
     assert link.next_deadline() is None
+
+
+def _pointing_plan() -> MissionPlan:
+    """Six waypoints on a ~4 km hexagon, each with its own starepoint (a distinct target)."""
+    from gateway.model.plan import AltitudeType, PayloadAction, Route, RouteType, Waypoint
+    from gateway.model.plan import SensorPointingMode as Spm
+
+    plan = MissionPlan(plan_id="POINT", name="pointing")
+    route = Route(route_id="R1", type=RouteType.FLIGHT)
+    for i in range(6):
+        a = math.radians(60 * i)
+        lat, lon = 52.0 + 0.036 * math.cos(a), 5.0 + 0.058 * math.sin(a)
+        wp = Waypoint(number=i + 1, position=GeoPoint(lat=lat, lon=lon), altitude_m=1500.0)
+        wp.payload_actions.append(
+            PayloadAction(
+                sensor1_mode=1,
+                pointing_mode=Spm.LAT_LONG_SLAVED,
+                # 1-2 km off the waypoint, outside the hexagon, never on a leg
+                starepoint=GeoPoint(lat=lat + 0.012 * math.cos(a), lon=lon + 0.02 * math.sin(a)),
+                starepoint_alt_m=50.0 + 10.0 * i,
+                starepoint_alt_type=AltitudeType.WGS84,
+            )
+        )
+        route.waypoints.append(wp)
+    plan.routes.append(route)
+    return plan
+
+
+def test_flight_points_the_sensor_at_each_waypoints_target() -> None:
+    """Issue 4 part 4: for every #21101 of a whole loop, the image centre is the starepoint of
+    the waypoint being flown to (seed L8805), and the reported azimuth (relative to the #4000
+    heading), elevation and range point from the #4000 position at it (checked with a
+    WGS-84 geodesic, independent of the simulator's flat-earth geometry)."""
+    from pyproj import Geod
+
+    geod = Geod(ellps="WGS84")
+    plan = _pointing_plan()
+    wps = plan.routes[0].waypoints
+    targets = [
+        (w.payload_actions[0].starepoint, w.payload_actions[0].starepoint_alt_m) for w in wps
+    ]
+    cfg = VsmConfig(fly=True, speed=500.0, telemetry_rate=10.0)
+    c, v, _ = run_pair(plan, vsm=VsmSimulator(cfg))
+    assert c.result is not None and c.result.ok, c.result
+    t = c.result.elapsed + 0.5
+    ins: dict[float, DliMessage] = {}
+    sens: list[DliMessage] = []
+    for i in range(1200):  # 60 s of flight: the ~24 km loop at 500 m/s takes ~48 s
+        v.handle_timeout(t + i * 0.05)
+        for d in v.telemetry_to_send():
+            for m in decode_datagram(d):
+                if m.type == 4000:
+                    ins[m.fields["time_stamp"]] = m
+                elif m.type == 21101:
+                    sens.append(m)
+    assert len(sens) >= 400
+    seen: set[int] = set()
+    checked = 0
+    for s in sens:
+        av = ins[s.fields["time_stamp"]].fields  # same tick, same stamp
+        alat, alon = math.degrees(av["latitude"]), math.degrees(av["longitude"])
+        # the leg being flown: the segment the AV is on (skip the corners)
+        dists = [geod.inv(alon, alat, w.position.lon, w.position.lat)[2] for w in wps]
+        if min(dists) < 100.0:
+            continue
+        legs = [
+            dists[k]
+            + dists[(k + 1) % 6]
+            - geod.inv(
+                wps[k].position.lon,
+                wps[k].position.lat,
+                wps[(k + 1) % 6].position.lon,
+                wps[(k + 1) % 6].position.lat,
+            )[2]
+            for k in range(6)
+        ]
+        k = legs.index(min(legs))
+        assert min(legs) < 5.0  # the AV is on a leg of the route
+        to = (k + 1) % 6
+        tp, talt = targets[to]
+        assert math.degrees(s.fields["latitude_of_image_centre"]) == pytest.approx(tp.lat, abs=1e-6)
+        assert math.degrees(s.fields["longitude_of_image_centre"]) == pytest.approx(
+            tp.lon, abs=1e-6
+        )
+        assert s.fields["altitude"] == pytest.approx(talt, abs=0.1)
+        fwd, _back, ground = geod.inv(alon, alat, tp.lon, tp.lat)
+        down = av["altitude"] - talt
+        look = math.degrees(av["psi"] + s.fields["actual_centreline_azimuth_angle"])
+        assert (look - fwd + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=0.5)
+        elev = math.degrees(s.fields["actual_centreline_elevation_angle"])
+        assert elev == pytest.approx(-math.degrees(math.atan2(down, ground)), abs=0.5)
+        assert elev < 0  # looking down
+        assert s.fields["reported_range"] == pytest.approx(math.hypot(ground, down), rel=0.01)
+        seen.add(to)
+        checked += 1
+    assert seen == set(range(6))  # every waypoint's target was pointed at
+    assert checked >= 300, checked
