@@ -5,8 +5,11 @@ acknowledges (#17000), stores the mission (#13001-#13006), answers downloads, re
 and heartbeats (#16002). ``--fly`` flies the loaded mission at ``--speed`` m/s and sends
 telemetry (#4000, #3009, #3002, #21101, #3) at ``--rate`` Hz to ``--telemetry-to`` (default: the
 CUCS). Faults: ``--loss/--dup/--reorder`` (probabilities, both directions), ``--delay`` ms,
-``--restart-after N`` (forget everything after N received datagrams, once). Port 0 picks a free
-port; the first line printed is ``listening udp://HOST:PORT``.
+``--restart-after N`` (forget everything after N received datagrams, once). Declared capacity
+(#43001, every route type): ``--max-waypoints N`` (Maximum Number Waypoints per route, default
+65535) and ``--max-routes N`` (Instances, routes of one type, default 8); a plan beyond them is
+refused by ``gateway upload`` before any mission message is sent. Port 0 picks a free port; the
+first line printed is ``listening udp://HOST:PORT``.
 """
 
 from __future__ import annotations
@@ -57,6 +60,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--restart-after", type=int, default=None, metavar="N", help="restart after N datagrams"
     )
     p.add_argument(
+        "--max-waypoints",
+        type=int,
+        default=None,
+        metavar="N",
+        help="#43001 Maximum Number Waypoints declared per route (1-65535, default 65535)",
+    )
+    p.add_argument(
+        "--max-routes",
+        type=int,
+        default=None,
+        metavar="N",
+        help="#43001 Instances declared per route type (1-255, default 8)",
+    )
+    p.add_argument(
         "--record", default=None, metavar="FILE.mcap", help="record every datagram (MCAP)"
     )
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
@@ -83,6 +100,24 @@ def run(args: argparse.Namespace) -> int:
     cfg = VsmConfig(fly=args.fly, speed=args.speed, telemetry_rate=args.rate)
     if args.vsm_id is not None:
         cfg.vsm_id = args.vsm_id
+    # 1310.05 Instances 1-255, 1310.06 Maximum Number Waypoints 1..65535 (seed L15540-15555)
+    for name, attr, hi in (
+        ("max_waypoints", "max_waypoints", 65535),
+        ("max_routes", "instances", 255),
+    ):
+        v = getattr(args, name)
+        if v is None:
+            continue
+        if not 1 <= v <= hi:
+            raise ValidationError(
+                f"--{name.replace('_', '-')} out of range",
+                field=name,
+                rule="#43001 AV Route Configuration (seed L15540-15555)",
+                expected=f"1..{hi}",
+                got=v,
+            )
+        for cap in cfg.routes.values():
+            setattr(cap, attr, v)
     sim = VsmSimulator(cfg)
     sock = open_socket(listen, group=listen if listen.multicast else None)
     host, port = sock.getsockname()[:2]
