@@ -2,7 +2,11 @@
 
 * ``klv insert VIDEO.ts --klv-from FILE -o OUT.ts [--sync|--async] [--rate HZ]``: FILE is a
   ``.bin`` of concatenated KLV packets (one per frame, cycled) or a telemetry ``.csv``
-  (columns in docs/ts.md); every video packet is copied through byte for byte.
+  (columns in docs/ts.md, encoded as they are); every video packet is copied through byte
+  for byte.
+* ``klv insert VIDEO.ts --telemetry FILE.mcap|FILE.csv -o OUT.ts``: a DLI recording mapped per
+  Table B2-5.1, or the telemetry CSV; either way the frame centre, corners, slant range and
+  target width are computed where the telemetry does not give them (docs/klv_telemetry.md).
 * ``klv dump FILE.ts|FILE.bin [--json]``: every KLV packet, decoded, with its PID, PTS, frame.
 * ``klv check FILE.ts [--json]``: ST 1402 / ST 0601 / ST 0902 conformance; exit 1 on errors.
 * ``klv quicklook FILE.ts -o OUT.png``: sampled frames with their telemetry, and the track.
@@ -39,7 +43,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument(
         "--telemetry",
         metavar="FILE",
-        help="telemetry: .csv, or .mcap (DLI recording, mapped per Table B2-5.1)",
+        help="telemetry: .mcap (DLI recording, mapped per Table B2-5.1) or .csv (frame "
+        "geometry computed where the CSV lacks it)",
     )
     ins.add_argument("-o", "--output", required=True, help="output MPEG-TS file")
     mode = ins.add_mutually_exclusive_group()
@@ -87,7 +92,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--start",
         default=None,
         metavar="TIME",
-        help="CSV: telemetry time of the first frame (ISO-8601 or POSIX s)",
+        help="telemetry time of the first frame (ISO-8601 or POSIX s; default: the first sample)",
     )
     ins.add_argument(
         "--once",
@@ -99,19 +104,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="constant bit rate: carry KLV/PSI in the input's null packets (video keeps its positions)",
     )
-    # DLI telemetry (.mcap) options: gateway/klv/dli_mapping.py
+    # --telemetry (.mcap, .csv) options: gateway/klv/dli_mapping.py
     ins.add_argument(
         "--terrain",
         type=float,
         default=0.0,
         metavar="M",
-        help="MCAP: constant terrain height above the ellipsoid for the frame centre (default 0)",
+        help="--telemetry: constant terrain height above the ellipsoid for the computed frame "
+        "centre (default 0)",
     )
     ins.add_argument(
         "--classification",
         default=None,
         metavar="MARKING",
-        help="MCAP: security marking for ST 0102 tag 48 (default UNCLASSIFIED)",
+        help="--telemetry: security marking for ST 0102 tag 48 (default UNCLASSIFIED)",
     )
     add_json_flag(ins)
     ins.set_defaults(func=run_insert)
@@ -204,16 +210,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def packet_source(
-    path: str, *, start: str | None = None, once: bool = False, mcap_options: Any = None
+    path: str,
+    *,
+    start: str | None = None,
+    once: bool = False,
+    mcap_options: Any = None,
+    geometry: bool = False,
 ) -> tuple[Any, str]:
-    """The ``packet_for_frame`` for a ``--klv-from`` / ``--telemetry`` file, and its kind."""
+    """The ``packet_for_frame`` for a ``--klv-from`` / ``--telemetry`` file, and its kind.
+
+    A ``.csv`` with ``geometry`` (``--telemetry FILE.csv``) goes through the DLI mapping's
+    :func:`~gateway.klv.dli_mapping.telemetry_packet_source`: the frame centre, corners, slant
+    range, target width and ground range are computed (``--terrain``) where the CSV does not
+    give them, and ``--classification`` sets tag 48. Without it (``--klv-from FILE.csv``) the
+    CSV's columns are encoded as they are (docs/ts.md)."""
     from gateway.klv.st1402 import cycle_packets, split_klv_buffer
 
     ext = os.path.splitext(path)[1].lower()
     if not os.path.isfile(path):
         raise ValidationError(
-            "no such file", source=path, field="--klv-from", expected="a file", got=path
+            "no such file",
+            source=path,
+            field="--telemetry" if geometry else "--klv-from",
+            expected="a file",
+            got=path,
         )
+    if ext == ".csv" and geometry:
+        from gateway.klv.csv_source import parse_time
+        from gateway.klv.dli_mapping import telemetry_packet_source
+
+        t0 = parse_time(start) if start else None
+        csv_source, _info = telemetry_packet_source(path, start=t0, options=mcap_options)
+        return csv_source, "csv+geometry"
     if ext == ".csv":
         from gateway.klv.csv_source import csv_packet_source, parse_time, read_telemetry_csv
 
@@ -234,7 +262,7 @@ def packet_source(
 
 
 def _mcap_options(args: argparse.Namespace) -> Any:
-    """``--terrain`` / ``--classification`` -> the DLI mapping's options (MCAP telemetry)."""
+    """``--terrain`` / ``--classification`` -> the DLI mapping's options (``--telemetry``)."""
     from gateway.klv.dli_mapping import MappingOptions, parse_classification
 
     return MappingOptions(
@@ -248,7 +276,11 @@ def run_insert(args: argparse.Namespace) -> int:
 
     path = args.klv_from or args.telemetry
     source, _kind = packet_source(
-        path, start=args.start, once=args.once, mcap_options=_mcap_options(args)
+        path,
+        start=args.start,
+        once=args.once,
+        mcap_options=_mcap_options(args),
+        geometry=args.telemetry is not None,
     )
     size = os.path.getsize(args.video) if os.path.isfile(args.video) else None
     if size is None:

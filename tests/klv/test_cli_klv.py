@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -239,3 +240,78 @@ def test_insert_bin_once_vs_cycled(tmp_path: Path, capsys: pytest.CaptureFixture
             == 0
         )
         assert json.loads(capsys.readouterr().out)["klv_packets"] == want
+
+
+def _nadir_csv(path: Path, *, frame_centre: bool = False) -> Path:
+    """Two rows, 1 s apart, sensor straight down from 1100 m: no geometry columns unless
+    ``frame_centre`` (then a frame centre deliberately off the nadir)."""
+    head = "time,lat,lon,alt,heading,pitch,roll,sensor_az,sensor_el,sensor_roll,hfov,vfov"
+    head += ",mission,platform,sensor"
+    rows = [
+        "2026-12-13T12:00:00Z,45.0,7.0,1100,0,0,0,0,-90,0,20,15,M1,UAV,EO",
+        "2026-12-13T12:00:01Z,45.001,7.0,1100,0,0,0,0,-90,0,20,15,M1,UAV,EO",
+    ]
+    if frame_centre:
+        head += ",frame_lat,frame_lon,frame_elev"
+        rows = [r + ",45.01,7.01,50" for r in rows]
+    path.write_text("\n".join([head, *rows]) + "\n")
+    return path
+
+
+def test_insert_telemetry_csv_computes_missing_geometry(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from gateway.klv.st0601 import decode_packet
+    from gateway.klv.st1402 import read_klv
+
+    csv = _nadir_csv(tmp_path / "t.csv")
+    video = synth("h264", frames=30)
+    geo, plain = tmp_path / "geo.ts", tmp_path / "plain.ts"
+    args = ["--terrain", "100", "--classification", "NATO RESTRICTED"]
+    assert main(["klv", "insert", str(video), "--telemetry", str(csv), "-o", str(geo), *args]) == 0
+    assert main(["klv", "insert", str(video), "--klv-from", str(csv), "-o", str(plain)]) == 0
+    vpid = video_pid(video)
+    assert pid_packets(geo.read_bytes(), vpid) == pid_packets(video.read_bytes(), vpid)
+    units = read_klv(geo).units
+    assert len(units) == 30
+    first, mid = decode_packet(units[0].data), decode_packet(units[15].data)
+    # straight down: the frame centre is the nadir, 1000 m below (terrain 100 m)
+    assert first[23] == pytest.approx(45.0, abs=1e-5) and first[24] == pytest.approx(7.0, abs=1e-5)
+    assert mid[23] == pytest.approx(45.0005, abs=2e-5)  # 0.5 s: half way between the rows
+    assert first[21] == pytest.approx(1000.0, abs=1.0)
+    assert first[22] == pytest.approx(2 * 1000.0 * math.tan(math.radians(10.0)), rel=1e-3)
+    assert {26, 27, 32, 33} <= {it.tag for it in first.items}  # corners of the computed centre
+    assert first[48].classification.name == "RESTRICTED"
+    capsys.readouterr()
+    assert main(["klv", "check", str(geo)]) == 0
+    # --klv-from encodes the CSV as it is: no frame centre, so ST 0902's minimum set is missing
+    assert 23 not in {it.tag for it in decode_packet(read_klv(plain).units[0].data).items}
+    capsys.readouterr()
+    assert main(["klv", "check", str(plain)]) == 1
+    assert "missing tags: 21, 22|96, 23, 24, 25|78 " in capsys.readouterr().out
+
+
+def test_insert_telemetry_csv_keeps_the_given_frame_centre(tmp_path: Path) -> None:
+    from gateway.klv.st0601 import decode_packet
+    from gateway.klv.st1402 import read_klv
+
+    csv = _nadir_csv(tmp_path / "t.csv", frame_centre=True)
+    out = tmp_path / "o.ts"
+    assert (
+        main(
+            [
+                "klv",
+                "insert",
+                str(synth("h264", frames=30)),
+                "--telemetry",
+                str(csv),
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    p = decode_packet(read_klv(out).units[0].data)
+    assert p[23] == pytest.approx(45.01, abs=1e-6) and p[24] == pytest.approx(7.01, abs=1e-6)
+    assert p[25] == pytest.approx(50.0, abs=0.5)
+    assert 26 not in {it.tag for it in p.items}  # corners only around a computed centre
