@@ -8,7 +8,10 @@ CUCS). Faults: ``--loss/--dup/--reorder`` (probabilities, both directions), ``--
 ``--restart-after N`` (forget everything after N received datagrams, once). Declared capacity
 (#43001, every route type): ``--max-waypoints N`` (Maximum Number Waypoints per route, default
 65535) and ``--max-routes N`` (Instances, routes of one type, default 8); a plan beyond them is
-refused by ``gateway upload`` before any mission message is sent. Port 0 picks a free port; the
+refused by ``gateway upload`` before any mission message is sent. ``--field-range
+TYPE.FIELD=MIN..MAX`` (repeatable) declares a supported field's Min/Max Value (#41000 for
+integer fields, #41001 otherwise; FIELD is the Ed 3 field number, values in the units of
+``gateway dli messages TYPE``), e.g. ``13002.6=0..3000`` (waypoint altitude up to 3,000 m). Port 0 picks a free port; the
 first line printed is ``listening udp://HOST:PORT``.
 """
 
@@ -74,6 +77,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="#43001 Instances declared per route type (1-255, default 8)",
     )
     p.add_argument(
+        "--field-range",
+        action="append",
+        default=[],
+        metavar="TYPE.FIELD=MIN..MAX",
+        help="declare a field's Min/Max Value (#41000/#41001), repeatable",
+    )
+    p.add_argument(
         "--record", default=None, metavar="FILE.mcap", help="record every datagram (MCAP)"
     )
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
@@ -118,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
             )
         for cap in cfg.routes.values():
             setattr(cap, attr, v)
+    for spec in args.field_range:
+        mt, fn, lo, hi = _field_range(spec)
+        cfg.ranges.setdefault(mt, {})[fn] = (lo, hi)
     sim = VsmSimulator(cfg)
     sock = open_socket(listen, group=listen if listen.multicast else None)
     host, port = sock.getsockname()[:2]
@@ -160,3 +173,31 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def _field_range(spec: str) -> tuple[int, int, float, float]:
+    """``TYPE.FIELD=MIN..MAX`` -> (type, Ed 3 field number, min, max), checked on the table."""
+    from gateway.dli_upload.table import load_database
+    from gateway.errors import ValidationError
+
+    try:
+        target, rng = spec.split("=", 1)
+        mt_s, fn_s = target.split(".", 1)
+        lo_s, hi_s = rng.split("..", 1)
+        mt, fn, lo, hi = int(mt_s), int(fn_s), float(lo_s), float(hi_s)
+    except ValueError:
+        raise ValidationError(
+            "--field-range must be TYPE.FIELD=MIN..MAX",
+            field="field_range",
+            expected="e.g. 13002.6=0..3000",
+            got=spec,
+        ) from None
+    mdef = load_database().get(mt)
+    if mdef is None or fn not in {f.number for f in mdef.fields} or not lo <= hi:
+        raise ValidationError(
+            "--field-range names no field of the message table, or MIN > MAX",
+            field="field_range",
+            rule="gateway dli messages TYPE lists the fields",
+            got=spec,
+        )
+    return mt, fn, lo, hi

@@ -130,6 +130,10 @@ class VsmCapabilities:
 
     routes: dict[int, RouteCapacity] = field(default_factory=dict)
     unsupported: dict[int, set[int]] = field(default_factory=dict)
+    # message type -> Ed 3 field number -> (Min Value, Max Value) of a "Field Supported"
+    # #41000/#41001/#41003 response (seed L14342-14346, L14706-14710, L15082-15085), in the
+    # field's engineering units (notes/dli.md question 22); None = that limit not sent
+    ranges: dict[int, dict[int, tuple[float | None, float | None]]] = field(default_factory=dict)
 
     def supports(self, msg_type: int, field_number: int) -> bool:
         return field_number not in self.unsupported.get(msg_type, ())
@@ -233,7 +237,11 @@ def _extras_json(obj: dict[str, Any]) -> str:
 
 
 def _check_supported(caps: VsmCapabilities | None, t: int, fields: dict[str, Any]) -> None:
-    if caps is None or t not in caps.unsupported:
+    if caps is None:
+        return
+    if t in caps.ranges:
+        _check_ranges(caps.ranges[t], t, fields)
+    if t not in caps.unsupported:
         return
     mdef = _DB.by_type(t)
     for key in list(fields):
@@ -251,6 +259,36 @@ def _check_supported(caps: VsmCapabilities | None, t: int, fields: dict[str, Any
             rule="VSM field configuration (#41000-#41004; seed L8549-8552, L8659-8662)",
             got=val,
         )
+
+
+def _check_ranges(
+    limits: dict[int, tuple[float | None, float | None]], t: int, fields: dict[str, Any]
+) -> None:
+    """A value outside the Min/Max Value the VSM declared for that field is refused."""
+    mdef = _DB.by_type(t)
+    for key, val in fields.items():
+        if not isinstance(val, int | float) or isinstance(val, bool):
+            continue
+        lim = limits.get(mdef.field(key).number)
+        if lim is None:
+            continue
+        lo, hi = lim
+        if (lo is not None and val < lo) or (hi is not None and val > hi):
+            f = mdef.field(key)
+            raise EncodeError(
+                f"#{t} field {f.number} ({f.name}) = {val:g} is outside the range the VSM "
+                f"declared ({_lim(lo)}..{_lim(hi)})",
+                set_id=f"#{t}",
+                field=key,
+                rule="VSM field configuration Min/Max Value (#41000/#41001/#41003; seed "
+                "L14342-14346, L14706-14710, L15082-15085)",
+                expected=f"{_lim(lo)}..{_lim(hi)}",
+                got=val,
+            )
+
+
+def _lim(v: float | None) -> str:
+    return "" if v is None else f"{v:g}"
 
 
 def mission_to_messages(

@@ -946,6 +946,20 @@ class UploadClient:
                     self.capabilities.unsupported.setdefault(
                         int(f["requested_message"]), set()
                     ).add(int(f["requested_field"]))
+                elif (
+                    f.get("field_supported") == 1
+                    and "requested_message" in f
+                    and "requested_field" in f
+                    and ("min_value" in f or "max_value" in f)
+                ):
+                    # a supported field's declared range (#41000/#41001/#41003 Min/Max Value)
+                    lo, hi = f.get("min_value"), f.get("max_value")
+                    self.capabilities.ranges.setdefault(int(f["requested_message"]), {})[
+                        int(f["requested_field"])
+                    ] = (
+                        None if lo is None or lo != lo else float(lo),  # NaN: not declared
+                        None if hi is None or hi != hi else float(hi),
+                    )
             elif t == MSG_CONFIG_COMPLETE:
                 self._configured(now)
             return

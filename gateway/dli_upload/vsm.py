@@ -57,6 +57,7 @@ from .protocol import (
     MSG_VEHICLE_ID,
     UploadClient,
 )
+from .table import load_database
 
 EARTH_R = 6371008.8
 _PRE_CONNECTION = {1, 2, 3, 16002, 17000, 40000, 41000, 41001, 41002, 41003, 41004, 41005}
@@ -76,6 +77,9 @@ class VsmConfig:
         }
     )
     unsupported: dict[int, set[int]] = field(default_factory=lambda: {13002: {13}})
+    # declared Min/Max Value of supported fields: message type -> Ed 3 field number -> (min,
+    # max), engineering units; sent as #41000 (integer fields) or #41001 (the others)
+    ranges: dict[int, dict[int, tuple[float, float]]] = field(default_factory=dict)
     heartbeat_interval: float = 1.0
     request_interval: float = 0.1  # resend a #14000 Waypoint Request after this long
     request_budget: int = 50
@@ -338,6 +342,26 @@ class VsmSimulator:
                             "requested_message": mt,
                             "requested_field": fn,
                             "field_supported": 0,
+                        },
+                    ),
+                    dest=dest,
+                )
+        for mt, lims in sorted(self.cfg.ranges.items()):
+            mdef = load_database().by_type(mt)
+            for fn, (lo, hi) in sorted(lims.items()):
+                integer = mdef.field(fn).kind in ("int", "enum", "bitmap")
+                self._emit(
+                    DliMessage(
+                        41000 if integer else 41001,
+                        {
+                            "time_stamp": self._dli(now),
+                            "vsm_id": self.cfg.vsm_id,
+                            "station_number": 0,
+                            "requested_message": mt,
+                            "requested_field": fn,
+                            "field_supported": 1,
+                            "min_value": round(lo) if integer else float(lo),
+                            "max_value": round(hi) if integer else float(hi),
                         },
                     ),
                     dest=dest,

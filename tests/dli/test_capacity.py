@@ -91,3 +91,57 @@ def test_vsm_sim_capacity_options_are_range_checked() -> None:
         cwd=ROOT,
     )
     assert r.returncode == 1 and "max_waypoints" in r.stderr and "1..65535" in r.stderr
+
+
+def _ranged(ranges: dict[int, dict[int, tuple[float, float]]]) -> VsmSimulator:
+    return VsmSimulator(VsmConfig(ranges=ranges))
+
+
+def test_declared_field_range_is_honoured() -> None:
+    """#41001 (float) Min/Max Value of #13002 F#6 Waypoint to Altitude: the synthetic plan
+    flies at 1,500-1,540 m."""
+    c, v, _ = run_pair(synthetic_plan(5), vsm=_ranged({13002: {6: (0.0, 2000.0)}}))
+    assert c.result is not None and c.result.ok and c.result.status == "verified"
+    assert c.capabilities.ranges == {13002: {6: (0.0, 2000.0)}}
+    c, v, _ = run_pair(synthetic_plan(5), vsm=_ranged({13002: {6: (0.0, 1505.0)}}))
+    res = c.result
+    assert res is not None and not res.ok and res.status == "failed"
+    assert "waypoint_to_altitude" in res.message and "= 1510" in res.message
+    assert "0..1505" in res.message and "#41000/#41001/#41003" in res.message
+    assert c.upload == [] and v.stats.stored == 0 and not v.waypoints
+
+
+def test_declared_integer_range_is_honoured() -> None:
+    """#41000 (integer) Min/Max Value of #13002 F#2 Waypoint Number."""
+    c, v, _ = run_pair(synthetic_plan(5), vsm=_ranged({13002: {2: (1, 4)}}))
+    res = c.result
+    assert res is not None and not res.ok
+    assert "waypoint_number" in res.message and "= 5" in res.message and "1..4" in res.message
+    assert not v.waypoints
+    c, _v, _ = run_pair(synthetic_plan(4), vsm=_ranged({13002: {2: (1, 4)}}))
+    assert c.result is not None and c.result.ok
+
+
+def test_cli_field_range(tmp_path: Path) -> None:
+    with vsm_process("--field-range", "13002.6=0..100") as (url, _proc):
+        r = subprocess.run(
+            gateway_cmd("upload", str(DEMO_CRD), "--vsm", url, "--json"),
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env(),
+            cwd=ROOT,
+        )
+    assert r.returncode == 1, r.stdout + r.stderr
+    doc = json.loads(r.stdout)
+    assert not doc["ok"] and "waypoint_to_altitude" in doc["message"] and "0..100" in doc["message"]
+    for bad in ("13002.6=5", "13002.99=0..1", "1.x=0..1", "13002.6=9..1"):
+        r = subprocess.run(
+            gateway_cmd("vsm-sim", "--field-range", bad, "--duration", "1"),
+            capture_output=True,
+            text=True,
+            timeout=30,
+            env=env(),
+            cwd=ROOT,
+        )
+        assert r.returncode == 1 and "field_range" in r.stderr, (bad, r.stderr)
