@@ -93,9 +93,10 @@ async def ingest(
     eng = engine(request)
 
     def work() -> list[Any]:
-        # SQLite has one writer: queueing here beats its busy-wait back-off (sleeps of up to
-        # 100 ms) when several requests write at once. PostgreSQL writers run in parallel.
-        with request.app.state.write_lock:
+        # SQLite has one writer: queueing on a lock (threads and processes) beats its busy-wait
+        # back-off (sleeps of up to 100 ms) when several requests write at once. PostgreSQL
+        # writers run in parallel.
+        with request.app.state.write_lock():
             results = ingest_bytes(eng, data, source=src, strict=strict or settings.strict_ingest)
             recs = audit_records(results, p.name, src)
             if recs:

@@ -232,10 +232,15 @@ def create_app(settings: Settings | None = None, *, engine: Any = None) -> FastA
     app.state.runner = JobRunner(app.state.engine, data / "jobs", workers=settings.job_workers)
     app.state.inbox = None
     import contextlib
-    import threading
 
+    from .locks import named_lock
+
+    eng_ = app.state.engine
+    # SQLite has one writer: ingest queues on a lock shared by threads and processes
     app.state.write_lock = (
-        threading.Lock() if app.state.engine.dialect.name == "sqlite" else contextlib.nullcontext()
+        (lambda: named_lock(eng_, "sqlite-writer"))
+        if eng_.dialect.name == "sqlite"
+        else contextlib.nullcontext
     )
     job_kinds.register_all()
     job_kinds.FILES_DIR["files"] = app.state.files_dir
