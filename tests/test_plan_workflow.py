@@ -364,3 +364,24 @@ def test_oversized_and_too_deep_crd_refused_and_nothing_stored(
     assert rc == 1 and "big.crd" in err and rule in err
     rc, out, _ = run(db, "plan", "list", "--json", capsys=capsys)
     assert rc == 0 and json.loads(out) == []
+
+
+def test_schema_invalid_draft_cannot_be_submitted(
+    db: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A draft imported without --validate keeps an unknown core element verbatim; it cannot
+    be submitted (so never approved, exported as CRD or uploaded) and stays a draft."""
+    bad = tmp_path / "bad.crd"
+    bad.write_text(_NESTED.replace('<crd:MISSION ID="N">', '<crd:MISSION ID="N"><crd:BOGUS/>'))
+    rc, out, _ = run(db, "plan", "import", str(bad), "--json", capsys=capsys)
+    assert rc == 0
+    pid = json.loads(out)["plan_id"]
+    rc, _, err = run(db, "plan", "submit", str(pid), capsys=capsys)
+    assert rc == 1 and "not a valid CRD" in err and "BOGUS" in err and "crd_core.xsd" in err
+    rc, out, _ = run(db, "plan", "show", str(pid), "--json", capsys=capsys)
+    assert json.loads(out)["latest_status"] == "draft"
+    good = tmp_path / "good.crd"
+    good.write_text(_NESTED)
+    rc, out, _ = run(db, "plan", "import", str(good), "--plan", str(pid), "--json", capsys=capsys)
+    assert rc == 0 and json.loads(out)["version"] == 2
+    assert run(db, "plan", "submit", str(pid), capsys=capsys)[0] == 0

@@ -378,8 +378,31 @@ def submit(
 ) -> VersionRef:
     with Session(engine) as s, s.begin():
         row = store.get_version(s, plan_id, version)
+        if row.status == "draft":
+            _require_valid_crd(row)
         store.submit_version(s, row, user=current_user(user))
         return _ref(row)
+
+
+def _require_valid_crd(row: store.PlanVersionRow) -> None:
+    """Refuse to submit a version whose CRD is not valid against the core reconstruction and
+    the UAS custom-tag schemas (a draft imported without ``--validate`` may hold unknown
+    elements verbatim): so every approved version, the only one exported as the official CRD
+    or uploaded, validates."""
+    from gateway.crd.validate import validate_string
+
+    source = f"plan {row.plan_id} version {row.version}"
+    errors = validate_string(row.content, source=source)
+    if errors:
+        e = errors[0]
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise ValidationError(
+            f"not a valid CRD, cannot be submitted: {e.message}{more}",
+            source=source,
+            line=e.line,
+            field=e.field,
+            rule=e.rule or "CRD schema",
+        )
 
 
 def approve(
