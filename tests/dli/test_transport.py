@@ -92,3 +92,39 @@ def test_upload_through_a_multicast_group_on_loopback() -> None:
         client = UploadClient(demo_plan(), ClientConfig(rto=0.1))
         res = run_client(client, parse_udp_url(url), timeout=15.0)
     assert res.ok and res.status == "verified", res.message
+
+
+def test_vsm_sim_delay_holds_both_directions() -> None:
+    """``vsm-sim --delay MS`` delays each direction: the first answer to our #1 comes no sooner
+    than two delays after it was sent."""
+    import time
+
+    from gateway.dli_upload.codec import decode_datagram
+
+    client = UploadClient(demo_plan(), ClientConfig(rto=5.0, max_rto=5.0))
+    client.start(0.0)
+    first = client.datagrams_to_send()
+    assert [m.type for d in first for m in decode_datagram(d)][:1] == [1]
+    with (
+        vsm_process("--delay", "150") as (url, _proc),
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s,
+    ):
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(5.0)
+        t0 = time.monotonic()
+        for d in first:
+            s.sendto(d, parse_udp_url(url).address)
+        data = s.recv(65535)
+        waited = time.monotonic() - t0
+    assert 2 in {m.type for m in decode_datagram(data, strict=False)}
+    assert waited >= 0.29, waited
+
+
+def test_faulty_link_delay_is_exact() -> None:
+    from gateway.dli_upload.vsm import Faults, FaultyLink
+
+    link = FaultyLink(Faults(delay=0.05))
+    link.send(b"a", 1.0)
+    assert link.next_deadline() == pytest.approx(1.05)
+    assert link.ready(1.049) == []
+    assert link.ready(1.05) == [b"a"]
