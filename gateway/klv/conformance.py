@@ -13,7 +13,8 @@ and where (PID, byte offset), with a count when the same finding repeats. What i
   PTS (FFmpeg's 0xFC + PTS is a warning: readers accept it);
 * content: every KLV packet decodes strictly as ST 0601 (checksum, tag 2 first, tag 65, tag 1
   last); Precision Time Stamps never go back; the ST 0902 minimum metadata set refreshed in
-  every ``window_s`` (default 30 s) of Precision Time Stamp time; KLV rate against the frame
+  every ``window_s`` (default 30 s) of Precision Time Stamp time, and ST 0102 items 1, 2, 3, 12,
+  13, 22 in every tag 48; KLV rate against the frame
   rate and gaps over one second.
 """
 
@@ -64,6 +65,17 @@ ST0902_GROUPS: tuple[tuple[int, ...], ...] = (
     (25, 78),
     (48,),
     (65,),
+)
+#: ST 0102 items the ST 0902 minimum set asks for inside tag 48 (notes/klv.md §1.7-1.8):
+#: 1 classification, 2 country coding method, 3 classifying country, 12 object country coding
+#: method, 13 object country codes, 22 version (4/5/6 only when applicable: not checked).
+ST0102_MINIMUM: tuple[tuple[int, str], ...] = (
+    (1, "classification"),
+    (2, "country_coding_method"),
+    (3, "classifying_country"),
+    (12, "object_country_coding_method"),
+    (13, "object_country_codes"),
+    (22, "version"),
 )
 MAX_PSI_INTERVAL_S = 0.25
 MAX_PCR_INTERVAL_S = 0.1
@@ -416,6 +428,9 @@ def check_stream(
     stamps: list[tuple[int, set[int]]] = []
     stamps_by_pid: dict[int, list[tuple[int, int]]] = {}
     pts_base: dict[int, int] = {}
+    sec_missing: dict[int, int] = {}  # ST 0102 item -> packets whose tag 48 lacks it
+    sec_first: Any = None
+    sec_bad = 0
     for u in all_units:
         if u.key != UAS_LS_KEY:
             not_0601 += 1
@@ -431,6 +446,19 @@ def check_stream(
         strict_problems = [pr for pr in p.problems if "checksum mismatch" not in pr.message]
         if strict_problems:
             bad_strict.append((u, strict_problems[0].message))
+        if 48 in p:
+            try:
+                sec = p[48]
+            except Exception:  # DecodeError: already a strict-decode finding
+                sec = None
+            if sec is None or not hasattr(sec, "classification"):
+                sec_bad += 1
+            else:
+                lacking = [t for t, attr in ST0102_MINIMUM if getattr(sec, attr) is None]
+                for t in lacking:
+                    sec_missing[t] = sec_missing.get(t, 0) + 1
+                if lacking and sec_first is None:
+                    sec_first = u
         if p.timestamp is not None:
             stamps.append((p.timestamp, set(p.tags())))
             # synchronous metadata is in decode order: check its time in presentation order
@@ -441,6 +469,24 @@ def check_stream(
                 order_key = len(stamps)
             stamps_by_pid.setdefault(u.pid, []).append((order_key, p.timestamp))
     rep.summary["st0601_packets"] = n_0601
+    if sec_missing:
+        n_sec = max(sec_missing.values())
+        rep.add(
+            "error",
+            "ST 0902 minimum metadata set: ST 0102 items 1, 2, 3, 12, 13, 22 in tag 48",
+            f"{n_sec} security sets (tag 48) without ST 0102 item(s) "
+            + ", ".join(str(t) for t in sorted(sec_missing)),
+            pid=sec_first.pid if sec_first is not None else None,
+            offset=sec_first.offset if sec_first is not None else None,
+            count=n_sec,
+        )
+    if sec_bad:
+        rep.add(
+            "error",
+            "ST 0102 security local set (tag 48)",
+            f"{sec_bad} tag 48 values that do not decode as an ST 0102 set",
+            count=sec_bad,
+        )
     if not_0601:
         rep.add(
             "warning",
@@ -490,11 +536,11 @@ def check_stream(
         t0 = int(ts.min())
         nwin = max(int((int(ts.max()) - t0) // win_us) + 1, 1)
         missing: dict[tuple[int, ...], int] = {}
+        by_win: dict[int, set[int]] = {}  # one pass over the packets (was windows x packets)
+        for t, tg in stamps:
+            by_win.setdefault((t - t0) // win_us, set()).update(tg)
         for w in range(nwin):
-            tags: set[int] = set()
-            for t, tg in stamps:
-                if t0 + w * win_us <= t < t0 + (w + 1) * win_us:
-                    tags |= tg
+            tags = by_win.get(w, set())
             for g in ST0902_GROUPS:
                 if not tags & set(g):
                     missing[g] = missing.get(g, 0) + 1
@@ -554,4 +600,4 @@ def check_stream(
     return rep
 
 
-__all__ = ["ST0902_GROUPS", "CheckReport", "Finding", "check_stream"]
+__all__ = ["ST0102_MINIMUM", "ST0902_GROUPS", "CheckReport", "Finding", "check_stream"]
