@@ -3,8 +3,9 @@ Lua dissector, every field compared with the codec.
 
 ``run_client`` uploads the demo plan to ``gateway vsm-sim`` (a separate process on 127.0.0.1)
 while ``tshark -i lo -f "udp port P"`` captures. The capture must hold exactly the datagrams the
-client sent and received (as its recorder saw them), and for every captured datagram the
-messages and fields tshark shows must equal what ``decode_datagram`` returns for the same bytes.
+client sent and received (as its recorder saw them; a late heartbeat may follow), and for every
+captured datagram the messages and fields tshark shows must equal what ``decode_datagram``
+returns for the same bytes.
 Skipped, with the reason, when tshark is missing or live capture is not permitted here.
 """
 
@@ -111,7 +112,11 @@ def test_tshark_decodes_a_real_upload_as_the_codec_does(tmp_path: Path) -> None:
     sent = [d for _, way, d in recorded if way == "tx"]
     received = [d for _, way, d in recorded if way == "rx"]
     assert [p for _, dport, p in recs if dport == port] == sent
-    assert [p for _, dport, p in recs if dport != port] == received
+    from_vsm = [p for _, dport, p in recs if dport != port]
+    assert from_vsm[: len(received)] == received
+    # after the client closed, the simulator may still have sent a heartbeat before it stopped
+    late = {m.type for d in from_vsm[len(received) :] for m in decode_datagram(d)}
+    assert late <= {16002}, late
     grams = [p for _, _, p in recs]
     assert len(sent) >= 5 and len(received) >= 5
 
