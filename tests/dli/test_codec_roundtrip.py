@@ -133,6 +133,7 @@ def test_out_of_range_refused(mtype: int) -> None:
                 m.encode({f.key: v})
             assert ei.value.field == f.key
             assert f"#{mtype}" in str(ei.value)
+            assert ei.value.expected and str(ei.value.expected) in str(ei.value)  # the range
             checked += 1
     assert checked >= len(m.fields)
 
