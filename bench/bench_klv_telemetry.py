@@ -1,5 +1,6 @@
 """DLI telemetry -> ST 0601 packets: per-frame packet building (state interpolation, Table
-B2-5.1 mapping, frame geometry, encoding), MCAP reading, and insertion with MCAP telemetry.
+B2-5.1 mapping, frame geometry, encoding), MCAP reading, the telemetry CSV with computed
+geometry, and insertion with MCAP telemetry.
 
 Run: ``.venv/bin/python -m bench.bench_klv_telemetry [--frames N]``. Figures are per wall
 second and per CPU second (the machine may be shared).
@@ -21,9 +22,10 @@ def _rate(n: int, fn) -> tuple[float, float]:  # type: ignore[no-untyped-def]
 
 
 def main(argv: list[str] | None = None) -> int:
-    from gateway.klv.dli_mapping import DliPacketSource
+    from gateway.klv.csv_source import write_telemetry_csv
+    from gateway.klv.dli_mapping import DliPacketSource, csv_geometry_source
     from gateway.klv.st1402 import insert_klv
-    from gateway.klv.synth import synth_video
+    from gateway.klv.synth import synth_flight, synth_video
     from gateway.klv.telemetry import (
         read_mcap_telemetry,
         synthetic_datagrams,
@@ -46,6 +48,20 @@ def main(argv: list[str] | None = None) -> int:
         src = DliPacketSource(series)
         src(0, 0)  # warm-up (imports)
         p_w, p_c = _rate(args.frames, lambda: [src(i, i * 3000) for i in range(1, args.frames + 1)])
+        # the telemetry CSV without geometry columns (``klv insert --telemetry FILE.csv``):
+        # interpolation + frame centre / corners / slant range computed + encode, per frame
+        csv = os.path.join(d, "t.csv")
+        geo_cols = {"slant_range", "target_width", "frame_lat", "frame_lon", "frame_elev"}
+        rows = [
+            {k: v for k, v in r.items() if k not in geo_cols}
+            for r in synth_flight(args.frames + 30, every=3)
+        ]
+        write_telemetry_csv(csv, rows)
+        csrc = csv_geometry_source(csv)
+        csrc(0, 0)  # warm-up
+        c_w, c_c = _rate(
+            args.frames, lambda: [csrc(i, i * 3000) for i in range(1, args.frames + 1)]
+        )
         video = os.path.join(d, "v.ts")
         nframes = min(args.frames, 900)
         synth_video(video, frames=nframes, width=160, height=120, fps=30)
@@ -60,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"packet building (state + Table B2-5.1 + geometry + encode): {p_w:,.0f} packets/s wall, "
         f"{p_c:,.0f} /CPU s = {p_c / 30:,.0f}x real time at 30 fps"
+    )
+    print(
+        f"CSV without geometry -> packets (interpolation + computed geometry + encode): "
+        f"{c_w:,.0f} packets/s wall, {c_c:,.0f} /CPU s = {c_c / 30:,.0f}x real time at 30 fps"
     )
     print(
         f"klv insert with MCAP telemetry ({nframes} frames 160x120): {i_w:,.0f} frames/s wall, "
