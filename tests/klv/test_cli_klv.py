@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 from conftest import corpus_file
-from ts_helpers import pid_packets, synth, video_pid
+from ts_helpers import pid_packets, pyav_read, synth, video_pid
 
 from gateway.cli import main
 from gateway.klv.csv_source import write_telemetry_csv
@@ -282,6 +282,12 @@ def test_insert_telemetry_csv_computes_missing_geometry(
     assert first[22] == pytest.approx(2 * 1000.0 * math.tan(math.radians(10.0)), rel=1e-3)
     assert {26, 27, 32, 33} <= {it.tag for it in first.items}  # corners of the computed centre
     assert first[48].classification.name == "RESTRICTED"
+    av_seen = pyav_read(geo)  # libavformat sees the KLV stream, every packet and every frame
+    assert av_seen["types"] == ["video", "data"] and av_seen["data_packets"] == 30
+    assert av_seen["decoded_frames"] == 30
+    assert [decode_packet(b)[23] for b in av_seen["data_payloads"]] == [  # type: ignore[union-attr]
+        decode_packet(u.data)[23] for u in units
+    ]
     capsys.readouterr()
     assert main(["klv", "check", str(geo)]) == 0
     # --klv-from encodes the CSV as it is: no frame centre, so ST 0902's minimum set is missing
