@@ -15,6 +15,7 @@ altitude bands, conflicts highlighted.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable, Sequence
 
 from lxml import etree
@@ -235,6 +236,11 @@ def build_kml(
 
     cf = _sub(doc, "Folder")
     _sub(cf, "name", f"Conflicts ({len(scene.conflicts)})")
+    altitudes = {
+        wp.number: z3
+        for r in scene.routes
+        for wp, (_, _, z3) in zip(r.route.waypoints, r.coords3d, strict=False)
+    }
     for sc in scene.conflicts:
         c = sc.conflict
         pm = _sub(cf, "Placemark")
@@ -260,7 +266,12 @@ def build_kml(
         if geom.geom_type == "LineString":
             ls = _sub(pm, "LineString")
             _sub(ls, "altitudeMode", "absolute")
-            _sub(ls, "coordinates", _coords((x, y, z) for x, y, *_ in geom.coords))
+            zs = _piece_altitudes(sc.shape, c, altitudes)
+            _sub(
+                ls,
+                "coordinates",
+                _coords((x, y, zz) for (x, y, *_), zz in zip(geom.coords, zs, strict=True)),
+            )
         elif geom.geom_type == "Polygon":
             ls = _sub(pm, "LineString")
             _sub(ls, "altitudeMode", "absolute")
@@ -270,6 +281,23 @@ def build_kml(
             _sub(pt, "altitudeMode", "absolute")
             _sub(pt, "coordinates", _coords([(geom.x, geom.y, z)]))
     return root
+
+
+def _piece_altitudes(piece: BaseGeometry, c: Conflict, altitudes: dict[int, float]) -> list[float]:
+    """The altitude at each vertex of a conflict piece of a leg (a projected LineString in the
+    leg's direction): the altitude is linear in distance along a leg (as the check assumes), so
+    it runs from ``lower_m`` to ``upper_m`` over the piece on a climbing leg and back down on a
+    descending one; level legs and unknown waypoints keep the band's middle."""
+    coords = list(piece.coords)
+    a, b = altitudes.get(c.leg.from_waypoint), altitudes.get(c.leg.to_waypoint)
+    if c.leg.kind != "leg" or a is None or b is None or a == b or c.upper_m <= c.lower_m:
+        return [(c.lower_m + c.upper_m) / 2.0] * len(coords)
+    start, end = (c.lower_m, c.upper_m) if b > a else (c.upper_m, c.lower_m)
+    run = [0.0]
+    for (x0, y0, *_), (x1, y1, *_) in itertools.pairwise(coords):
+        run.append(run[-1] + math.hypot(x1 - x0, y1 - y0))
+    total = run[-1] or 1.0
+    return [start + (end - start) * d / total for d in run]
 
 
 def dump_kml(

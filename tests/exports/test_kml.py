@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 from lxml import etree
 
@@ -84,3 +86,71 @@ def test_conflicts_carry_their_time_span(root) -> None:  # type: ignore[no-untyp
     assert len(spans) == len(conflicts)
     first = conflicts[0]
     assert spans[0].find("k:begin", NS).text == first.time_start.isoformat().replace("+00:00", "Z")
+
+
+def test_conflict_pieces_follow_the_leg_altitude() -> None:
+    """On a climbing or descending leg the conflict line runs from where the leg enters the
+    band to where it leaves it (``lower_m`` to ``upper_m`` or back), not at one altitude; on a
+    level leg it stays at the leg's altitude."""
+    from datetime import UTC, datetime, timedelta
+
+    from gateway.model import (
+        Airspace,
+        AltitudeReference,
+        GeoPoint,
+        LengthUnit,
+        MissionPlan,
+        Polygon,
+        Route,
+        Shape,
+        VerticalLimit,
+        Waypoint,
+    )
+    from gateway.planning.deconflict import check_plan
+
+    t0 = datetime(2026, 7, 1, 10, 0, tzinfo=UTC)
+    wps = [
+        Waypoint(number=n, position=GeoPoint(lat=0.0, lon=lon), altitude_m=h,
+                 arrival_time=t0 + timedelta(minutes=m))
+        for n, lon, h, m in ((1, -0.5, 500.0, 0), (2, 0.5, 6000.0, 30), (3, 1.5, 500.0, 60),
+                             (4, 2.5, 500.0, 90))
+    ]  # fmt: skip
+    box = Airspace(
+        name="BOX",
+        acm_type="ROZ",
+        shape=Shape.POLYGON,
+        geometry=Polygon(
+            points=[GeoPoint(lat=a, lon=b) for a, b in ((-0.2, -1), (-0.2, 3), (0.2, 3), (0.2, -1))]
+        ),
+        lower=VerticalLimit(value=2000, unit=LengthUnit.M, reference=AltitudeReference.MSL),
+        upper=VerticalLimit(value=4000, unit=LengthUnit.M, reference=AltitudeReference.MSL),
+    )
+    plan = MissionPlan(plan_id="K", routes=[Route(route_id="R", waypoints=wps)])
+    lowbox = Airspace(
+        name="LOW",
+        acm_type="ROZ",
+        shape=Shape.POLYGON,
+        geometry=Polygon(
+            points=[
+                GeoPoint(lat=a, lon=b)
+                for a, b in ((-0.2, 1.8), (-0.2, 2.2), (0.2, 2.2), (0.2, 1.8))
+            ]
+        ),
+        lower=VerticalLimit(value=0, unit=LengthUnit.M, reference=AltitudeReference.MSL),
+        upper=VerticalLimit(value=1000, unit=LengthUnit.M, reference=AltitudeReference.MSL),
+    )
+    conflicts = check_plan(plan, [box, lowbox])
+    doc = etree.fromstring(dump_kml(plan, [box, lowbox], conflicts))
+    folders = doc.findall("k:Document/k:Folder", NS)
+    cf = next(f for f in folders if f.find("k:name", NS).text.startswith("Conflicts"))
+    got = {}
+    for pm, c in zip(cf.findall("k:Placemark", NS), conflicts, strict=True):
+        zs = [z for _, _, z in coords(pm.find("k:LineString/k:coordinates", NS))]
+        got[(c.leg.from_waypoint, c.airspace_name)] = (zs, c)
+    assert set(got) == {(1, "BOX"), (2, "BOX"), (3, "LOW")}
+    for key, (start, end) in {(1, "BOX"): (2000, 4000), (2, "BOX"): (4000, 2000)}.items():
+        zs, c = got[key]
+        assert (c.lower_m, c.upper_m) == pytest.approx((2000, 4000), abs=1)
+        assert zs[0] == pytest.approx(start, abs=1) and zs[-1] == pytest.approx(end, abs=1)
+        assert all((y - x) * (end - start) >= 0 for x, y in itertools.pairwise(zs))
+    assert got[(3, "LOW")][0] == pytest.approx([500.0] * len(got[(3, "LOW")][0]), abs=0.1)
