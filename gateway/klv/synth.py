@@ -21,6 +21,8 @@ import numpy as np
 
 from gateway.errors import ValidationError
 
+from .frame_geometry import euler_321, geodetic_to_ecef, ned_to_ecef_matrix
+
 CODECS = {"h264": "libx264", "hevc": "libx265", "h265": "libx265", "mpeg2": "mpeg2video"}
 
 
@@ -194,7 +196,10 @@ def synth_flight(
     every: int = 3,
 ) -> list[dict[str, Any]]:
     """Telemetry rows (CSV columns of :mod:`csv_source`) of an aircraft orbiting a target
-    counter-clockwise with its sensor on the target; one row every ``every`` frames."""
+    counter-clockwise with its sensor on the target (the frame centre wobbles 30 m around it);
+    one row every ``every`` frames. The rows are geometrically consistent: the frame centre,
+    slant range and target width are what the sensor's relative angles and the platform's
+    attitude give on the ellipsoid at ``target_elev``."""
     t0 = (start or datetime(2026, 12, 13, 12, 0, 0, tzinfo=UTC)).timestamp()
     m_per_deg_lat = 111_320.0
     m_per_deg_lon = 111_320.0 * math.cos(math.radians(target_lat))
@@ -209,32 +214,43 @@ def synth_flight(
         # velocity direction (counter-clockwise): angle + 90 deg from east -> bearing
         vel_e, vel_n = -math.sin(ang), math.cos(ang)
         heading = math.degrees(math.atan2(vel_e, vel_n)) % 360
-        to_target = math.degrees(math.atan2(-e, -n)) % 360
-        h = alt_m - target_elev
-        el = -math.degrees(math.atan2(h, radius_m))
-        slant = math.hypot(h, radius_m)
         hfov = 20.0 + 5.0 * math.sin(t / 3)
         wob = 30.0 * math.sin(t)  # metres of frame-centre wobble
+        lat, lon = round(lat, 7), round(lon, 7)
+        heading = round(heading, 3)
+        pitch = 1.5
+        roll = round(math.degrees(math.atan(speed_mps**2 / (9.81 * radius_m))), 3)
+        fc_lat = round(target_lat + wob / m_per_deg_lat, 7)
+        fc_lon = round(target_lon + wob / m_per_deg_lon, 7)
+        # the sensor points at the frame centre: line of sight on the WGS-84 ellipsoid (heights
+        # taken as above the ellipsoid, as the frame geometry does with geoid offset 0), turned
+        # into the platform's body frame, so that ST 0601's relative angles (tags 18/19) with
+        # the platform's attitude (5-7) give back this frame centre (docs/klv_telemetry.md)
+        los = geodetic_to_ecef(fc_lat, fc_lon, target_elev) - geodetic_to_ecef(lat, lon, alt_m)
+        slant = float(np.linalg.norm(los))
+        body = euler_321(heading, pitch, roll).T @ (ned_to_ecef_matrix(lat, lon).T @ los)
+        az = math.degrees(math.atan2(float(body[1]), float(body[0]))) % 360
+        el = math.degrees(math.asin(max(-1.0, min(1.0, -float(body[2]) / slant))))
         rows.append(
             {
                 "time": datetime.fromtimestamp(t0 + t, UTC)
                 .isoformat(timespec="microseconds")
                 .replace("+00:00", "Z"),
-                "lat": round(lat, 7),
-                "lon": round(lon, 7),
+                "lat": lat,
+                "lon": lon,
                 "alt": alt_m,
-                "heading": round(heading, 3),
-                "pitch": 1.5,
-                "roll": round(math.degrees(math.atan(speed_mps**2 / (9.81 * radius_m))), 3),
-                "sensor_az": round((to_target - heading) % 360, 3),
+                "heading": heading,
+                "pitch": pitch,
+                "roll": roll,
+                "sensor_az": round(az, 3),
                 "sensor_el": round(el, 3),
                 "sensor_roll": 0.0,
                 "hfov": round(hfov, 3),
                 "vfov": round(hfov * 0.75, 3),
                 "slant_range": round(slant, 1),
                 "target_width": round(2 * slant * math.tan(math.radians(hfov / 2)), 1),
-                "frame_lat": round(target_lat + wob / m_per_deg_lat, 7),
-                "frame_lon": round(target_lon + wob / m_per_deg_lon, 7),
+                "frame_lat": fc_lat,
+                "frame_lon": fc_lon,
                 "frame_elev": target_elev,
                 "airspeed": speed_mps,
                 "groundspeed": speed_mps,

@@ -87,3 +87,25 @@ def test_csv_errors_carry_line_and_column(tmp_path: Path) -> None:
     p.write_text("lat\n1\n")
     with pytest.raises(ValidationError):
         read_telemetry_csv(p)
+
+
+def test_synth_flight_geometry_is_consistent() -> None:
+    # the frame centre / slant range the rows state are what their platform attitude and
+    # relative sensor angles give (as `klv insert --telemetry FILE.csv` computes them)
+    from gateway.klv.dli_mapping import MappingOptions, complete_geometry
+    from gateway.klv.frame_geometry import geodetic_to_ecef
+
+    rows = synth_flight(600, 30.0)
+    assert len({r["roll"] for r in rows}) == 1 and rows[0]["roll"] > 1  # banked: attitude matters
+    for r in rows[::7]:
+        items = {
+            13: r["lat"], 14: r["lon"], 15: r["alt"], 5: r["heading"], 6: r["pitch"],
+            7: r["roll"], 18: r["sensor_az"], 19: r["sensor_el"], 20: r["sensor_roll"],
+            16: r["hfov"], 17: r["vfov"],
+        }  # fmt: skip
+        complete_geometry(items, MappingOptions(terrain_m=r["frame_elev"]))
+        got = geodetic_to_ecef(items[23], items[24], r["frame_elev"])
+        want = geodetic_to_ecef(r["frame_lat"], r["frame_lon"], r["frame_elev"])
+        assert float(np.linalg.norm(got - want)) < 1.0, r["time"]
+        assert items[21] == pytest.approx(r["slant_range"], abs=0.5)
+        assert items[22] == pytest.approx(r["target_width"], abs=0.5)
