@@ -79,9 +79,9 @@ wait "$RX_PID"    # prints the datagrams, frames and KLV packets it decoded
 
 # ---- Service stage (owner: service helper; docs/service.md) --------------------------------
 step "5. Service: gateway serve on loopback; the chain through the HTTP API with role tokens"
-SVC_DIR="$OUT/service"
+SVC_DIR="$(cd "$OUT" && pwd)/service"
 mkdir -p "$SVC_DIR"
-SVC_DB="sqlite:///$PWD/$SVC_DIR/gateway.db"
+SVC_DB="sqlite:///$SVC_DIR/gateway.db"
 SVC_PORT=$(python -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 ADMIN_TOKEN=$(gateway --db "$SVC_DB" users add demo-admin --role admin --by demo)
 gateway --db "$SVC_DB" serve --host 127.0.0.1 --port "$SVC_PORT" --home "$SVC_DIR" \
