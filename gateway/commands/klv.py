@@ -235,7 +235,7 @@ def packet_source(
             expected="a file",
             got=path,
         )
-    if ext == ".csv" and geometry:
+    if geometry and ext != ".mcap":  # .csv; anything else is refused there (not a .bin)
         from gateway.klv.csv_source import parse_time
         from gateway.klv.dli_mapping import telemetry_packet_source
 

@@ -321,3 +321,15 @@ def test_insert_telemetry_csv_keeps_the_given_frame_centre(tmp_path: Path) -> No
     assert p[23] == pytest.approx(45.01, abs=1e-6) and p[24] == pytest.approx(7.01, abs=1e-6)
     assert p[25] == pytest.approx(50.0, abs=0.5)
     assert 26 not in {it.tag for it in p.items}  # corners only around a computed centre
+
+
+def test_insert_telemetry_refuses_other_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # --telemetry is a DLI recording or a telemetry CSV: a .bin of KLV packets is --klv-from's
+    pkt = corpus_file("klv", "klvdata_DynamicOnlyMISMMSPacketData.bin")
+    out = tmp_path / "o.ts"
+    rc = main(["klv", "insert", str(synth("h264")), "--telemetry", str(pkt), "-o", str(out)])
+    assert rc != 0 and not out.exists()
+    err = capsys.readouterr().err
+    assert "unknown telemetry file type" in err and ".bin" in err
