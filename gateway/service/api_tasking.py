@@ -180,6 +180,7 @@ def missions(
     bbox: str | None = Query(None, description="min_lon,min_lat,max_lon,max_lat"),
     all: bool = Query(False, description="include superseded and cancelled versions"),
     format: str = Query("json", pattern="^(json|geojson)$"),
+    raw_sets: bool = Query(False, description="include the verbatim ADatP-3 sets"),
 ) -> Any:
     from gateway.store import list_mission_records
     from gateway.store.views import mission_json
@@ -187,7 +188,11 @@ def missions(
     t0, t1, box = parse_time(since, "since"), parse_time(until, "until"), parse_bbox(bbox)
     with Session(engine(request)) as s:
         recs = list_mission_records(
-            s, mission_number=mission, message_id=message, include_superseded=all
+            s,
+            mission_number=mission,
+            message_id=message,
+            include_superseded=all,
+            raw_sets=raw_sets,
         )
     items = [mission_json(r) for r in recs]
     if type:
