@@ -93,6 +93,19 @@ def test_live_end_to_end(tmp_path, mode):
     src = video.read_bytes()
     vpid = rep.insert["video_pid"]
     assert _pid_packets(data, vpid) == _pid_packets(src, vpid)
+    # an independent reader (libavformat) sees the KLV stream, its packets and every frame,
+    # and the received stream passes our own ST 1402 / ST 0601 / ST 0902 check
+    from ts_helpers import pyav_read
+
+    from gateway.klv.conformance import check_stream
+
+    got = tmp_path / "rx.ts"
+    got.write_bytes(data)
+    seen = pyav_read(got)
+    assert seen["types"] == ["video", "data"] and seen["decoded_frames"] == 45
+    assert seen["data_packets"] == rep.klv_packets
+    chk = check_stream(got)
+    assert chk.ok, [f.to_dict() for f in chk.errors]
 
 
 def _pid_packets(ts: bytes, pid: int) -> list[bytes]:
