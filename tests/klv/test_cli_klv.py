@@ -333,3 +333,35 @@ def test_insert_telemetry_refuses_other_files(
     assert rc != 0 and not out.exists()
     err = capsys.readouterr().err
     assert "unknown telemetry file type" in err and ".bin" in err
+
+
+def test_dump_json_of_kwiver_stream_matches_its_expected_json(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # `klv dump --json` (not just the library) gives KWIVER's published frame and values
+    import zlib
+
+    ts = corpus_file("klv", "kwiver_h264_klv.ts")
+    exp = json.loads(
+        zlib.decompress(corpus_file("klv", "kwiver_video_stream_klv.json.zz").read_bytes())
+    )
+    capsys.readouterr()
+    assert main(["klv", "dump", str(ts), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["packets"]
+    assert len(rows) == len(exp)
+    checked = 0
+    for row, e in zip(rows, exp, strict=True):
+        assert row["frame"] + 1 == e["frame"] and row["packet"]["checksum_ok"]
+        ours = {it["tag"]: it["value"] for it in row["packet"]["items"]}
+        for it in e["value"]:
+            tag = it["key"].get("integer")
+            if tag not in (2, 3, 5, 6, 7, 13, 14, 15, 16, 23, 24, 65):
+                continue
+            v = it["value"]
+            want = v["value"] if isinstance(v, dict) and "value" in v else v
+            if isinstance(want, float):
+                assert ours[tag] == pytest.approx(want, rel=1e-9, abs=1e-9), tag
+            else:
+                assert ours[tag] == want, tag
+            checked += 1
+    assert checked >= 10 * len(exp)
