@@ -1026,8 +1026,17 @@ class KlvInserter:
 
     def finish(self) -> InsertReport:
         self.report.errors = self.errors.to_dict()
-        if self.video_pid is None:
-            self.report.warnings.append("no video stream found: nothing inserted")
+        warnings = self.report.warnings
+        if self.video_pid is None and "no video stream found: nothing inserted" not in warnings:
+            warnings.append("no video stream found: nothing inserted")
+        if self.rate is not None and self._frame_ticks:
+            fps = PTS_CLOCK / self._frame_ticks
+            msg = (
+                f"KLV rate {self.rate:g} Hz is above the video's {fps:.3g} frames/s: KLV goes in "
+                "at frame starts, so one KLV packet per frame"
+            )
+            if self.rate > fps * 1.001 and msg not in warnings:
+                warnings.append(msg)
         return self.report
 
 

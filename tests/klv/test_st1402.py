@@ -538,3 +538,13 @@ def test_concatenated_streams_timestamp_discontinuity(tmp_path: Path, mode: str)
     half = len(a)
     assert sum(1 for o in dem.psi_offsets[0] if o > half) >= 12
     assert pid_packets(out.read_bytes(), 0x100) == pid_packets(src.read_bytes(), 0x100)
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_rate_above_the_frame_rate_is_one_per_frame_and_said(tmp_path: Path, mode: str) -> None:
+    src = synth("h264", frames=30)
+    rep = insert_klv(src, tmp_path / "o.ts", frame_packet, mode=mode, rate=60)
+    assert rep.klv_packets == 30 and len(read_klv(tmp_path / "o.ts").units) == 30
+    assert any("above the video's 30 frames/s" in w for w in rep.warnings)
+    rep = insert_klv(src, tmp_path / "p.ts", frame_packet, mode=mode, rate=30)
+    assert rep.klv_packets == 30 and not any("above" in w for w in rep.warnings)
