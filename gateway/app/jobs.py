@@ -347,11 +347,10 @@ class JobRunner:
         self._pool.shutdown(wait=wait, cancel_futures=True)
 
 
-def fail_interrupted(engine: Engine, *, older_than_s: float | None = None) -> int:
-    """Mark running/queued jobs left by a stopped instance as failed (at service start).
-    With several instances, only those whose instance name is no longer alive should be: the
-    service passes the instances it knows dead; by default every active job of the *same
-    host and pid name* prefix is taken as dead (its process is this one, restarted)."""
+def fail_interrupted(engine: Engine) -> int:
+    """Mark as failed the queued/running jobs of instances on this host whose process is gone
+    (called at service start); jobs of other hosts, and of live processes, are left alone.
+    Returns how many were marked."""
     n = 0
     me = instance_name()
     with Session(engine) as s, s.begin():

@@ -226,6 +226,10 @@ def _decide(request: Request, plan_id: PlanId, body: StepBody | None, approve: b
             else:
                 ref = plans.reject(eng, plan_id, user=p.name, version=b.version, reason=b.reason)
         except Exception as exc:
+            from gateway.errors import StoreError
+
+            if isinstance(exc, StoreError) and exc.rule == "version exists" and b.version is None:
+                exc.http_status = 409  # type: ignore[attr-defined]  # the plan exists: a conflict
             audit.append(
                 eng,
                 p.name,

@@ -148,7 +148,7 @@ def test_two_instances_approve_once(tmp_path: Path) -> None:
             for t in ts:
                 t.join(30)
             assert sorted(codes)[0] == 200 and codes.count(200) == 1, (round_, codes)
-            assert all(c in (200, 404, 409) for c in codes)
+            assert all(c in (200, 409) for c in codes)
             approved = httpx.get(
                 a.url + "/audit",
                 params={"action": "plan.approved", "target": f"plan:{pid}", "outcome": "ok"},

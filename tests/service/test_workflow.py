@@ -95,7 +95,7 @@ def test_plan_workflow_versions_exports(svc) -> None:
     assert vs[0]["author"] == "planner" and vs[0]["approved_by"] == "approver"
     # approving twice is refused
     r = c.post(f"/plans/{pid}/approve", headers=svc.h("approver"))
-    assert r.status_code in (404, 409)
+    assert r.status_code == 409 and "no submitted version" in r.json()["message"]
     crd = c.get(f"/plans/{pid}/export/crd", headers=svc.h("operator"))
     assert crd.status_code == 200 and crd.content.startswith(b"<?xml")
     assert crd.headers["x-classification"] == "UNCLASSIFIED"
