@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 from fastapi import APIRouter, Query, Request
@@ -15,6 +16,7 @@ from gateway.errors import ValidationError
 from .common import engine, parse_bbox, parse_time, principal, read_body, unsupported
 
 router = APIRouter(tags=["tasking"])
+_NO_GATE = contextlib.nullcontext()
 
 INGEST_TYPES = ("text/plain", "application/octet-stream", "multipart/form-data")
 
@@ -186,7 +188,8 @@ def missions(
     from gateway.store.views import mission_json
 
     t0, t1, box = parse_time(since, "since"), parse_time(until, "until"), parse_bbox(bbox)
-    with Session(engine(request)) as s:
+    gate = request.app.state.list_gate if mission is None and message is None else _NO_GATE
+    with gate, Session(engine(request)) as s:
         recs = list_mission_records(
             s,
             mission_number=mission,
@@ -260,7 +263,8 @@ def airspaces(
     from gateway.store.views import airspace_json
 
     t, box = parse_time(active_at, "active_at"), parse_bbox(bbox)
-    with Session(engine(request)) as s:
+    gate = request.app.state.list_gate if name is None and message is None else _NO_GATE
+    with gate, Session(engine(request)) as s:
         recs = list_airspace_records(
             s, active_at=t, message_id=message, name=name, usage=usage, include_superseded=all
         )

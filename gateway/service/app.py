@@ -242,6 +242,11 @@ def create_app(settings: Settings | None = None, *, engine: Any = None) -> FastA
         if eng_.dialect.name == "sqlite"
         else contextlib.nullcontext
     )
+    import threading
+
+    # whole-table listings (missions, airspaces) run one at a time per process, so that under
+    # load they leave the interpreter to ingest and to the cheap look-ups
+    app.state.list_gate = threading.Semaphore(1)
     job_kinds.register_all()
     job_kinds.FILES_DIR["files"] = app.state.files_dir
 
