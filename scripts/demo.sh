@@ -3,13 +3,20 @@
 #   1. tasking intake: ingest the sample ATO and ACO (and an ACO change) into a fresh database
 #   2. mission plans: draft a plan for a sample mission, deconflict it against the ACO, submit,
 #      approve (a different user) and export it as CRD, KML, GeoJSON and a PNG map
-# Everything it writes goes to $DEMO_OUT (default demo-out/).
+#   3. DLI upload: upload the approved plan to the VSM simulator over loopback UDP, verified by
+#      download, recorded to MCAP
+#   4. motion imagery: fly the plan in the simulator, build EG0601 KLV from its DLI telemetry,
+#      insert it into a generated H.264 stream, check it, and publish it to a decoding consumer
+#   5. the service: the same chain through the HTTP API with role tokens
+# Everything it writes goes to $DEMO_OUT (default demo-out/, relative or absolute).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${DEMO_OUT:-demo-out}
 rm -rf "$OUT"
 mkdir -p "$OUT"
-export GATEWAY_DB_URL="sqlite:///$PWD/$OUT/gateway.db"
+OUT=$(cd "$OUT" && pwd)
+export GATEWAY_DB_URL="sqlite:///$OUT/gateway.db"
+free_port() { python -c 'import socket; s=socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
 step() { printf '\n== %s\n' "$*"; }
 
 step "1. Tasking intake: ingest ADatP-3 ATO and ACO messages"
@@ -51,7 +58,7 @@ step "4. KLV: fly plan 1 in the simulator, EG0601 KLV from its DLI telemetry, ch
 # telemetry, is checked (ST 1402 / ST 0902) and drawn, then published over UDP on loopback to a
 # consumer that decodes it.
 FLY_S=20
-KLV_TS_PORT=${DEMO_KLV_TS_PORT:-47312}
+KLV_TS_PORT=${DEMO_KLV_TS_PORT:-$(free_port)}
 gateway vsm-sim --listen udp://127.0.0.1:0 --fly --speed 150 --rate 10 \
   --record "$OUT/flight.mcap" --duration $((FLY_S + 3)) > "$OUT/vsm-fly.log" 2>&1 &
 FLY_PID=$!
