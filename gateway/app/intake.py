@@ -321,12 +321,12 @@ def _apply_qualifier(s: Session, row: MessageRow, decoded: Any) -> tuple[str, in
         if row.status == "superseded":
             return "stored", prev.id
         return "amended", prev.id
-    same = repo.current_versions(s, row.identifier, row.originator, row.serial, row.id)
+    same = repo.current_version_ids(s, row.identifier, row.originator, row.serial, row.id)
     if same:
         row.warnings = [
             *row.warnings,
             {
-                "message": f"message #{same[-1].id} in force has the same identifier, originator "
+                "message": f"message #{same[-1]} in force has the same identifier, originator "
                 f"and serial ({row.identifier} {row.originator} {row.serial or '-'}); both are "
                 "kept and the newer one wins in mission look-ups",
                 "rule": "MSGID identity",

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, and_, exists, func, insert, or_, select, update
+from sqlalchemy import JSON, and_, bindparam, case, exists, func, insert, or_, select, update
 from sqlalchemy.orm import Session, selectinload
 
 from gateway.model import (
@@ -191,12 +191,34 @@ def _converters(tbl: Any, names: list[str], dialect: Any) -> list[Any]:
     return out
 
 
+def _core(session: Session) -> Any:
+    """The session's connection for Core statements, after the autoflush an ORM query would
+    have done (so pending changes, e.g. a superseded status, are visible to the query)."""
+    if session.autoflush:
+        session.flush()
+    return session.connection()
+
+
+# Statements of the per-message ingest path, built once with bound parameters: building a
+# select() costs more CPU than running it on a small indexed table, and a built statement
+# also hits SQLAlchemy's compiled cache straight away.
+_STMTS: dict[Any, Any] = {}
+
+
+def _stmt(key: Any, build: Any) -> Any:
+    found = _STMTS.get(key)
+    if found is None:
+        found = _STMTS[key] = build()
+    return found
+
+
 def _ids(session: Session, table: Any, message_id: int) -> list[int]:
-    return list(
-        session.execute(
-            select(table.id).where(table.message_id == message_id).order_by(table.seq)
-        ).scalars()
+    # Core on the session's connection: no ORM compile/row processing for a column of ints.
+    stmt = _stmt(
+        ("ids", table),
+        lambda: select(table.id).where(table.message_id == bindparam("mid")).order_by(table.seq),
     )
+    return list(_core(session).execute(stmt, {"mid": message_id}).scalars())
 
 
 def save_message(
@@ -336,7 +358,10 @@ def record_rejection(
 
 
 def find_by_sha256(session: Session, sha256: str) -> MessageRow | None:
-    return session.execute(select(MessageRow).where(MessageRow.sha256 == sha256)).scalar()
+    stmt = _stmt(
+        "row_by_sha", lambda: select(MessageRow).where(MessageRow.sha256 == bindparam("sha"))
+    )
+    return session.execute(stmt, {"sha": sha256}).scalar()
 
 
 def _lock(stmt: Any, session: Session) -> Any:
@@ -356,6 +381,41 @@ def current_versions(
         MessageRow.id != exclude,
     )
     return list(session.execute(_lock(stmt.order_by(MessageRow.id), session)).scalars())
+
+
+def current_version_ids(
+    session: Session, identifier: str, originator: str, serial: str | None, exclude: int
+) -> list[int]:
+    """The ids :func:`current_versions` would return (same locking), without ORM objects."""
+    if identifier is None or originator is None:  # (= NULL would differ from IS NULL)
+        stmt = select(MessageRow.id).where(
+            MessageRow.identifier == identifier,
+            MessageRow.originator == originator,
+            MessageRow.serial.is_(None) if serial is None else MessageRow.serial == serial,
+            MessageRow.status.in_(CURRENT_STATUSES),
+            MessageRow.id != exclude,
+        )
+        stmt = _lock(stmt.order_by(MessageRow.id), session)
+        return list(_core(session).execute(stmt).scalars())
+    pg = session.get_bind().dialect.name == "postgresql"
+
+    def build() -> Any:
+        M = MessageRow
+        st = select(M.id).where(
+            M.identifier == bindparam("ident"),
+            M.originator == bindparam("orig"),
+            M.serial.is_(None) if serial is None else M.serial == bindparam("serial"),
+            M.status.in_(CURRENT_STATUSES),
+            M.id != bindparam("excl"),
+        )
+        st = st.order_by(M.id)
+        return st.with_for_update() if pg else st
+
+    stmt = _stmt(("current_ids", serial is None, pg), build)
+    params = {"ident": identifier, "orig": originator, "excl": exclude}
+    if serial is not None:
+        params["serial"] = serial
+    return list(_core(session).execute(stmt, params).scalars())
 
 
 def supersede_previous(session: Session, row: MessageRow) -> MessageRow | None:
@@ -456,21 +516,38 @@ def _acm_warning(name: str, word: str, msg_id: int) -> dict[str, Any]:
     }
 
 
+def find_referenced_id(
+    session: Session,
+    message_type: str | None,
+    originator: str | None,
+    serial: str | None,
+) -> int | None:
+    """The id of the newest stored message a REF points at (type, originator and serial when
+    given): the newest one in force, else the newest of any status. One indexed query."""
+    if not message_type or not originator:
+        return None
+    M = MessageRow
+
+    def build() -> Any:
+        st = select(M.id).where(
+            M.identifier == bindparam("ident"), M.originator == bindparam("orig")
+        )
+        if serial:
+            st = st.where(M.serial == bindparam("serial"))
+        in_force = case((M.status.in_(CURRENT_STATUSES), 0), else_=1)
+        return st.order_by(in_force, M.id.desc()).limit(1)
+
+    stmt = _stmt(("referenced", bool(serial)), build)
+    params = {"ident": message_type.upper(), "orig": originator}
+    if serial:
+        params["serial"] = serial
+    return _core(session).execute(stmt, params).scalar()
+
+
 def find_referenced(session: Session, ref: MessageReference) -> MessageRow | None:
     """The newest stored message a REF points at (type, originator and serial when given)."""
-    if not ref.message_type or not ref.originator:
-        return None
-    stmt = select(MessageRow).where(
-        MessageRow.identifier == ref.message_type.upper(),
-        MessageRow.originator == ref.originator,
-    )
-    if ref.serial:
-        stmt = stmt.where(MessageRow.serial == ref.serial)
-    current = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
-    found = session.execute(current.order_by(MessageRow.id.desc()).limit(1)).scalar()
-    if found is None:
-        found = session.execute(stmt.order_by(MessageRow.id.desc()).limit(1)).scalar()
-    return found
+    found = find_referenced_id(session, ref.message_type, ref.originator, ref.serial)
+    return None if found is None else session.get(MessageRow, found)
 
 
 def cancel_message(session: Session, target: MessageRow, by: MessageRow) -> None:
@@ -495,14 +572,61 @@ def resolve_references(session: Session, row: MessageRow) -> int:
     """Link this message's REF sets to the messages they name, and earlier messages' dangling
     REFs to this one (an ATO received before its ACO). Returns the number of links made."""
     made = 0
-    refs = session.execute(
-        select(MessageReferenceRow).where(MessageReferenceRow.message_id == row.id)
-    ).scalars()
-    for r in refs:
-        target = find_referenced(session, convert.reference_from_row(r))
-        if target is not None and target.id != row.id:
-            r.referenced_message_id = target.id
-            made += 1
+    R = MessageReferenceRow
+    conn = _core(session)
+    refs = conn.execute(
+        _stmt(
+            "refs_of",
+            lambda: select(R.id, R.message_type, R.originator, R.serial).where(
+                R.message_id == bindparam("mid")
+            ),
+        ),
+        {"mid": row.id},
+    ).all()
+    links = []
+    for ref_id, message_type, originator, serial in refs:
+        target_id = find_referenced_id(session, message_type, originator, serial)
+        if target_id is not None and target_id != row.id:
+            links.append({"rid": ref_id, "tid": target_id})
+    if links:
+        conn.execute(
+            _stmt(
+                "link_ref",
+                lambda: (
+                    update(R)
+                    .where(R.id == bindparam("rid"))
+                    .values(referenced_message_id=bindparam("tid"))
+                ),
+            ),
+            links,
+        )
+        made += len(links)
+    if row.identifier is not None and row.originator is not None:
+        # Earlier messages' dangling REFs to this one. ``serial = :serial`` with a NULL serial
+        # is never true, so the condition is the same as the ORM form below.
+        res = conn.execute(
+            _stmt(
+                "link_dangling",
+                lambda: (
+                    update(R)
+                    .where(
+                        R.referenced_message_id.is_(None),
+                        R.message_id != bindparam("mid"),
+                        func.upper(R.message_type) == bindparam("ident"),
+                        R.originator == bindparam("orig"),
+                        or_(R.serial.is_(None), R.serial == bindparam("b_serial")),
+                    )
+                    .values(referenced_message_id=bindparam("mid"))
+                ),
+            ),
+            {
+                "mid": row.id,
+                "ident": row.identifier,
+                "orig": row.originator,
+                "b_serial": row.serial,
+            },
+        )
+        return made + int(getattr(res, "rowcount", 0) or 0)
     cond = [
         MessageReferenceRow.referenced_message_id.is_(None),
         MessageReferenceRow.message_id != row.id,
