@@ -196,6 +196,8 @@ def missions(
             message_id=message,
             include_superseded=all,
             raw_sets=raw_sets,
+            mission_type=type.upper() if type else None,
+            bbox=box,
         )
     items = [mission_json(r) for r in recs]
     if type:

@@ -739,21 +739,40 @@ def list_mission_records(
     include_superseded: bool = False,
     limit: int | None = None,
     raw_sets: bool = True,
+    mission_type: str | None = None,
+    bbox: tuple[float, float, float, float] | None = None,
 ) -> list[MissionRecord]:
     """Missions with their message id and status; by default only those of messages in force,
     in order of message then mission. ``raw_sets=False`` leaves the verbatim sets out (the
-    missions then have empty ``raw_sets``), which makes long listings much cheaper."""
+    missions then have empty ``raw_sets``), which makes long listings much cheaper.
+
+    ``mission_type``: only missions whose primary or secondary mission type is exactly this.
+    ``bbox`` ``(min_lon, min_lat, max_lon, max_lat)``: only missions with at least one point
+    (departure or recovery position, AMSNLOC point, target DMPI, route point) inside it, edges
+    included. Both filters run in the database (the AMSNLOC points, kept as GeoJSON text, are
+    tested from their text alone), so only the missions returned are converted."""
+    conds: list[Any] = []
+    if not include_superseded:
+        conds.append(MessageRow.status.in_(CURRENT_STATUSES))
+    if mission_number is not None:
+        conds.append(MissionRow.mission_number == mission_number)
+    if message_id is not None:
+        conds.append(MissionRow.message_id == message_id)
+    if mission_type is not None:
+        conds.append(
+            or_(
+                MissionRow.primary_mission_type == mission_type,
+                MissionRow.secondary_mission_type == mission_type,
+            )
+        )
+    if bbox is not None:
+        conds.append(_mission_bbox_condition(session, conds, bbox))
     stmt = (
         select(MissionRow, MessageRow.status)
         .join(MessageRow, MessageRow.id == MissionRow.message_id)
         .options(*_mission_load(raw_sets))
+        .where(*conds)
     )
-    if not include_superseded:
-        stmt = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
-    if mission_number is not None:
-        stmt = stmt.where(MissionRow.mission_number == mission_number)
-    if message_id is not None:
-        stmt = stmt.where(MissionRow.message_id == message_id)
     stmt = stmt.order_by(MissionRow.message_id, MissionRow.seq)
     if limit:
         stmt = stmt.limit(limit)
@@ -766,6 +785,41 @@ def list_mission_records(
         )
         for m, status in session.execute(stmt).all()
     ]
+
+
+def _mission_bbox_condition(
+    session: Session, conds: list[Any], bbox: tuple[float, float, float, float]
+) -> Any:
+    """A WHERE condition on MissionRow: a point of the mission lies in ``bbox``. Positions
+    kept as columns are tested in SQL; AMSNLOC points (GeoJSON text) are read, for the
+    missions ``conds`` admit, as (mission id, text) pairs and tested here."""
+    lo_lon, lo_lat, hi_lon, hi_lat = bbox
+
+    def inside(lat: Any, lon: Any) -> Any:
+        return and_(lon >= lo_lon, lon <= hi_lon, lat >= lo_lat, lat <= hi_lat)
+
+    M, T, R, L = MissionRow, TargetRow, RoutePointRow, MissionLocationRow
+    located = (
+        select(L.mission_id, L.points)
+        .join(M, M.id == L.mission_id)
+        .join(MessageRow, MessageRow.id == M.message_id)
+        .where(*conds, L.points.is_not(None))
+    )
+    hits: set[int] = set()
+    for mission_id, text in session.connection().execute(located):
+        if mission_id in hits:
+            continue
+        for p in convert.points_from_geojson(text):
+            if lo_lon <= p.lon <= hi_lon and lo_lat <= p.lat <= hi_lat:
+                hits.add(mission_id)
+                break
+    return or_(
+        inside(M.departure_lat, M.departure_lon),
+        inside(M.recovery_lat, M.recovery_lon),
+        exists(select(T.id).where(T.mission_id == M.id, inside(T.dmpi_lat, T.dmpi_lon))),
+        exists(select(R.id).where(R.mission_id == M.id, inside(R.lat, R.lon))),
+        M.id.in_(sorted(hits)),
+    )
 
 
 def list_missions(session: Session, **filters: Any) -> list[Mission]:
