@@ -24,6 +24,7 @@ DLI) plug in.
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 from collections import deque
@@ -40,6 +41,7 @@ from .ts import (
     KLVA,
     NULL_PID,
     PAT_PID,
+    PCR_CLOCK,
     PTS_CLOCK,
     PTS_MODULO,
     STREAM_ID_METADATA,
@@ -64,10 +66,15 @@ from .ts import (
     payload_offset,
     pes_packet,
     pts_diff,
+    read_pcr,
     sniff_video_codec,
 )
 
 Mode = Literal["sync", "async"]
+PCR_MODULO = (1 << 33) * 300
+#: PCR steps longer than this are taken as discontinuities, not measured (a rate from them
+#: would be meaningless)
+MAX_PCR_GAP_S = 5.0
 PacketForFrame = Callable[[int, int], "bytes | None"]
 
 # ----------------------------------------------------------------------------- descriptors
@@ -75,6 +82,15 @@ PacketForFrame = Callable[[int, int], "bytes | None"]
 #: CBR mode: a queued packet waits at most this many frames for a null slot (ST 1402 wants
 #: synchronous metadata in the decoder for at most 1 s)
 CBR_MAX_WAIT_FRAMES = 10
+#: PSI pacing: the packet gap between PSI repetitions is set from the slowest packet rate of
+#: this many recent PCR intervals (a conservative gap when the bit rate varies)
+PSI_RATE_WINDOW = 2
+#: ... times this factor (1: positions and rates both count output places, and the slowest of
+#: the recent intervals already errs on the short side)
+PSI_GAP_MARGIN = 0.9
+#: a frame start carries the PSI (rather than a paced slot between frames) once this share of
+#: the gap has passed, so that at ordinary frame rates the tables still go out ahead of frames
+PSI_FRAME_SHARE = 0.9
 #: a null packet (PID 0x1FFF), filler in CBR mode
 NULL_PACKET = bytes((0x47, 0x1F, 0xFF, 0x10)) + b"\xff" * 184
 
@@ -482,6 +498,7 @@ class KlvInserter:
         layout: Program | None = None,
         used_pids: set[int] | None = None,
         cbr: bool = False,
+        rate_hint: float | None = None,
     ) -> None:
         if mode not in ("sync", "async"):
             raise ValidationError(
@@ -500,6 +517,7 @@ class KlvInserter:
         self.packet_for_frame = packet_for_frame
         self.cbr = cbr
         self._queue: deque[tuple[int, bytes]] = deque()
+        self._nulls_seen = 0
         self._psi_ever = False
         self._pat_passed = False
         self._psi_at_slot = False
@@ -533,6 +551,25 @@ class KlvInserter:
         self._input_pmt_version: int | None = None
         self._psi_due = True
         self._last_psi_t: int | None = None
+        # PSI pacing between frames (by packet count at the rate measured from the PCRs):
+        self.psi_interval = psi_interval
+        # positions count output places: the input packets that are kept (copied through; the
+        # dropped ones, old KLV and input PSI, leave none) plus the packets added
+        self._pos = 0  # kept-packet position of the packet being handled
+        self._kbase = 0  # kept packets before the current block
+        self._added = 0  # packets added so far (KLV, PSI): they take output places too
+        self._kidx: np.ndarray | None = None  # kept packets before each packet of the block
+        self._last_psi_pkt: int | None = None  # position where our PSI last went out
+        self._psi_gap: int | None = None  # kept packets per psi_interval (slowest rate seen)
+        self._pcr_last: tuple[int, int] | None = None  # (position, PCR 27 MHz)
+        self._pcr_rates: deque[float] = deque(maxlen=PSI_RATE_WINDOW)  # packets per second
+        # packets of one PAT+PMT repetition: the gap is never shorter (a very low rate stream
+        # would otherwise be nothing but tables)
+        self._psi_len = 2
+        self._gap_changes: deque[tuple[int, int, int]] = deque()  # (index, kept pos, PCR)
+        if rate_hint is not None and rate_hint > 0:
+            self._psi_gap = max(int(rate_hint * psi_interval * PSI_GAP_MARGIN), 3)
+            self._pcr_rates.append(rate_hint)  # one of the recent rates until measured out
         self._cc: dict[int, int] = {}
         self._seq = 0
         self._frame = 0
@@ -701,6 +738,10 @@ class KlvInserter:
             self.report.psi_sections += 1
         self.report.psi_ts_packets += len(out) // TS_PACKET_SIZE
         self._psi_due = False
+        self._psi_at_slot = False
+        if out:
+            self._psi_len = len(out) // TS_PACKET_SIZE
+        self._last_psi_pkt = self._pos
         if not self._psi_ever:
             self._psi_ever = True
             self._first_psi_len = len(out)
@@ -784,8 +825,20 @@ class KlvInserter:
             # the tables just went out in the input's PAT/PMT slot: this frame counts as their time
             self._psi_at_slot = False
             self._last_psi_t = t
-        elif self._psi_due or (
-            t is not None and (self._last_psi_t is None or t - self._last_psi_t >= self.psi_ticks)
+        elif (
+            self._psi_due
+            or (
+                # paced by packets (between frames too) once the rate is known, else by frames
+                self._psi_gap is not None
+                and self._last_psi_pkt is not None
+                and not self.cbr
+                and self._pos - self._last_psi_pkt >= self._psi_gap * PSI_FRAME_SHARE
+            )
+            or (
+                (self._psi_gap is None or self.cbr)
+                and t is not None
+                and (self._last_psi_t is None or t - self._last_psi_t >= self.psi_ticks)
+            )
         ):
             out += self._psi_packets()
             self._last_psi_t = t
@@ -834,6 +887,8 @@ class KlvInserter:
             return []
         arr = block.array()
         f = packet_fields(arr)
+        measured = False
+        self._kidx = None
         offsets = block.offsets
         tei = np.flatnonzero(f.tei)
         if tei.size:
@@ -853,6 +908,10 @@ class KlvInserter:
         pid = f.pid
         pusi = f.pusi
         while start < n:
+            if not measured and self.target is not None:
+                # (the whole block's PCRs: the rate of a segment is known before its packets)
+                self._measure_rate(block, f)
+                measured = True
             psi_pids = [PAT_PID]
             if self.pat is not None:
                 psi_pids += [
@@ -871,13 +930,27 @@ class KlvInserter:
                     mask |= sub == NULL_PID
             idx = np.flatnonzero(mask) + start
             restart = None
+            kidx = self._kidx
+            kbase = self._kbase
             for j in idx.tolist():
+                if kidx is not None:
+                    if self._gap_changes:
+                        self._apply_gaps(j)
+                    gap = self._psi_gap
+                    self._pos = kbase + int(kidx[j]) + self._added
+                    if (
+                        gap is not None
+                        and self._last_psi_pkt is not None
+                        and self._pos - self._last_psi_pkt > gap
+                    ):
+                        last = self._pace(pieces, mv, last, j)
                 p = int(pid[j])
                 pkt = data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE]
                 if j > last:
                     pieces.append(mv[last * TS_PACKET_SIZE : j * TS_PACKET_SIZE])
                 last = j + 1
                 if p == NULL_PID and self.cbr:
+                    self._nulls_seen += 1
                     if self._queue:
                         pieces.append(self._queue.popleft()[1])
                         r.null_replaced += 1
@@ -901,7 +974,10 @@ class KlvInserter:
                             ins, self._first_psi_len = ins[k:], 0
                         self._enqueue(ins)
                     elif ins:
+                        if self._psi_gap is not None and len(ins) > self._psi_gap * TS_PACKET_SIZE:
+                            ins = self._interleave(ins)
                         pieces.append(ins)
+                        self._added += len(ins) // TS_PACKET_SIZE
                     pieces.append(pkt)
                     continue
                 if p in psi_pids:
@@ -945,6 +1021,7 @@ class KlvInserter:
                             self._first_psi_len = 0
                         else:
                             pieces.append(ins)
+                            self._added += len(ins) // TS_PACKET_SIZE
                     else:
                         r.dropped_packets += 1
                         if self.cbr:
@@ -965,12 +1042,125 @@ class KlvInserter:
             if restart is None:
                 break
             start = restart
+        if self._kidx is not None:
+            if self._gap_changes:
+                self._apply_gaps(n)
+            if (
+                self._psi_gap is not None
+                and self._last_psi_pkt is not None
+                and self._kbase + int(self._kidx[n]) + self._added - self._last_psi_pkt
+                > self._psi_gap
+            ):
+                last = self._pace(pieces, mv, last, n)
+            self._kbase += int(self._kidx[n])
+        else:
+            self._kbase += n
         if last < n:
             pieces.append(mv[last * TS_PACKET_SIZE :])
         if self.video_pid is not None:
             r.video_packets += int((pid == self.video_pid).sum())
         r.output_packets += sum(len(x) for x in pieces) // TS_PACKET_SIZE
         return pieces
+
+    def _measure_rate(self, block: PacketBlock, f: Any) -> None:
+        """Kept-packet positions of the block, and the PCRs of the target's PCR PID in it (the
+        rate is measured when the loop reaches them, see :meth:`_apply_gaps`)."""
+        assert self.target is not None
+        pid = f.pid
+        gone = [PAT_PID, self.target.pmt_pid, *self.drop]
+        kidx = np.empty(block.count + 1, dtype=np.int64)
+        kidx[0] = 0
+        np.cumsum(~np.isin(pid, gone), out=kidx[1:])
+        self._kidx = kidx
+        sel = np.flatnonzero((pid == self.target.pcr_pid) & f.has_pcr)
+        if not sel.size:
+            return
+        data = block.data
+        kbase = self._kbase
+        pending = self._gap_changes
+        for j in sel.tolist():
+            pcr = read_pcr(data[j * TS_PACKET_SIZE : j * TS_PACKET_SIZE + 12])
+            if pcr is not None:
+                pending.append((j, kbase + int(kidx[j]), pcr))
+
+    def _apply_gaps(self, upto: int) -> None:
+        """Measure the rate at the PCR packets before the block's packet ``upto``, in output
+        places (kept + added packets: every insertion before a PCR packet has been made when
+        the loop gets past it), and set the pacing gap from the slowest recent interval. Causal,
+        so that the output does not depend on how the input is cut into blocks."""
+        q = self._gap_changes
+        prev = self._pcr_last
+        while q and q[0][0] < upto:
+            _j, k, pcr = q.popleft()
+            k += self._added
+            if prev is not None and k > prev[0]:
+                dt = ((pcr - prev[1]) % PCR_MODULO) / PCR_CLOCK
+                if 0 < dt <= MAX_PCR_GAP_S:  # else a discontinuity: start over
+                    self._pcr_rates.append((k - prev[0]) / dt)
+                    gap = int(min(self._pcr_rates) * self.psi_interval * PSI_GAP_MARGIN)
+                    self._psi_gap = max(gap, self._psi_len + 1)
+            prev = (k, pcr)
+        self._pcr_last = prev
+
+    def _interleave(self, ins: bytes) -> bytes:
+        """A frame's added packets (PSI, KLV) longer than the PSI gap: our PAT/PMT go in among
+        them every gap, so that a big KLV packet does not stretch the PSI interval."""
+        gap = self._psi_gap
+        assert gap is not None and self._last_psi_pkt is not None
+        out: list[bytes] = []
+        pos = self._pos  # output place of the first added packet
+        k = 0
+        n = len(ins) // TS_PACKET_SIZE
+        while True:
+            nxt = self._last_psi_pkt + gap - pos  # packets of ins before the next PSI
+            if nxt >= n - k:
+                break
+            nxt = max(nxt, 0)
+            out.append(ins[k * TS_PACKET_SIZE : (k + nxt) * TS_PACKET_SIZE])
+            k += nxt
+            pos += nxt
+            self._pos = pos
+            psi = self._psi_packets()
+            out.append(psi)
+            pos += len(psi) // TS_PACKET_SIZE
+        out.append(ins[k * TS_PACKET_SIZE :])
+        self._pos = pos
+        return b"".join(out)
+
+    def _pace(self, pieces: list[Any], mv: memoryview, last: int, upto: int) -> int:
+        """PSI between frames: our PAT/PMT every ``_psi_gap`` kept packets before the block's
+        packet ``upto``; copies the runs in between; returns the new copy cursor."""
+        gap = self._psi_gap
+        kidx = self._kidx
+        assert gap is not None and self._last_psi_pkt is not None and kidx is not None
+        kbase = self._kbase
+        end = kbase + int(kidx[upto]) + self._added
+        if self.cbr:
+            # no packets may be added: the tables keep to frame starts (queued for null slots)
+            # and the input's PAT/PMT slots; see docs/ts.md
+            self._last_psi_pkt = end
+            self._pos = end
+            return last
+        while end - self._last_psi_pkt > gap:
+            want = self._last_psi_pkt + gap - kbase - self._added
+            at = max(int(np.searchsorted(kidx, want, side="left")), last)
+            at = min(at, upto)
+            if self._gap_changes and self._gap_changes[0][0] < at:
+                self._apply_gaps(at)  # a new rate from a PCR on the way: recompute
+                gap = self._psi_gap
+                assert gap is not None
+                continue
+            if at > last:
+                pieces.append(mv[last * TS_PACKET_SIZE : at * TS_PACKET_SIZE])
+            self._pos = kbase + int(kidx[at]) + self._added
+            psi = self._psi_packets()
+            pieces.append(psi)
+            self._added += len(psi) // TS_PACKET_SIZE
+            end += len(psi) // TS_PACKET_SIZE
+            self._last_psi_t = self._last_t
+            last = at
+        self._pos = end
+        return last
 
     def _enqueue(self, packets: bytes) -> None:
         f = self._frame
@@ -1085,6 +1275,42 @@ def probe_layout(
     return dem, None, seen
 
 
+def _head_rate(dem: TsDemuxer, head: bytes, *, replace_existing: bool) -> float | None:
+    """Kept packets per second in the probed head: the slowest of its PCR intervals (of the video
+    program's PCR PID), as the inserter's own pacing takes the slowest recent interval. Sets the
+    PSI pacing gap before the inserter has measured two PCRs itself."""
+    from .ts import packet_pids
+
+    prog = next((p for p in dem.programs.values() if p.video is not None), None)
+    if prog is None:
+        return None
+    pcrs = [(o, v) for o, p, v in dem.pcrs if p == prog.pcr_pid]
+    if len(pcrs) < 2:
+        return None
+    usable = len(head) - len(head) % TS_PACKET_SIZE
+    gone = [PAT_PID, prog.pmt_pid]
+    if replace_existing:
+        gone += [s.pid for s in prog.klv_streams if s.pid != prog.pcr_pid]
+    kept = np.concatenate(([0], np.cumsum(~np.isin(packet_pids(head[:usable]), gone))))
+    rates = []
+    for (o0, v0), (o1, v1) in itertools.pairwise(pcrs):
+        dt = ((v1 - v0) % PCR_MODULO) / PCR_CLOCK
+        if 0 < dt <= MAX_PCR_GAP_S:
+            rates.append(float(kept[o1 // TS_PACKET_SIZE] - kept[o0 // TS_PACKET_SIZE]) / dt)
+    rates = [x for x in rates if x > 0]
+    return min(rates[:PSI_RATE_WINDOW]) if rates else None
+
+
+def head_packet_rate(
+    data: bytes, *, replace_existing: bool = True, probe_bytes: int = 22_000 * TS_PACKET_SIZE
+) -> float | None:
+    """The ``rate_hint`` that :func:`insert_klv` gives :class:`KlvInserter` for a stream
+    starting with ``data`` (kept packets per second of its head; None when it has < 2 PCRs)."""
+    head = data[:probe_bytes]
+    dem, _guessed, _seen = probe_layout(head)
+    return _head_rate(dem, head, replace_existing=replace_existing)
+
+
 class _Chain:
     """A reader that gives back the probed head first, then the rest of the file."""
 
@@ -1143,6 +1369,7 @@ def insert_klv(
         head = fin.read(probe_bytes)
         perrs = ErrorLog()
         _dem, guessed, seen = probe_layout(head, errors=perrs)
+        hint = _head_rate(_dem, head, replace_existing=replace_existing)
         ins = KlvInserter(
             packet_for_frame,
             mode=mode,
@@ -1155,6 +1382,7 @@ def insert_klv(
             layout=guessed,
             used_pids=seen,
             cbr=cbr,
+            rate_hint=hint,
         )
         fout: BinaryIO = (
             open(os.fspath(cast("str", dst)), "wb")  # noqa: SIM115
@@ -1266,6 +1494,7 @@ __all__ = [
     "PacketForFrame",
     "au_cell",
     "cycle_packets",
+    "head_packet_rate",
     "insert_klv",
     "klv_packet_length",
     "klv_stream",

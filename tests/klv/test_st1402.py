@@ -133,7 +133,7 @@ def test_output_continuity_and_psi(tmp_path: Path) -> None:
     tags = [d.tag for d in klv.descriptors]
     assert tags.count(0x27) == 1 and 0x26 in tags
     # PAT/PMT about every 0.1 s of the 3 s of video
-    assert 25 <= len(dem.psi_offsets[0]) <= 40
+    assert 25 <= len(dem.psi_offsets[0]) <= 45
     assert len(dem.psi_offsets[prog.pmt_pid]) == len(dem.psi_offsets[0])
 
 
@@ -442,33 +442,38 @@ def test_pts_wrap_mid_stream(tmp_path: Path, mode: str) -> None:
     frame_pts = {f.pts for f in r.frames}
     if mode == "sync":
         assert all(u.pts in frame_pts for u in r.units)
-    # PSI kept its 0.1 s pace across the wrap: 3 s of video
-    assert 25 <= len(dem.psi_offsets[0]) <= 40
+    # PSI kept its 0.1 s pace across the wrap: 3 s of video (paced by packets at the PCR-measured
+    # rate, it errs on the short side of 0.1 s when the bit rate varies)
+    assert 25 <= len(dem.psi_offsets[0]) <= 45
     chk = check_stream(out)
     assert [f for f in chk.errors if not f.rule.startswith("ST 0902")] == []
 
 
 def test_streaming_feed_equals_file_insertion(tmp_path: Path) -> None:
-    from gateway.klv.st1402 import KlvInserter
+    from gateway.klv.st1402 import KlvInserter, head_packet_rate
 
     src = synth("h264")
     data = src.read_bytes()
     out = tmp_path / "file.ts"
     insert_klv(src, out, frame_packet, mode="sync")
-    ins = KlvInserter(frame_packet, mode="sync")
+    # insert_klv paces PSI from the head's packet rate until it has measured two PCRs itself:
+    # a live inserter given the same rate hint writes the same bytes
+    hint = head_packet_rate(data)
+    assert hint is not None and hint > 0
+    ins = KlvInserter(frame_packet, mode="sync", rate_hint=hint)
     got = b"".join(ins.feed(data[i : i + 1316]) for i in range(0, len(data), 1316))
     got += ins.feed(b"", final=True)
     rep = ins.finish()
     assert got == out.read_bytes()
     assert rep.klv_packets == 45 and rep.input_bytes == len(data) and rep.output_bytes == len(got)
     # odd splits too (datagrams that cut packets)
-    ins = KlvInserter(frame_packet, mode="sync")
+    ins = KlvInserter(frame_packet, mode="sync", rate_hint=hint)
     got2 = b"".join(ins.feed(data[i : i + 1000]) for i in range(0, len(data), 1000)) + ins.feed(
         b"", final=True
     )
     assert got2 == got
     # packet-aligned datagrams: nothing held back between calls
-    ins = KlvInserter(frame_packet, mode="sync")
+    ins = KlvInserter(frame_packet, mode="sync", rate_hint=hint)
     first = ins.feed(data[:1316], trust_boundaries=True)
     assert len(first) >= 1316
     rest = b"".join(
