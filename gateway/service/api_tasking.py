@@ -268,7 +268,13 @@ def airspaces(
     gate = request.app.state.list_gate if name is None and message is None else _NO_GATE
     with gate, Session(engine(request)) as s:
         recs = list_airspace_records(
-            s, active_at=t, message_id=message, name=name, usage=usage, include_superseded=all
+            s,
+            active_at=t,
+            message_id=message,
+            name=name,
+            usage=usage,
+            include_superseded=all,
+            raw_sets=False,  # airspace_json does not show them
         )
     items = [airspace_json(r) for r in recs]
     if type:

@@ -723,7 +723,7 @@ def control_point_rows(airspace_id: int, points: list[ControlPoint]) -> list[dic
     ]
 
 
-def airspace_from_row(row: AirspaceRow) -> Airspace:
+def airspace_from_row(row: AirspaceRow, *, raw_sets: bool = True) -> Airspace:
     try:
         shape = Shape(row.shape)
     except ValueError:
@@ -757,5 +757,5 @@ def airspace_from_row(row: AirspaceRow) -> Airspace:
         remarks=list(row.remarks or []),
         status=row.acm_status,
         datum=row.datum,
-        raw_sets=[raw_set_from_row(r) for r in row.raw_sets],
+        raw_sets=[raw_set_from_row(r) for r in row.raw_sets] if raw_sets else [],
     )

@@ -865,12 +865,15 @@ def list_airspace_records(
     name: str | None = None,
     usage: str | None = None,
     include_superseded: bool = False,
+    raw_sets: bool = True,
 ) -> list[AirspaceRecord]:
     """Airspaces with their message id; by default only those of messages in force.
 
     ``active_at``: only airspaces with an activation period holding that instant (start <= t
     <= end, an open end counting as until further notice); an airspace without periods of its
     own is active during its ACO's PERIOD (or always when neither gives a time).
+    ``raw_sets=False`` leaves the verbatim sets out (the airspaces then have empty
+    ``raw_sets``): listings that do not show them skip loading them.
     """
     stmt = (
         select(AirspaceRow, MessageRow.status)
@@ -878,7 +881,7 @@ def list_airspace_records(
         .options(
             selectinload(AirspaceRow.periods),
             selectinload(AirspaceRow.control_points),
-            selectinload(AirspaceRow.raw_sets),
+            *((selectinload(AirspaceRow.raw_sets),) if raw_sets else ()),
         )
     )
     if not include_superseded:
@@ -906,7 +909,7 @@ def list_airspace_records(
             message_id=a.message_id,
             airspace_id=a.id,
             status=status,
-            airspace=convert.airspace_from_row(a),
+            airspace=convert.airspace_from_row(a, raw_sets=raw_sets),
         )
         for a, status in session.execute(stmt).all()
     ]
