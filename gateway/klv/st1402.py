@@ -571,6 +571,7 @@ class KlvInserter:
             self._psi_gap = max(int(rate_hint * psi_interval * PSI_GAP_MARGIN), 3)
             self._pcr_rates.append(rate_hint)  # one of the recent rates until measured out
         self._cc: dict[int, int] = {}
+        self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
@@ -728,13 +729,26 @@ class KlvInserter:
         self._cc[pid] = cc
         return pkts
 
+    def _emit_psi(self, pid: int, section: bytes) -> bytes:
+        """A PSI section's packets at the PID's current continuity counter, cached: the same
+        tables repeat every 0.1 s with one of 16 counters."""
+        cc = self._cc.get(pid, 0)
+        key = (pid, cc, section)
+        hit = self._psi_cache.get(key)
+        if hit is None:
+            if len(self._psi_cache) > 256:
+                self._psi_cache.clear()
+            hit = self._psi_cache[key] = packetize(pid, b"\x00" + section, cc, stuff_psi=True)
+        pkts, self._cc[pid] = hit
+        return pkts
+
     def _psi_packets(self, *, skip_pat: bool = False) -> bytes:
         out = b""
         if self._pat_out is not None and not skip_pat:
-            out += self._emit(PAT_PID, b"\x00" + self._pat_out, psi=True)
+            out += self._emit_psi(PAT_PID, self._pat_out)
             self.report.psi_sections += 1
         if self._pmt_out is not None and self.target is not None:
-            out += self._emit(self.target.pmt_pid, b"\x00" + self._pmt_out, psi=True)
+            out += self._emit_psi(self.target.pmt_pid, self._pmt_out)
             self.report.psi_sections += 1
         self.report.psi_ts_packets += len(out) // TS_PACKET_SIZE
         self._psi_due = False
@@ -1067,14 +1081,17 @@ class KlvInserter:
         rate is measured when the loop reaches them, see :meth:`_apply_gaps`)."""
         assert self.target is not None
         pid = f.pid
-        gone = [PAT_PID, self.target.pmt_pid, *self.drop]
+        gone = pid == PAT_PID
+        for g in (self.target.pmt_pid, *self.drop):
+            gone |= pid == g
         kidx = np.empty(block.count + 1, dtype=np.int64)
         kidx[0] = 0
-        np.cumsum(~np.isin(pid, gone), out=kidx[1:])
+        np.cumsum(~gone, out=kidx[1:])
         self._kidx = kidx
-        sel = np.flatnonzero((pid == self.target.pcr_pid) & f.has_pcr)
+        sel = np.flatnonzero(pid == self.target.pcr_pid)
         if not sel.size:
             return
+        sel = sel[f.has_af[sel] & (f.af_len[sel] > 0) & ((f.af_flags[sel] & 0x10) != 0)]
         data = block.data
         kbase = self._kbase
         pending = self._gap_changes
