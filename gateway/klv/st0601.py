@@ -802,8 +802,9 @@ def _umap_enc(spec: TagSpec) -> _Enc:
         v = _num(spec, value)
         if lo <= v <= hi:
             return round((v - lo) * k).to_bytes(n, "big")
-        if v == v and abs(v) != math.inf:
-            r = round((v - lo) * k)
+        x = (v - lo) * k  # may overflow to inf for a huge finite value
+        if math.isfinite(x):
+            r = round(x)
             if 0 <= r <= den:
                 return r.to_bytes(n, "big")
         if v != v or policy == "error":
@@ -825,8 +826,9 @@ def _smap_enc(spec: TagSpec) -> _Enc:
         v = _num(spec, value)
         if -hi <= v <= hi:
             return round(v * k).to_bytes(n, "big", signed=True)
-        if v == v and abs(v) != math.inf:
-            r = round(v * k)
+        x = v * k  # may overflow to inf for a huge finite value
+        if math.isfinite(x):
+            r = round(x)
             if -den <= r <= den:  # within half a step of the range: the bound
                 return r.to_bytes(n, "big", signed=True)
         if policy == "indicator" or (v != v and policy != "error"):
