@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import threading
+import weakref
 from typing import Any
 
 from fastapi import APIRouter, Query, Request
@@ -261,22 +263,37 @@ def airspaces(
     all: bool = Query(False),
     format: str = Query("json", pattern="^(json|geojson)$"),
 ) -> Any:
-    from gateway.store import list_airspace_records
+    from gateway.store.repository import airspace_records_by_id, list_airspace_keys
     from gateway.store.views import airspace_json
 
     t, box = parse_time(active_at, "active_at"), parse_bbox(bbox)
     gate = request.app.state.list_gate if name is None and message is None else _NO_GATE
-    with gate, Session(engine(request)) as s:
-        recs = list_airspace_records(
-            s,
-            active_at=t,
-            message_id=message,
-            name=name,
-            usage=usage,
-            include_superseded=all,
-            raw_sets=False,  # airspace_json does not show them
+    eng = engine(request)
+    cache = _airspace_cache(eng)
+    with gate, Session(eng) as s:
+        keys = list_airspace_keys(
+            s, active_at=t, message_id=message, name=name, include_superseded=all
         )
-    items = [airspace_json(r) for r in recs]
+        missing = [a for a, m, _ in keys if (a, m) not in cache]
+        if missing:
+            if len(cache) + len(missing) > _AIRSPACE_CACHE_MAX:
+                cache.clear()
+            # airspace_json does not show the verbatim sets: they are not loaded
+            for r in airspace_records_by_id(s, missing, raw_sets=False):
+                cache[(r.airspace_id, r.message_id)] = airspace_json(r)
+    items = []
+    for a, m, st in keys:
+        d = cache.get((a, m))
+        if d is None:  # (cleared by another request meanwhile: rebuild just this one)
+            with Session(eng) as s:
+                [r] = airspace_records_by_id(s, [a], raw_sets=False)
+            d = cache[(a, m)] = airspace_json(r)
+        d = dict(d)
+        d["status"] = st  # the only field that changes after insert (the message's status)
+        items.append(d)
+    if usage is not None:  # as Airspace.admits
+        u = usage.upper()
+        items = [a for a in items if u in (x.upper() for x in a["usages"])]
     if type:
         items = [a for a in items if (a["acm_type"] or "").upper() == type.upper()]
     if box:
@@ -295,6 +312,24 @@ def airspaces(
             {"type": "FeatureCollection", "features": feats}, media_type="application/geo+json"
         )
     return items
+
+
+# Airspace JSON by (airspace id, message id), per engine: stored airspace rows (and their
+# periods and control points) are never updated after insert, only their message's status
+# changes, so a listing converts each airspace once and afterwards runs one id query.
+_AIRSPACE_CACHE_MAX = 200_000
+_AIRSPACE_JSON: weakref.WeakKeyDictionary[Any, dict[tuple[int, int], dict[str, Any]]] = (
+    weakref.WeakKeyDictionary()
+)
+_AIRSPACE_LOCK = threading.Lock()
+
+
+def _airspace_cache(eng: Any) -> dict[tuple[int, int], dict[str, Any]]:
+    with _AIRSPACE_LOCK:
+        found = _AIRSPACE_JSON.get(eng)
+        if found is None:
+            found = _AIRSPACE_JSON[eng] = {}
+        return found
 
 
 def _coords(g: Any) -> list[tuple[float, float]]:

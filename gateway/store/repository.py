@@ -878,31 +878,9 @@ def list_airspace_records(
     stmt = (
         select(AirspaceRow, MessageRow.status)
         .join(MessageRow, MessageRow.id == AirspaceRow.message_id)
-        .options(
-            selectinload(AirspaceRow.periods),
-            selectinload(AirspaceRow.control_points),
-            *((selectinload(AirspaceRow.raw_sets),) if raw_sets else ()),
-        )
+        .options(*_airspace_load(raw_sets))
+        .where(*_airspace_conds(active_at, message_id, name, include_superseded))
     )
-    if not include_superseded:
-        stmt = stmt.where(MessageRow.status.in_(CURRENT_STATUSES))
-    if message_id is not None:
-        stmt = stmt.where(AirspaceRow.message_id == message_id)
-    if name is not None:
-        stmt = stmt.where(AirspaceRow.name == name)
-    if active_at is not None:
-        from gateway.model import utc
-
-        t = utc(active_at)
-        P = AirspacePeriodRow
-        own = P.airspace_id == AirspaceRow.id
-        in_period = exists(select(P.id).where(own, P.start <= t, or_(P.end.is_(None), P.end >= t)))
-        no_period = ~exists(select(P.id).where(own))
-        msg_covers = and_(
-            or_(MessageRow.period_start.is_(None), MessageRow.period_start <= t),
-            or_(MessageRow.period_end.is_(None), MessageRow.period_end >= t),
-        )
-        stmt = stmt.where(or_(in_period, and_(no_period, msg_covers)))
     stmt = stmt.order_by(AirspaceRow.message_id, AirspaceRow.seq)
     out = [
         AirspaceRecord(
@@ -915,6 +893,87 @@ def list_airspace_records(
     ]
     if usage is not None:
         out = [r for r in out if r.airspace.admits(usage)]
+    return out
+
+
+def _airspace_load(raw_sets: bool) -> tuple[Any, ...]:
+    return (
+        selectinload(AirspaceRow.periods),
+        selectinload(AirspaceRow.control_points),
+        *((selectinload(AirspaceRow.raw_sets),) if raw_sets else ()),
+    )
+
+
+def _airspace_conds(
+    active_at: datetime | None,
+    message_id: int | None,
+    name: str | None,
+    include_superseded: bool,
+) -> list[Any]:
+    conds: list[Any] = []
+    if not include_superseded:
+        conds.append(MessageRow.status.in_(CURRENT_STATUSES))
+    if message_id is not None:
+        conds.append(AirspaceRow.message_id == message_id)
+    if name is not None:
+        conds.append(AirspaceRow.name == name)
+    if active_at is not None:
+        from gateway.model import utc
+
+        t = utc(active_at)
+        P = AirspacePeriodRow
+        own = P.airspace_id == AirspaceRow.id
+        in_period = exists(select(P.id).where(own, P.start <= t, or_(P.end.is_(None), P.end >= t)))
+        no_period = ~exists(select(P.id).where(own))
+        msg_covers = and_(
+            or_(MessageRow.period_start.is_(None), MessageRow.period_start <= t),
+            or_(MessageRow.period_end.is_(None), MessageRow.period_end >= t),
+        )
+        conds.append(or_(in_period, and_(no_period, msg_covers)))
+    return conds
+
+
+def list_airspace_keys(
+    session: Session,
+    *,
+    active_at: datetime | None = None,
+    message_id: int | None = None,
+    name: str | None = None,
+    include_superseded: bool = False,
+) -> list[tuple[int, int, str]]:
+    """``(airspace_id, message_id, status)`` of the airspaces :func:`list_airspace_records`
+    lists with these filters (``usage`` aside), in its order: one query, no conversion."""
+    stmt = (
+        select(AirspaceRow.id, AirspaceRow.message_id, MessageRow.status)
+        .join(MessageRow, MessageRow.id == AirspaceRow.message_id)
+        .where(*_airspace_conds(active_at, message_id, name, include_superseded))
+        .order_by(AirspaceRow.message_id, AirspaceRow.seq)
+    )
+    return [(int(a), int(m), str(st)) for a, m, st in session.execute(stmt).all()]
+
+
+def airspace_records_by_id(
+    session: Session, ids: Sequence[int], *, raw_sets: bool = True
+) -> list[AirspaceRecord]:
+    """The airspaces with these ids (any status), in order of message then airspace."""
+    out: list[AirspaceRecord] = []
+    for i in range(0, len(ids), 500):
+        stmt = (
+            select(AirspaceRow, MessageRow.status)
+            .join(MessageRow, MessageRow.id == AirspaceRow.message_id)
+            .options(*_airspace_load(raw_sets))
+            .where(AirspaceRow.id.in_(list(ids[i : i + 500])))
+            .order_by(AirspaceRow.message_id, AirspaceRow.seq)
+        )
+        out += [
+            AirspaceRecord(
+                message_id=a.message_id,
+                airspace_id=a.id,
+                status=status,
+                airspace=convert.airspace_from_row(a, raw_sets=raw_sets),
+            )
+            for a, status in session.execute(stmt).all()
+        ]
     return out
 
 
