@@ -185,6 +185,7 @@ def test_upload_to_vsm_simulator(svc_sqlite) -> None:
             headers=svc.h("operator"),
         )
         d = wait_job(svc, jid)
+        second = wait_job(svc, again.json()["id"]) if again.status_code == 202 else None
     finally:
         stop.set()
         t.join(5)
@@ -195,9 +196,13 @@ def test_upload_to_vsm_simulator(svc_sqlite) -> None:
     assert again.status_code in (409, 202)
     rec = svc.client.get(f"/uploads/{jid}/recording", headers=svc.h("operator"))
     assert rec.status_code == 200 and rec.content[:8] == b"\x89MCAP0\r\n"
-    assert [
+    # one recording per upload job that ran: the first, and the second when it was admitted
+    expected = {jid} if second is None else {jid, second["id"]}
+    assert {
         x["job_id"] for x in svc.client.get("/recordings", headers=svc.h("operator")).json()
-    ] == [jid]
+    } == expected
+    if second is not None:
+        assert second["state"] == "succeeded", second["error"]
     m = svc.client.get("/metrics", headers=svc.h("viewer")).text
     assert "gateway_uploads_started_total" in m
     assert (
