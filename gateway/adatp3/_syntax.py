@@ -32,7 +32,11 @@ class Field:
     @property
     def empty(self) -> bool:
         """True for the no-data marker ``-``, an empty or an all-blank field."""
-        return self.value.strip() in ("", "-")
+        return self.value.strip() in _NO_DATA
+
+
+#: What a field value is, stripped, when the field holds no data (:attr:`Field.empty`).
+_NO_DATA = frozenset({"", "-"})
 
 
 @dataclass(slots=True, kw_only=True)
@@ -54,16 +58,19 @@ class Set:
 
     def get(self, position: int) -> Field | None:
         """Field at 1-based ``position``, or None when it is absent (omitted trailing field)."""
-        if 1 <= position <= len(self.fields):
-            return self.fields[position - 1]
+        fields = self.fields
+        if 1 <= position <= len(fields):
+            return fields[position - 1]
         return None
 
     def value(self, position: int) -> str | None:
         """The field's value at ``position``; None when absent or no-data (``-``)."""
-        f = self.get(position)
-        if f is None or f.empty:
-            return None
-        return f.value
+        fields = self.fields
+        if 1 <= position <= len(fields):
+            v = fields[position - 1].value
+            if v.strip() not in _NO_DATA:  # Field.empty, inlined
+                return v
+        return None
 
     def by_descriptor(self, key: str) -> list[Field]:
         k = key.upper()

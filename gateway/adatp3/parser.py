@@ -29,7 +29,7 @@ from ._lex import (
     set_start,
     valid_set_id,
 )
-from ._syntax import Field, Message, Set, SetKind, Warning_
+from ._syntax import _NO_DATA, Field, Message, Set, SetKind, Warning_
 
 #: Sets whose content is free text (may hold ``/`` and ``:``; runs up to the closing ``//``).
 FREE_TEXT_SETS: frozenset[str] = frozenset({"AMPN", "NARR", "RMKS", "GENTEXT", "HEADING"})
@@ -232,6 +232,28 @@ class _LineSet(Set):
     @fields.setter
     def fields(self, value: list[Field]) -> None:
         _set_fields(self, value)
+
+    # Set.get / Set.value without the property call once the fields are split (the decoder
+    # reads a few hundred fields a message through them).
+    def get(self, position: int) -> Field | None:
+        try:
+            fields = _get_fields(self)
+        except AttributeError:
+            fields = self.fields
+        if 1 <= position <= len(fields):
+            return fields[position - 1]  # type: ignore[no-any-return]
+        return None
+
+    def value(self, position: int) -> str | None:
+        try:
+            fields = _get_fields(self)
+        except AttributeError:
+            fields = self.fields
+        if 1 <= position <= len(fields):
+            v = fields[position - 1].value
+            if v.strip() not in _NO_DATA:  # Field.empty, inlined
+                return v  # type: ignore[no-any-return]
+        return None
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Set):

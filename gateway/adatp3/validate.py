@@ -11,14 +11,16 @@ from __future__ import annotations
 
 from gateway.errors import ValidationError
 
-from ._syntax import Message, Set, SetKind, Warning_
+from ._syntax import _NO_DATA, Message, Set, SetKind, Warning_
 from .catalogue import (
     DEFAULT_DIALECT,
     Catalogue,
+    FieldDef,
     Group,
     Item,
     MessageDef,
     Ref,
+    SetDef,
     load_catalogue,
     structure_ids,
 )
@@ -49,6 +51,18 @@ def _first_ids(item: Item) -> frozenset[str]:
 
 
 _INDEX: dict[int, tuple[tuple[Item, ...], dict[str, tuple[int, ...]]]] = {}
+_IDS: dict[int, tuple[tuple[Item, ...], frozenset[str]]] = {}
+
+
+def _structure_ids(items: tuple[Item, ...]) -> frozenset[str]:
+    """:func:`structure_ids`, cached per structure (structures are frozen tuples)."""
+    hit = _IDS.get(id(items))
+    if hit is not None and hit[0] is items:
+        return hit[1]
+    out = structure_ids(items)
+    if len(_IDS) < 1024:
+        _IDS[id(items)] = (items, out)
+    return out
 
 
 def _index(items: tuple[Item, ...]) -> dict[str, tuple[int, ...]]:
@@ -105,6 +119,7 @@ class _Checker:
         self.mdef: MessageDef | None = None
         self._pos = 0
         self.known: frozenset[str] = frozenset()
+        self._codes: dict[str, frozenset[str]] = {}
 
     def add(
         self,
@@ -136,7 +151,7 @@ class _Checker:
     def run_structure(self, mdef: MessageDef) -> None:
         assert mdef.structure is not None
         self.mdef = mdef
-        self.known = structure_ids(mdef.structure)
+        self.known = _structure_ids(mdef.structure)
         pos = self.match(_Frame(mdef.structure, False), 0, top=True)
         assert pos >= self.n
 
@@ -259,18 +274,32 @@ class _Checker:
 
     # -- fields ----------------------------------------------------------------------
 
+    def code_set(self, name: str) -> frozenset[str]:
+        """The codes of list ``name`` in this check's dialect (each list built once a check)."""
+        codes = self._codes.get(name)
+        if codes is None:
+            codes = self._codes[name] = self.cat.code_list(name, self.dialect)
+        return codes
+
     def run_fields(self) -> None:
         sets_def = self.cat.sets
+        linear = SetKind.LINEAR
         for s in self.sets:
             sd = sets_def.get(s.set_id)
-            if sd is None or s.kind is not SetKind.LINEAR:
+            if sd is None or s.kind is not linear:
                 continue
+            table, tail, mandatory = _plan(sd)
             fields = s.fields
             last = len(fields)
-            while last and fields[last - 1].empty and fields[last - 1].descriptor is None:
+            # (f.value.strip() in _NO_DATA is Field.empty, inlined)
+            while (
+                last
+                and fields[last - 1].descriptor is None
+                and fields[last - 1].value.strip() in _NO_DATA
+            ):
                 last -= 1
-            for fd in sd.fields:
-                if fd.occ == "M" and (fd.pos > last or fields[fd.pos - 1].empty):
+            for fd in mandatory:
+                if fd.pos > last or fields[fd.pos - 1].value.strip() in _NO_DATA:
                     self.add(
                         f"mandatory field {fd.pos} ({fd.name}) has no data",
                         R_FIELD_MISSING,
@@ -278,9 +307,9 @@ class _Checker:
                         field=fd.pos if fd.pos <= len(fields) else None,
                         line=s.end_line if fd.pos > len(fields) else None,
                     )
+            ntable = len(table)
             for pos in range(1, last + 1):
-                f = fields[pos - 1]
-                fdp = sd.field(pos)
+                fdp = table[pos - 1] if pos <= ntable else tail
                 if fdp is None:
                     if sd.complete:
                         self.add(
@@ -292,12 +321,15 @@ class _Checker:
                         break
                     continue
                 fd = fdp
-                if f.empty and f.descriptor is None:
+                f = fields[pos - 1]
+                v = f.value
+                descriptor = f.descriptor
+                if descriptor is None and v.strip() in _NO_DATA:
                     continue
                 if fd.descriptors:
-                    if f.descriptor not in fd.descriptors:
+                    if descriptor not in fd.descriptors:
                         want = "/".join(d + ":" for d in fd.descriptors)
-                        got = f"{f.descriptor}:" if f.descriptor else "no descriptor"
+                        got = f"{descriptor}:" if descriptor else "no descriptor"
                         self.add(
                             f"field {pos} ({fd.name}) needs {want}, has {got}",
                             R_FIELD_DESCRIPTOR,
@@ -305,26 +337,23 @@ class _Checker:
                             field=pos,
                         )
                         continue
-                elif f.descriptor is not None and fd.codes:
+                elif descriptor is not None and fd.codes:
                     self.add(
-                        f"field {pos} ({fd.name}) takes no descriptor, has {f.descriptor}:",
+                        f"field {pos} ({fd.name}) takes no descriptor, has {descriptor}:",
                         R_FIELD_DESCRIPTOR,
                         s,
                         field=pos,
                     )
                     continue
-                v = f.value
-                if fd.codes:
-                    codes = self.cat.code_list(fd.codes, self.dialect)
-                    if v not in codes:
-                        self.add(
-                            f"field {pos} ({fd.name}): {v!r} is not a code of {fd.codes} "
-                            f"(dialect {self.dialect})",
-                            R_FIELD_CODE,
-                            s,
-                            field=pos,
-                        )
-                        continue
+                if fd.codes and v not in self.code_set(fd.codes):
+                    self.add(
+                        f"field {pos} ({fd.name}): {v!r} is not a code of {fd.codes} "
+                        f"(dialect {self.dialect})",
+                        R_FIELD_CODE,
+                        s,
+                        field=pos,
+                    )
+                    continue
                 if fd.max_len is not None and len(v) > fd.max_len:
                     self.add(
                         f"field {pos} ({fd.name}) is {len(v)} characters, at most {fd.max_len}",
@@ -340,6 +369,28 @@ class _Checker:
                         s,
                         field=pos,
                     )
+
+
+_Plan = tuple[tuple[FieldDef | None, ...], FieldDef | None, tuple[FieldDef, ...]]
+_PLANS: dict[int, tuple[SetDef, _Plan]] = {}
+
+
+def _plan(sd: SetDef) -> _Plan:
+    """What :meth:`_Checker.run_fields` needs of a set rule, computed once per rule (rules are
+    frozen): ``SetDef.field(pos)`` for positions 1..n as a table, what it gives beyond n (the
+    repeating last field or None), and the mandatory fields in rule order."""
+    hit = _PLANS.get(id(sd))
+    if hit is not None and hit[0] is sd:
+        return hit[1]
+    top = max((fd.pos for fd in sd.fields), default=0)
+    table = tuple(sd.field(pos) for pos in range(1, top + 1))
+    # beyond every listed position SetDef.field gives the last field when it repeats
+    tail = sd.fields[-1] if sd.fields and sd.fields[-1].repeat else None
+    mandatory = tuple(fd for fd in sd.fields if fd.occ == "M")
+    plan = (table, tail, mandatory)
+    if len(_PLANS) < 4096:
+        _PLANS[id(sd)] = (sd, plan)
+    return plan
 
 
 _CLASS_TEXT = {
