@@ -34,7 +34,7 @@ from gateway.model import (
 from gateway.model.geo import FT, LengthUnit
 
 from . import fields as F
-from ._syntax import Field, Message, Set, SetKind
+from ._syntax import _NO_DATA, Field, Message, Set, SetKind
 from .decode import (
     R_MANDATORY,
     Ctx,
@@ -164,9 +164,11 @@ def _new_mission(t: _Tree, number: str) -> Mission:
     )
 
 
-def amsndat_shape(ctx: Ctx, s: Set) -> int:
-    """9, 12 or 14: by the DEPLOC:/ARRLOC: positions, else the field count, else f1."""
-    ds = descriptors(s)
+def amsndat_shape(ctx: Ctx, s: Set, ds: dict[str, tuple[int, Field]] | None = None) -> int:
+    """9, 12 or 14: by the DEPLOC:/ARRLOC: positions, else the field count, else f1.
+    ``ds``: ``descriptors(s)`` when the caller has it."""
+    if ds is None:
+        ds = descriptors(s)
     dpos = ds["DEPLOC"][0] if "DEPLOC" in ds else None
     apos = ds["ARRLOC"][0] if "ARRLOC" in ds else None
     for shape, pos in AMSNDAT_SHAPES.items():
@@ -207,10 +209,16 @@ def _place(ctx: Ctx, s: Set, f: Field | None, tf: Field | None) -> Place:
 
 
 def _amsndat(ctx: Ctx, s: Set, t: _Tree) -> Mission:
-    shape = AMSNDAT_SHAPES[amsndat_shape(ctx, s)]
+    ds = descriptors(s)
+    shape = AMSNDAT_SHAPES[amsndat_shape(ctx, s, ds)]
+    flds = s.fields
+    n = len(flds)
+    # value(s, pos) of every field, read once (None when no data)
+    vals = [None if f.value.strip() in _NO_DATA else f.value for f in flds]
 
     def v(key: str) -> str | None:
-        return value(s, shape[key]) if key in shape else None
+        p = shape.get(key)
+        return vals[p - 1] if p is not None and 1 <= p <= n else None
 
     number = v("msn")
     if number is None:
@@ -235,12 +243,15 @@ def _amsndat(ctx: Ctx, s: Set, t: _Tree) -> Mission:
     m.secondary_mission_type = v("sec")
     m.alert_status = v("alert")
     m.mission_role = v("role")
-    dep = s.first("DEPLOC") or (
-        s.get(shape["dep"]) if s.get(shape["dep"]) and not s.get(shape["dep"]).descriptor else None
-    )  # type: ignore[union-attr]
-    arr = s.first("ARRLOC") or (
-        s.get(shape["arr"]) if s.get(shape["arr"]) and not s.get(shape["arr"]).descriptor else None
-    )  # type: ignore[union-attr]
+    # s.first("DEPLOC") is the first DEPLOC: field, as descriptors(s) gives it
+    dep = ds["DEPLOC"][1] if "DEPLOC" in ds else None
+    if dep is None:
+        g = s.get(shape["dep"])
+        dep = g if g is not None and not g.descriptor else None
+    arr = ds["ARRLOC"][1] if "ARRLOC" in ds else None
+    if arr is None:
+        g = s.get(shape["arr"])
+        arr = g if g is not None and not g.descriptor else None
     m.departure = _place(ctx, s, dep, s.get(shape["dept"]) if "dept" in shape else None)
     m.recovery = _place(ctx, s, arr, s.get(shape["arrt"]) if "arrt" in shape else None)
     return m
@@ -352,6 +363,8 @@ def _amsnloc(ctx: Ctx, s: Set) -> MissionLocation:
 
 
 def _is_distance(v: str) -> bool:
+    if not F.may_be_distance(v):
+        return False
     try:
         F.parse_distance(v)
     except Exception:

@@ -20,6 +20,7 @@ Nothing is dropped: every set not modelled is kept as a :class:`gateway.model.Ra
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import re
 from collections.abc import Callable
@@ -42,7 +43,7 @@ from gateway.model import (
 )
 
 from . import fields as F
-from ._syntax import Field, Message, Set, SetKind, Warning_
+from ._syntax import _NO_DATA, Field, Message, Set, SetKind, Warning_
 
 T = TypeVar("T")
 
@@ -182,9 +183,18 @@ class Ctx:
             raise self.locate(exc, s, pos, f) from None
 
     def position(self, s: Set, pos: int | None, f: Field | None):  # type: ignore[no-untyped-def]
-        if f is None or f.empty:
+        if f is None:
             return None
-        return self.typed(s, pos, f, F.parse_position, descriptor=f.descriptor, warn=None)
+        v = f.value
+        if v.strip() in _NO_DATA:  # f.empty
+            return None
+        # typed(s, pos, f, F.parse_position, descriptor=f.descriptor, warn=None), inlined
+        try:
+            return F.parse_position(v, descriptor=f.descriptor, warn=self.warner(s, pos, f))
+        except GatewayError as exc:
+            raise self.locate(exc, s, pos, f) from None
+        except ValueError as exc:  # model invariants (GeoPoint ranges...)
+            raise self.fail(str(exc), R_FIELD, s, pos, f, got=f.value) from None
 
 
 def field_pos(s: Set, f: Field) -> int:
@@ -213,9 +223,12 @@ def value(s: Set, pos: int) -> str | None:
 def raw_set(s: Set) -> RawSet:
     """A set kept verbatim. Linear: the field texts; free text: the heading (GENTEXT) and text;
     columnar: the heading row then each row, each joined with ``/``."""
-    if s.kind is SetKind.COLUMNAR:
+    kind = s.kind
+    if kind is _LINEAR:
+        flds = [f.text for f in s.fields]
+    elif kind is SetKind.COLUMNAR:
         flds = ["/".join(s.heading)] + ["/".join(c.text for c in row) for row in s.rows]
-    elif s.kind is SetKind.FREE_TEXT:
+    elif kind is SetKind.FREE_TEXT:
         if s.set_id == "GENTEXT":
             heading = s.fields[0].text if s.fields else ""
             flds = [heading, s.free_text or ""]
@@ -223,7 +236,26 @@ def raw_set(s: Set) -> RawSet:
             flds = [s.free_text or ""]
     else:
         flds = [f.text for f in s.fields]
+    if _RAW_SET_PLAIN:
+        # RawSet(set_id=..., fields=..., text=..., line=...) without the keyword __init__ (one
+        # per set of every message); every attribute of the dataclass is set
+        r = _new(RawSet)
+        r.set_id = s.set_id
+        r.fields = flds
+        r.text = s.text
+        r.line = s.line or None
+        return r
     return RawSet(set_id=s.set_id, fields=flds, text=s.text, line=s.line or None)
+
+
+_new = object.__new__
+_LINEAR = SetKind.LINEAR
+#: RawSet is the plain slotted dataclass raw_set fills attribute by attribute (else __init__)
+_RAW_SET_PLAIN = (
+    tuple(f.name for f in dataclasses.fields(RawSet)) == ("set_id", "fields", "text", "line")
+    and not hasattr(RawSet, "__post_init__")
+    and hasattr(RawSet, "__slots__")
+)
 
 
 def free_text(s: Set) -> str:

@@ -365,10 +365,9 @@ def parse_latlon(
         raise _fail(
             f"not a latitude/longitude: {text!r}", "position-format", "DDMM[SS]NDDDMM[SS]E", text
         )
-    lat, lon = m["lat"], m["lon"]
-    forms = {2: "degrees", 4: "minutes", 6: "seconds"}
-    lat_unit = forms.get(len(lat))
-    lon_unit = {3: "degrees", 5: "minutes", 7: "seconds"}.get(len(lon))
+    lat, latf, ns, lon, lonf, ew = m.groups()
+    lat_unit = _LAT_FORMS.get(len(lat))
+    lon_unit = _LON_FORMS.get(len(lon))
     if lat_unit is None or lon_unit is None or lat_unit != lon_unit:
         raise _fail(
             f"latitude and longitude digits do not match a form in {text!r}",
@@ -379,7 +378,7 @@ def parse_latlon(
     if unit is not None and lat_unit != unit:
         raise _fail(f"{text!r} is not in {unit}", "position-format", unit, lat_unit)
     if decimals is not None:
-        for part in (m["latf"], m["lonf"]):
+        for part in (latf, lonf):
             if len(part or "") != decimals:
                 if warn is None:
                     raise _fail(
@@ -390,12 +389,14 @@ def parse_latlon(
                     )
                 warn(f"{text!r} has not {decimals} decimal places", "position-decimals")
                 break
-    try:
-        la = _angle(lat, m["latf"], 2, lat_unit, m["ns"] == "S", "latitude", text, warn)
-        lo = _angle(lon, m["lonf"], 3, lon_unit, m["ew"] == "W", "longitude", text, warn)
-    except ParseError:
-        raise
+    la = _angle(lat, latf, 2, lat_unit, ns == "S", "latitude", text, warn)
+    lo = _angle(lon, lonf, 3, lon_unit, ew == "W", "longitude", text, warn)
     return GeoPoint(lat=la, lon=lo)
+
+
+#: Latitude / longitude digit counts -> the unit of the digits after the degrees.
+_LAT_FORMS = {2: "degrees", 4: "minutes", 6: "seconds"}
+_LON_FORMS = {3: "degrees", 5: "minutes", 7: "seconds"}
 
 
 def parse_mgrs(text: str) -> GeoPoint:
@@ -602,6 +603,13 @@ DISTANCE_UNITS: dict[str, Decimal] = {
     "SM": Decimal("1609.344"),
 }
 _NUM_UNIT_RE = re.compile(r"^(?P<num>\d+(?:\.\d+)?|\.\d+)\s?(?P<unit>[A-Z]*)$")
+
+
+def may_be_distance(text: str) -> bool:
+    """False when :func:`parse_distance` refuses ``text`` for its form or unit (a cheap test
+    before trying it: a refusal builds an error)."""
+    m = _NUM_UNIT_RE.match(text.strip().upper())
+    return m is not None and m["unit"] in DISTANCE_UNITS
 
 
 def _decimal(num: str) -> Decimal:
