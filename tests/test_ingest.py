@@ -229,6 +229,117 @@ def test_failure_mid_message_stores_nothing_of_it(engine, monkeypatch: pytest.Mo
     assert again.status == "stored" and count(engine, MissionRow) == 2
 
 
+def test_a_store_failure_in_a_batch_costs_only_that_message(
+    engine, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
+    """Messages of one input share a write transaction; when one of them fails to store, the
+    batch is rolled back and redone message by message: the others are stored, the failing
+    one is kept as a rejection, each with its audit record."""
+    from gateway.app import audit
+
+    real = repo._bulk
+
+    def failing(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+        if table is TargetRow and any(
+            str(r.get("tot", "")).startswith("2016-07-28 13:13") for r in rows
+        ):
+            raise RuntimeError("disk on fire")
+        real(session, table, rows)
+
+    monkeypatch.setattr(repo, "_bulk", failing)
+    texts = [
+        f"MSGID/ATO/CAOC/{k}/JUL/INI//\nAMSNDAT/M{k}/{'1313' if k == 3 else '0950'}//\n"
+        for k in range(1, 7)
+    ]
+    res = ingest(engine, "".join(texts), audit_actor="tester")
+    assert [r.status for r in res] == ["stored"] * 2 + ["rejected"] + ["stored"] * 3
+    assert [r.line for r in res] == [1, 3, 5, 7, 9, 11]
+    assert "disk on fire" in res[2].errors[0]["message"]
+    assert count(engine, MessageRow) == 5 and count(engine, RejectionRow) == 1
+    recs = audit.list_records(engine, actor="tester")
+    assert [r["action"] for r in recs] == ["message.stored"] * 2 + ["message.rejected"] + [
+        "message.stored"
+    ] * 3
+    assert [r["target"] for r in recs] == [
+        f"message:{r.message_id}" if r.message_id else f"rejection:{r.rejection_id}" for r in res
+    ]
+    assert audit.verify(engine).ok
+
+
+def test_batches_duplicates_within_one_input_and_audit(
+    engine, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
+    """Over several batches: the same text twice in one input is a duplicate of the first
+    copy; a bad message is a rejection; one audit record per message stored or rejected,
+    none for duplicates, committed with the messages."""
+    from gateway.app import audit, intake
+
+    monkeypatch.setattr(intake, "BATCH_MESSAGES", 4)
+    msgs = [f"MSGID/ATO/CAOC/{k}/JUL/INI//\nAMSNDAT/M{k}/0950//\n" for k in range(10)]
+    text = "".join(msgs[:5]) + msgs[2] + "MSGID/ATO/CAOC/99//\nBAD//\n" + "".join(msgs[5:])
+    res = ingest(engine, text, audit_actor="tester")
+    assert [r.status for r in res] == ["stored"] * 5 + ["duplicate", "rejected"] + ["stored"] * 5
+    assert res[5].message_id == res[2].message_id
+    assert count(engine, MessageRow) == 10 and count(engine, RejectionRow) == 1
+    recs = audit.list_records(engine, actor="tester")
+    assert len(recs) == 11 and [r["seq"] for r in recs] == list(range(1, 12))
+    assert recs[5]["action"] == "message.rejected" and recs[5]["outcome"] == "refused"
+    assert audit.verify(engine).ok
+    # again: all duplicates, nothing audited
+    again = ingest(engine, text, audit_actor="tester")
+    assert [r.status for r in again].count("duplicate") == 11
+    assert len(audit.list_records(engine, actor="tester")) == 12  # + the new rejection
+
+
+def test_decoding_runs_outside_the_write_lock(engine) -> None:  # type: ignore[no-untyped-def]
+    """The write lock is held around write transactions only: never while decoding."""
+    held = []
+
+    class Lock:
+        def __enter__(self) -> None:
+            held.append(True)
+
+        def __exit__(self, *a: Any) -> None:
+            held.pop()
+
+    def decoder(text: str, source: str | None, strict: bool, max_bytes: int):  # type: ignore[no-untyped-def]
+        assert not held, "decoded under the write lock"
+        return fake_decoder(text, source, strict, max_bytes)
+
+    res = ingest(engine, ATO1 + ATO1_CHG, decoder=decoder, write_lock=Lock)
+    assert [r.status for r in res] == ["stored", "amended"] and not held
+
+
+def test_dangling_reference_index(engine) -> None:  # type: ignore[no-untyped-def]
+    """Resolving earlier messages' dangling REFs uses the partial expression index, so its
+    cost does not grow with the REFs that stay dangling."""
+    from sqlalchemy import inspect, text
+
+    if engine.dialect.name == "sqlite":
+        with engine.connect() as c:
+            plan = " ".join(
+                str(r[-1])
+                for r in c.execute(
+                    text(
+                        "EXPLAIN QUERY PLAN UPDATE message_reference SET referenced_message_id=1 "
+                        "WHERE referenced_message_id IS NULL AND message_id != 1 AND "
+                        "upper(message_type) = 'ACO' AND originator = 'X' AND "
+                        "(serial IS NULL OR serial = '1')"
+                    )
+                )
+            )
+        assert "ix_message_reference_dangling" in plan
+    else:
+        names = {i["name"] for i in inspect(engine).get_indexes("message_reference")}
+        assert "ix_message_reference_dangling" in names
+    # and the links are still made both ways
+    [ato] = ingest(engine, "MSGID/ATO/CAOC/1/JUL/INI//\nREF/A/aco/AOC/-/7//\n")
+    [aco] = ingest(engine, "MSGID/ACO/AOC/7/JUL/INI//\n")
+    with Session(engine) as s:
+        [ref] = s.scalars(select(repo.MessageReferenceRow)).all()
+        assert ref.message_id == ato.message_id and ref.referenced_message_id == aco.message_id
+
+
 def test_size_limit(engine, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     [r] = ingest(engine, ATO1, max_bytes=10)
     assert r.status == "rejected"
@@ -291,16 +402,19 @@ def test_losing_a_race_is_reported_as_duplicate(engine, monkeypatch: pytest.Monk
     """Another writer stores the same text between our duplicate check and our INSERT: the
     unique constraint on sha256 refuses ours and the result is ``duplicate``, not an error."""
     [first] = ingest(engine, ATO1)
-    real = repo.find_by_sha256
+    real = repo.stored_headers_by_sha256
     calls = []
 
-    def blind_first(session: Session, sha256: str):  # type: ignore[no-untyped-def]
-        calls.append(sha256)
-        return None if len(calls) == 1 else real(session, sha256)
+    def blind(session: Session, shas):  # type: ignore[no-untyped-def]
+        # blind to the stored copy: the first look before decoding, the second inside the
+        # batch transaction and the third in the one-message retry; the look after the
+        # refused INSERT sees it
+        calls.append(list(shas))
+        return {} if len(calls) <= 3 else real(session, shas)
 
-    monkeypatch.setattr(repo, "find_by_sha256", blind_first)
+    monkeypatch.setattr(repo, "stored_headers_by_sha256", blind)
     [r] = ingest(engine, ATO1)
-    assert len(calls) == 2
+    assert len(calls) == 4
     assert r.status == "duplicate" and r.message_id == first.message_id
     assert count(engine, MessageRow) == 1 and count(engine, RejectionRow) == 0
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import insert, select, update
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -133,14 +133,70 @@ def append(
         return append_in(s, actor, action, target=target, outcome=outcome, details=details).seq
 
 
+def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
+    """Append several records (dicts of :func:`append`'s arguments) inside the caller's
+    transaction ``s``; returns their sequence numbers.
+
+    One update of the head reserves the whole run of sequence numbers (so the head row is
+    locked, on PostgreSQL, only from here to the caller's commit: call it last), the hashes are
+    chained in memory and the rows go in with one executemany. The chain is the same as
+    :func:`append_in` called once per record would make."""
+    recs = list(records)
+    if not recs:
+        return []
+    for r in recs:
+        if r.get("outcome", "ok") not in OUTCOMES:
+            raise ValueError(f"outcome must be one of {OUTCOMES}")
+    n = len(recs)
+    first = append_in(s, **recs[0])  # creates the head on the first record ever
+    if n == 1:
+        return [first.seq]
+    s.execute(
+        update(AuditHeadRow).where(AuditHeadRow.id == 1).values(seq=AuditHeadRow.seq + (n - 1))
+    )
+    head = s.execute(
+        select(AuditHeadRow).where(AuditHeadRow.id == 1).execution_options(populate_existing=True)
+    ).scalar_one()
+    seq0 = head.seq - (n - 2)  # the first new number after the first record
+    if seq0 != first.seq + 1:  # pragma: no cover - the head row is locked by this transaction
+        raise RuntimeError("audit head moved during an append")
+    prev = first.hash
+    now = datetime.now(UTC)
+    rows: list[dict[str, Any]] = []
+    for k, r in enumerate(recs[1:]):
+        details = _canonical(r.get("details"))
+        body = {
+            "seq": seq0 + k,
+            "at": now,
+            "actor": r["actor"],
+            "action": r["action"],
+            "target": r.get("target"),
+            "outcome": r.get("outcome", "ok"),
+            "details": details,
+            "prev_hash": prev,
+        }
+        prev = record_hash(
+            seq=body["seq"],
+            at=now,
+            actor=body["actor"],
+            action=body["action"],
+            target=body["target"],
+            outcome=body["outcome"],
+            details=details,
+            prev_hash=body["prev_hash"],
+        )
+        body["hash"] = prev
+        rows.append(body)
+    s.execute(insert(AuditRow), rows)
+    head.hash = prev
+    s.flush()
+    return [first.seq, *(r["seq"] for r in rows)]
+
+
 def append_many(engine: Engine, records: Iterable[dict[str, Any]]) -> int:
     """Append several records (dicts of :func:`append`'s arguments) in one transaction."""
-    n = 0
     with Session(engine) as s, s.begin():
-        for r in records:
-            append_in(s, **r)
-            n += 1
-    return n
+        return len(append_many_in(s, records))
 
 
 @dataclass(slots=True)

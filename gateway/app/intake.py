@@ -19,6 +19,7 @@ reported as ``duplicate``.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import os
@@ -206,6 +207,45 @@ def format_error(d: dict[str, Any]) -> str:
     return f"{':'.join(loc)}: {text}" if loc else text
 
 
+def _reject_in(
+    s: Session,
+    text: str,
+    errors: list[dict[str, Any]],
+    *,
+    source: str | None,
+    start_line: int,
+    sha: str,
+    header: MessageHeader | None,
+    truncated: bool = False,
+    size_bytes: int | None = None,
+) -> IngestResult:
+    """Keep a message that was not taken, inside the caller's transaction ``s``."""
+    text = _UNSTORABLE.sub("\ufffd", text)  # what no database can hold as text
+    rej = repo.record_rejection(
+        s,
+        raw_text=text,
+        errors=errors,
+        source=source,
+        start_line=start_line,
+        sha256=sha,
+        size_bytes=size_bytes,
+        truncated=truncated,
+        header=header,
+    )
+    return IngestResult(
+        status="rejected",
+        source=source,
+        line=start_line,
+        identifier=header.identifier if header else None,
+        originator=header.originator if header else None,
+        serial=header.serial if header else None,
+        qualifier=header.qualifier.value if header and header.qualifier else None,
+        rejection_id=rej.id,
+        sha256=sha,
+        errors=errors,
+    )
+
+
 def _reject(
     engine: Engine,
     text: str,
@@ -217,22 +257,25 @@ def _reject(
     header: MessageHeader | None,
     truncated: bool = False,
     size_bytes: int | None = None,
+    audit_actor: str | None = None,
 ) -> IngestResult:
-    text = _UNSTORABLE.sub("\ufffd", text)  # what no database can hold as text
+    """Keep a message that was not taken, in a transaction of its own (with its audit record
+    when ``audit_actor`` is given)."""
     try:
         with Session(engine) as s, s.begin():
-            rej = repo.record_rejection(
+            result = _reject_in(
                 s,
-                raw_text=text,
-                errors=errors,
+                text,
+                errors,
                 source=source,
                 start_line=start_line,
-                sha256=sha,
-                size_bytes=size_bytes,
-                truncated=truncated,
+                sha=sha,
                 header=header,
+                truncated=truncated,
+                size_bytes=size_bytes,
             )
-            rid = rej.id
+            if audit_actor is not None:
+                _audit_in(s, [result], audit_actor, source)
     except Exception as exc:
         raise StoreError(
             f"could not keep the rejected message: {exc}",
@@ -240,18 +283,45 @@ def _reject(
             line=start_line,
             rule="every received message is stored or kept as a rejection",
         ) from exc
-    return IngestResult(
-        status="rejected",
-        source=source,
-        line=start_line,
-        identifier=header.identifier if header else None,
-        originator=header.originator if header else None,
-        serial=header.serial if header else None,
-        qualifier=header.qualifier.value if header and header.qualifier else None,
-        rejection_id=rid,
-        sha256=sha,
-        errors=errors,
-    )
+    return result
+
+
+def audit_records(
+    results: Iterable[IngestResult], actor: str, source: str | None
+) -> list[dict[str, Any]]:
+    """The audit records of ingest results: one per message stored or rejected (a duplicate
+    changes nothing and is not audited)."""
+    recs = []
+    for r in results:
+        if r.status == "duplicate":
+            continue
+        recs.append(
+            {
+                "actor": actor,
+                "action": "message.rejected" if r.status == "rejected" else "message.stored",
+                "target": f"message:{r.message_id}"
+                if r.message_id
+                else f"rejection:{r.rejection_id}",
+                "outcome": "refused" if r.status == "rejected" else "ok",
+                "details": {
+                    "status": r.status,
+                    "source": source,
+                    "identifier": r.identifier,
+                    "originator": r.originator,
+                    "sha256": r.sha256,
+                    "errors": len(r.errors),
+                },
+            }
+        )
+    return recs
+
+
+def _audit_in(s: Session, results: Iterable[IngestResult], actor: str, source: str | None) -> None:
+    from gateway.app import audit
+
+    recs = audit_records(results, actor, source)
+    if recs:
+        audit.append_many_in(s, recs)
 
 
 #: Characters neither database can hold in text: NUL (PostgreSQL) and unpaired surrogates.
@@ -364,20 +434,63 @@ def _apply_corrcanx(
     return "amended", target.id
 
 
-def ingest_message(
-    engine: Engine,
+@dataclass(slots=True)
+class _Prepared:
+    """One message after the work that needs no database: hash, character check, decode."""
+
+    text: str
+    start_line: int
+    sha: str
+    decoded: Any = None
+    warnings: list[dict[str, Any]] = field(default_factory=list)
+    errors: list[dict[str, Any]] | None = None  # not taken: kept as a rejection
+    header: MessageHeader | None = None
+    duplicate: IngestResult | None = None  # already stored (found before decoding)
+
+
+def _stored_by_sha(engine_or_session: Any, shas: list[str]) -> dict[str, IngestResult]:
+    """Duplicates among ``shas``: one indexed query."""
+    if not shas:
+        return {}
+    if isinstance(engine_or_session, Session):
+        return _dups(repo.stored_headers_by_sha256(engine_or_session, shas))
+    with Session(engine_or_session) as s:
+        return _dups(repo.stored_headers_by_sha256(s, shas))
+
+
+def _dups(found: dict[str, tuple[Any, ...]]) -> dict[str, IngestResult]:
+    return {
+        sha: _duplicate(
+            mid,
+            MessageHeader(
+                identifier=ident,
+                originator=orig,
+                serial=serial,
+                qualifier=_qualifier(qual),
+            ),
+            sha256=sha,
+        )
+        for sha, (mid, ident, orig, serial, qual) in found.items()
+    }
+
+
+def _as_duplicate(d: IngestResult, source: str | None, start_line: int) -> IngestResult:
+    return dataclasses.replace(d, source=source, line=start_line, warnings=[], errors=[])
+
+
+def _prepare(
     text: str,
+    start_line: int,
     *,
-    source: str | None = None,
-    start_line: int = 1,
-    strict: bool = False,
-    max_bytes: int | None = None,
-    decoder: Decoder | None = None,
-) -> IngestResult:
-    """Ingest the text of one message (see the module docstring)."""
-    limit = max_bytes if max_bytes is not None else max_bytes_default()
-    decoder = decoder or adatp3_decoder
-    sha = repo.sha256_text(text)
+    source: str | None,
+    strict: bool,
+    limit: int,
+    decoder: Decoder,
+    known: dict[str, IngestResult],
+    sha: str | None = None,
+) -> _Prepared:
+    sha = sha or repo.sha256_text(text)
+    p = _Prepared(text=text, start_line=start_line, sha=sha)
     bad = _unstorable(text)
     if bad is not None:
         err = ParseError(
@@ -388,103 +501,233 @@ def ingest_message(
             rule="ADATP3-CHARSET",
             got=f"U+{ord(text[bad]):04X}",
         )
-        return _reject(
-            engine,
-            text,
-            [err.to_dict()],
-            source=source,
-            start_line=start_line,
-            sha=sha,
-            header=None,
-        )
-    with Session(engine) as s:
-        dup = repo.find_by_sha256(s, sha)
-        if dup is not None:
-            return _duplicate(
-                dup.id,
-                MessageHeader(
-                    identifier=dup.identifier,
-                    originator=dup.originator,
-                    serial=dup.serial,
-                    qualifier=_qualifier(dup.qualifier),
-                ),
-                source=source,
-                line=start_line,
-                sha256=sha,
-            )
+        p.errors = [err.to_dict()]
+        return p
+    dup = known.get(sha)
+    if dup is not None:
+        p.duplicate = _as_duplicate(dup, source, start_line)
+        return p
     try:
         decoded, warnings = decoder(text, source, strict, limit)
     except Exception as exc:
+        p.errors = _error_dicts(exc, source, start_line)
+        p.header = _header_of(text, source)
+        return p
+    p.decoded = decoded
+    p.header = decoded.header
+    p.warnings = [_shift(w, start_line) for w in warnings]
+    return p
+
+
+def _store_in(s: Session, p: _Prepared, source: str | None) -> IngestResult:
+    """Store one decoded message inside ``s`` (raises on any failure: the caller rolls back)."""
+    warnings = list(p.warnings)
+    decoded = _apply_airspace_changes(s, p.decoded, warnings)
+    row = repo.save_message(
+        s,
+        decoded,
+        raw_text=p.text,
+        sha256=p.sha,
+        source=source,
+        start_line=p.start_line,
+        warnings=warnings,
+    )
+    status, affected = _apply_qualifier(s, row, decoded)
+    repo.resolve_references(s, row)
+    return IngestResult(
+        status=status,
+        source=source,
+        line=p.start_line,
+        identifier=row.identifier,
+        originator=row.originator,
+        serial=row.serial,
+        qualifier=row.qualifier,
+        message_id=row.id,
+        affected_message_id=affected,
+        sha256=p.sha,
+        missions=len(getattr(decoded, "missions", None) or []),
+        airspaces=len(getattr(decoded, "airspaces", None) or []),
+        warnings=list(row.warnings),
+    )
+
+
+def _commit_batch(
+    engine: Engine,
+    batch: list[_Prepared],
+    source: str | None,
+    audit_actor: str | None,
+) -> list[IngestResult]:
+    """Store (or keep as rejections) every message of ``batch`` in one transaction, with their
+    audit records. Any failure rolls the whole batch back; the caller then commits message by
+    message, so one bad message never costs another its place."""
+    with Session(engine) as s, s.begin():
+        fresh = [p.sha for p in batch if p.duplicate is None and p.errors is None]
+        # stored by another writer since the first look (PostgreSQL: concurrent instances)
+        late = _stored_by_sha(s, fresh)
+        results: list[IngestResult] = []
+        here: dict[str, IngestResult] = {}
+        for p in batch:
+            if p.duplicate is not None:
+                r = p.duplicate
+            elif p.errors is not None:
+                r = _reject_in(
+                    s,
+                    p.text,
+                    p.errors,
+                    source=source,
+                    start_line=p.start_line,
+                    sha=p.sha,
+                    header=p.header,
+                )
+            elif p.sha in late:
+                r = _as_duplicate(late[p.sha], source, p.start_line)
+            elif p.sha in here:  # the same text twice in one input
+                r = _as_duplicate(here[p.sha], source, p.start_line)
+            else:
+                r = _store_in(s, p, source)
+                here[p.sha] = r
+            results.append(r)
+        if audit_actor is not None:
+            _audit_in(s, results, audit_actor, source)  # last: the head row is locked from here
+    return results
+
+
+def _commit_one(
+    engine: Engine, p: _Prepared, source: str | None, audit_actor: str | None
+) -> IngestResult:
+    """One message in a transaction of its own (see the module docstring, steps 4-5)."""
+    if p.duplicate is not None:
+        return p.duplicate
+    if p.errors is not None:
         return _reject(
             engine,
-            text,
-            _error_dicts(exc, source, start_line),
+            p.text,
+            p.errors,
             source=source,
-            start_line=start_line,
-            sha=sha,
-            header=_header_of(text, source),
+            start_line=p.start_line,
+            sha=p.sha,
+            header=p.header,
+            audit_actor=audit_actor,
         )
-    header: MessageHeader = decoded.header
-    warnings = [_shift(w, start_line) for w in warnings]
     try:
         with Session(engine) as s, s.begin():
-            decoded = _apply_airspace_changes(s, decoded, warnings)
-            row = repo.save_message(
-                s,
-                decoded,
-                raw_text=text,
-                sha256=sha,
-                source=source,
-                start_line=start_line,
-                warnings=warnings,
-            )
-            status, affected = _apply_qualifier(s, row, decoded)
-            repo.resolve_references(s, row)
-            result = IngestResult(
-                status=status,
-                source=source,
-                line=start_line,
-                identifier=row.identifier,
-                originator=row.originator,
-                serial=row.serial,
-                qualifier=row.qualifier,
-                message_id=row.id,
-                affected_message_id=affected,
-                sha256=sha,
-                missions=len(getattr(decoded, "missions", None) or []),
-                airspaces=len(getattr(decoded, "airspaces", None) or []),
-                warnings=list(row.warnings),
-            )
+            dup = _stored_by_sha(s, [p.sha]).get(p.sha)
+            if dup is not None:
+                return _as_duplicate(dup, source, p.start_line)
+            result = _store_in(s, p, source)
+            if audit_actor is not None:
+                _audit_in(s, [result], audit_actor, source)
         return result
     except IntegrityError as exc:
-        with Session(engine) as s:
-            dup = repo.find_by_sha256(s, sha)
-            if dup is not None:  # another process stored the same text first
-                return _duplicate(dup.id, header, source=source, line=start_line, sha256=sha)
+        dup = _stored_by_sha(engine, [p.sha]).get(p.sha)
+        if dup is not None:  # another process stored the same text first
+            return _as_duplicate(dup, source, p.start_line)
         refused = StoreError(f"the database refused the message: {exc.orig}", rule="integrity")
-        return _reject(
-            engine,
-            text,
-            _error_dicts(refused, source, start_line),
-            source=source,
-            start_line=start_line,
-            sha=sha,
-            header=header,
-        )
+        errors = _error_dicts(refused, source, p.start_line)
     except Exception as exc:
-        return _reject(
-            engine,
-            text,
-            _error_dicts(exc, source, start_line),
-            source=source,
-            start_line=start_line,
-            sha=sha,
-            header=header,
-        )
+        errors = _error_dicts(exc, source, p.start_line)
+    return _reject(
+        engine,
+        p.text,
+        errors,
+        source=source,
+        start_line=p.start_line,
+        sha=p.sha,
+        header=p.header,
+        audit_actor=audit_actor,
+    )
+
+
+#: Messages and bytes of text per write transaction: enough to spread the commit (and, on
+#: SQLite, the writer lock) over many messages, small enough that a long file shows progress
+#: and that a failed batch costs little to redo message by message.
+BATCH_MESSAGES = 64
+BATCH_BYTES = 4 * 1024 * 1024
+
+WriteLock = Callable[[], contextlib.AbstractContextManager[Any]]
+
+
+def _ingest_parts(
+    engine: Engine,
+    parts: list[tuple[int, str]],
+    *,
+    source: str | None,
+    strict: bool,
+    limit: int,
+    decoder: Decoder,
+    audit_actor: str | None,
+    write_lock: WriteLock | None,
+) -> Iterator[IngestResult]:
+    """Steps 2-5 of the module docstring for each message, in batches: hashes and duplicates
+    (one query) and decoding outside any lock, then one write transaction per batch under
+    ``write_lock`` (SQLite's single writer), falling back to one transaction per message
+    when a batch fails."""
+    lock = write_lock or contextlib.nullcontext
+    i = 0
+    while i < len(parts):
+        j, size = i, 0
+        while j < len(parts) and j - i < BATCH_MESSAGES and (j == i or size < BATCH_BYTES):
+            size += len(parts[j][1])
+            j += 1
+        chunk = parts[i:j]
+        i = j
+        shas = [repo.sha256_text(t) for _, t in chunk]
+        known = _stored_by_sha(engine, sorted(set(shas)))
+        batch = [
+            _prepare(
+                text,
+                line,
+                source=source,
+                strict=strict,
+                limit=limit,
+                decoder=decoder,
+                known=known,
+                sha=sha,
+            )
+            for (line, text), sha in zip(chunk, shas, strict=True)
+        ]
+        with lock():
+            try:
+                results = _commit_batch(engine, batch, source, audit_actor)
+            except Exception:
+                results = [_commit_one(engine, p, source, audit_actor) for p in batch]
+        yield from results
+
+
+def ingest_message(
+    engine: Engine,
+    text: str,
+    *,
+    source: str | None = None,
+    start_line: int = 1,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    decoder: Decoder | None = None,
+    audit_actor: str | None = None,
+    write_lock: WriteLock | None = None,
+) -> IngestResult:
+    """Ingest the text of one message (see the module docstring)."""
+    limit = max_bytes if max_bytes is not None else max_bytes_default()
+    [result] = _ingest_parts(
+        engine,
+        [(start_line, text)],
+        source=source,
+        strict=strict,
+        limit=limit,
+        decoder=decoder or adatp3_decoder,
+        audit_actor=audit_actor,
+        write_lock=write_lock,
+    )
+    return result
 
 
 def _limit_rejection(
-    engine: Engine, text: str, size: int, limit: int, source: str | None
+    engine: Engine,
+    text: str,
+    size: int,
+    limit: int,
+    source: str | None,
+    audit_actor: str | None = None,
 ) -> IngestResult:
     err = LimitError(
         f"input of {size} bytes is over the limit of {limit} bytes",
@@ -504,6 +747,7 @@ def _limit_rejection(
         header=None,
         truncated=True,
         size_bytes=size,
+        audit_actor=audit_actor,
     )
 
 
@@ -516,12 +760,19 @@ def ingest_text(
     max_bytes: int | None = None,
     decoder: Decoder | None = None,
     splitter: Callable[[str, str | None], list[tuple[int, str]]] | None = None,
+    audit_actor: str | None = None,
+    write_lock: WriteLock | None = None,
 ) -> list[IngestResult]:
     """Ingest every message of ``text``; one :class:`IngestResult` per message, in order.
 
     ``max_bytes`` (default :data:`DEFAULT_MAX_BYTES` or ``GATEWAY_MAX_MESSAGE_BYTES``) limits
     the whole text; over it, nothing is parsed and one ``rejected`` result carries a
     :class:`~gateway.errors.LimitError` (the rejection record keeps the text's head).
+
+    ``audit_actor``: append an audit record (``message.stored`` / ``message.rejected``) for
+    each message taken or rejected, in the same transaction as the message, so a message is
+    never stored without its record. ``write_lock``: a context manager factory held around
+    each write transaction, never around decoding (the service's SQLite writer lock).
     """
     return list(
         iter_ingest_text(
@@ -532,6 +783,8 @@ def ingest_text(
             max_bytes=max_bytes,
             decoder=decoder,
             splitter=splitter,
+            audit_actor=audit_actor,
+            write_lock=write_lock,
         )
     )
 
@@ -545,48 +798,58 @@ def iter_ingest_text(
     max_bytes: int | None = None,
     decoder: Decoder | None = None,
     splitter: Callable[[str, str | None], list[tuple[int, str]]] | None = None,
+    audit_actor: str | None = None,
+    write_lock: WriteLock | None = None,
 ) -> Iterator[IngestResult]:
-    """As :func:`ingest_text`, yielding each result as soon as its message is done."""
+    """As :func:`ingest_text`, yielding results batch by batch as they are committed."""
     limit = max_bytes if max_bytes is not None else max_bytes_default()
+    lock = write_lock or contextlib.nullcontext
     size = len(text) if text.isascii() else len(text.encode("utf-8", "surrogatepass"))
     if size > limit:
-        yield _limit_rejection(engine, text, size, limit, source)
+        with lock():
+            yield _limit_rejection(engine, text, size, limit, source, audit_actor)
         return
     try:
         parts = (splitter or _split)(text, source)
     except GatewayError as exc:
-        yield _reject(
-            engine,
-            text,
-            _error_dicts(exc, source, 1),
-            source=source,
-            start_line=1,
-            sha=repo.sha256_text(text),
-            header=None,
-        )
+        with lock():
+            r = _reject(
+                engine,
+                text,
+                _error_dicts(exc, source, 1),
+                source=source,
+                start_line=1,
+                sha=repo.sha256_text(text),
+                header=None,
+                audit_actor=audit_actor,
+            )
+        yield r
         return
     if not parts:
         err = ParseError("no message in the input", source=source, rule="ADATP3-EMPTY")
-        yield _reject(
-            engine,
-            text,
-            [err.to_dict()],
-            source=source,
-            start_line=1,
-            sha=repo.sha256_text(text),
-            header=None,
-        )
+        with lock():
+            r = _reject(
+                engine,
+                text,
+                [err.to_dict()],
+                source=source,
+                start_line=1,
+                sha=repo.sha256_text(text),
+                header=None,
+                audit_actor=audit_actor,
+            )
+        yield r
         return
-    for start_line, part in parts:
-        yield ingest_message(
-            engine,
-            part,
-            source=source,
-            start_line=start_line,
-            strict=strict,
-            max_bytes=limit,
-            decoder=decoder,
-        )
+    yield from _ingest_parts(
+        engine,
+        parts,
+        source=source,
+        strict=strict,
+        limit=limit,
+        decoder=decoder or adatp3_decoder,
+        audit_actor=audit_actor,
+        write_lock=write_lock,
+    )
 
 
 def ingest_bytes(
@@ -597,12 +860,21 @@ def ingest_bytes(
     strict: bool = False,
     max_bytes: int | None = None,
     decoder: Decoder | None = None,
+    audit_actor: str | None = None,
+    write_lock: WriteLock | None = None,
 ) -> list[IngestResult]:
     """Ingest raw bytes (a file, an upload): UTF-8 text, or one rejection naming the byte
-    offset of the first byte that is not."""
+    offset of the first byte that is not. ``audit_actor`` and ``write_lock``: as
+    :func:`ingest_text`."""
     limit = max_bytes if max_bytes is not None else max_bytes_default()
+    lock = write_lock or contextlib.nullcontext
     if len(data) > limit:
-        return [_limit_rejection(engine, data.decode("utf-8", "replace"), len(data), limit, source)]
+        with lock():
+            return [
+                _limit_rejection(
+                    engine, data.decode("utf-8", "replace"), len(data), limit, source, audit_actor
+                )
+            ]
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -613,19 +885,30 @@ def ingest_bytes(
             rule="ADATP3-ENCODING",
             got=data[exc.start : exc.start + 1].hex(),
         )
-        return [
-            _reject(
-                engine,
-                data.decode("utf-8", "replace"),
-                [err.to_dict()],
-                source=source,
-                start_line=1,
-                sha=hashlib.sha256(data).hexdigest(),
-                header=None,
-                size_bytes=len(data),
-            )
-        ]
-    return ingest_text(engine, text, source=source, strict=strict, max_bytes=limit, decoder=decoder)
+        with lock():
+            return [
+                _reject(
+                    engine,
+                    data.decode("utf-8", "replace"),
+                    [err.to_dict()],
+                    source=source,
+                    start_line=1,
+                    sha=hashlib.sha256(data).hexdigest(),
+                    header=None,
+                    size_bytes=len(data),
+                    audit_actor=audit_actor,
+                )
+            ]
+    return ingest_text(
+        engine,
+        text,
+        source=source,
+        strict=strict,
+        max_bytes=limit,
+        decoder=decoder,
+        audit_actor=audit_actor,
+        write_lock=write_lock,
+    )
 
 
 def expand_paths(paths: Iterable[str | Path], *, pattern: str = "*") -> list[Path]:

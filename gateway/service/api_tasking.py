@@ -11,7 +11,6 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import JSONResponse
 from sqlalchemy.orm import Session
 
-from gateway.app import audit
 from gateway.app.intake import ingest_bytes
 from gateway.errors import ValidationError
 
@@ -38,32 +37,6 @@ _INGEST_BODY = {
         },
     }
 }
-
-
-def audit_records(results: list[Any], actor: str, source: str | None) -> list[dict[str, Any]]:
-    recs = []
-    for r in results:
-        if r.status == "duplicate":
-            continue
-        recs.append(
-            {
-                "actor": actor,
-                "action": "message.rejected" if r.status == "rejected" else "message.stored",
-                "target": f"message:{r.message_id}"
-                if r.message_id
-                else f"rejection:{r.rejection_id}",
-                "outcome": "refused" if r.status == "rejected" else "ok",
-                "details": {
-                    "status": r.status,
-                    "source": source,
-                    "identifier": r.identifier,
-                    "originator": r.originator,
-                    "sha256": r.sha256,
-                    "errors": len(r.errors),
-                },
-            }
-        )
-    return recs
 
 
 def count_results(metrics: Any, results: list[Any]) -> None:
@@ -97,15 +70,18 @@ async def ingest(
     eng = engine(request)
 
     def work() -> list[Any]:
-        # SQLite has one writer: queueing on a lock (threads and processes) beats its busy-wait
-        # back-off (sleeps of up to 100 ms) when several requests write at once. PostgreSQL
-        # writers run in parallel.
-        with request.app.state.write_lock():
-            results = ingest_bytes(eng, data, source=src, strict=strict or settings.strict_ingest)
-            recs = audit_records(results, p.name, src)
-            if recs:
-                audit.append_many(eng, recs)
-        return results
+        # Decoding runs outside any lock; each write transaction (a batch of messages with
+        # their audit records) holds the writer lock. SQLite has one writer: queueing on a
+        # lock (threads and processes) beats its busy-wait back-off (sleeps of up to 100 ms)
+        # when several requests write at once. PostgreSQL writers run in parallel.
+        return ingest_bytes(
+            eng,
+            data,
+            source=src,
+            strict=strict or settings.strict_ingest,
+            audit_actor=p.name,
+            write_lock=request.app.state.write_lock,
+        )
 
     results = await run_in_threadpool(work)
     count_results(request.app.state.metrics, results)

@@ -81,7 +81,11 @@ def process_file(
     inbox = path.parent
     data = path.read_bytes()
     sha = hashlib.sha256(data).hexdigest()
-    results = ingest_bytes(engine, data, source=f"inbox:{path.name}", strict=strict)
+    # each message is stored with its audit record in one transaction: a crash before the
+    # receipt re-ingests the file as duplicates, and the records are already there
+    results = ingest_bytes(
+        engine, data, source=f"inbox:{path.name}", strict=strict, audit_actor="inbox"
+    )
     _crash_point("after-ingest")
     ok = all(r.taken for r in results)
     outcome = "processed" if ok else "failed"
@@ -100,21 +104,6 @@ def process_file(
         "rejected": sum(1 for r in results if not r.taken),
         "results": [r.to_dict() for r in results],
     }
-    recs = []
-    for r in results:
-        if r.status == "duplicate":
-            continue
-        recs.append(
-            {
-                "actor": "inbox",
-                "action": "message.rejected" if r.status == "rejected" else "message.stored",
-                "target": f"message:{r.message_id}"
-                if r.message_id
-                else f"rejection:{r.rejection_id}",
-                "outcome": "refused" if r.status == "rejected" else "ok",
-                "details": {"status": r.status, "source": f"inbox:{path.name}", "sha256": r.sha256},
-            }
-        )
     with Session(engine) as s, s.begin():
         s.add(
             InboxReceiptRow(
@@ -127,8 +116,6 @@ def process_file(
                 received_at=datetime.now(UTC),
             )
         )
-        for rec in recs:
-            audit.append_in(s, **rec)
     write_atomic(folder / f"{name}.receipt.json", json.dumps(receipt, indent=2).encode())
     _crash_point("after-receipt")
     os.replace(path, folder / name)

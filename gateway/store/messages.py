@@ -22,6 +22,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    func,
 )
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
@@ -247,3 +248,17 @@ class RawSetRow(Base):
     fields: Mapped[list[str]] = mapped_column(JSON, comment="the set's fields as text")
     text: Mapped[str] = mapped_column(Text, default="", comment="the set as received")
     line: Mapped[int | None] = mapped_column(Integer, comment="1-based source line of the set")
+
+
+# The dangling REFs a new message may resolve (see repository.resolve_references): looked up by
+# the referenced type (any case), originator and serial among the REFs not yet resolved. A
+# partial expression index keeps the look-up independent of how many REFs stay dangling
+# (REFs to messages never received accumulate).
+Index(
+    "ix_message_reference_dangling",
+    func.upper(MessageReferenceRow.message_type),
+    MessageReferenceRow.originator,
+    MessageReferenceRow.serial,
+    sqlite_where=MessageReferenceRow.referenced_message_id.is_(None),
+    postgresql_where=MessageReferenceRow.referenced_message_id.is_(None),
+)

@@ -138,14 +138,15 @@ def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
         return
     names = list(rows[0])
     convs = _converters(tbl, names, dialect)
-    plain = [i for i, c in enumerate(convs) if c is None]
-    if len(plain) == len(names):
-        data = [tuple(r[n] for n in names) for r in rows]
-    else:
-        pairs = list(zip(names, convs, strict=True))
-        data = [
-            tuple(v if (v := r[n]) is None or c is None else c(v) for n, c in pairs) for r in rows
-        ]
+    # column by column: one list per column, converted where the column type needs it, then
+    # zipped into row tuples (C loops instead of a generator per row)
+    cols: list[Any] = []
+    for n, c in zip(names, convs, strict=True):
+        col = [r[n] for r in rows]
+        if c is not None:
+            col = [None if v is None else c(v) for v in col]
+        cols.append(col)
+    data = list(zip(*cols, strict=True))
     raw = conn.connection.dbapi_connection
     assert raw is not None
     cols = ", ".join(dialect.identifier_preparer.quote(n) for n in names)
@@ -362,6 +363,27 @@ def find_by_sha256(session: Session, sha256: str) -> MessageRow | None:
         "row_by_sha", lambda: select(MessageRow).where(MessageRow.sha256 == bindparam("sha"))
     )
     return session.execute(stmt, {"sha": sha256}).scalar()
+
+
+def stored_headers_by_sha256(
+    session: Session, shas: Sequence[str]
+) -> dict[str, tuple[int, str | None, str | None, str | None, str | None]]:
+    """``sha256 -> (id, identifier, originator, serial, qualifier)`` of the stored messages
+    among ``shas``: one indexed query (Core, no ORM objects)."""
+    if not shas:
+        return {}
+    M = MessageRow
+    stmt = _stmt(
+        "headers_by_sha",
+        lambda: select(M.sha256, M.id, M.identifier, M.originator, M.serial, M.qualifier).where(
+            M.sha256.in_(bindparam("shas", expanding=True))
+        ),
+    )
+    out = {}
+    for i in range(0, len(shas), 500):
+        for sha, *rest in _core(session).execute(stmt, {"shas": list(shas[i : i + 500])}):
+            out[sha] = tuple(rest)
+    return out  # type: ignore[return-value]
 
 
 def _lock(stmt: Any, session: Session) -> Any:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import threading
 
@@ -110,3 +111,41 @@ def test_cli_list_and_verify(eng, db_url, capsys) -> None:
     code, out = run("verify", "--json")
     assert code == 1
     assert json.loads(out)["problems"][0]["seq"] == 1
+
+
+def test_batch_append_chains_like_single_appends(eng) -> None:
+    """append_many_in reserves a run of sequence numbers and chains the hashes in memory: the
+    result verifies, and each record's hash is the one its fields give."""
+    recs = [
+        {"actor": "ops", "action": "message.stored", "target": f"message:{i}", "details": {"n": i}}
+        for i in range(5)
+    ]
+    with Session(eng) as s, s.begin():
+        seqs = audit.append_many_in(s, recs)
+    assert seqs == [7, 8, 9, 10, 11]
+    audit.append(eng, "u0", "plan.created", target="plan:x")  # a single append continues it
+    rep = audit.verify(eng)
+    assert rep.ok and rep.records == 12 and rep.head_seq == 12
+    with Session(eng) as s:
+        rows = list(s.scalars(select(AuditRow).where(AuditRow.seq >= 7).order_by(AuditRow.seq)))
+    assert [r.details for r in rows[:5]] == [{"n": i} for i in range(5)]
+    assert all(b.prev_hash == a.hash for a, b in itertools.pairwise(rows))
+    # editing one record of the batch is found
+    with Session(eng) as s, s.begin():
+        s.execute(update(AuditRow).where(AuditRow.seq == 9).values(actor="mallory"))
+    assert [p["seq"] for p in audit.verify(eng).problems] == [9]
+
+
+def test_batch_append_on_empty_trail_and_bad_outcome(db_url) -> None:
+    e = open_database(db_url)
+    try:
+        with pytest.raises(ValueError), Session(e) as s, s.begin():
+            audit.append_many_in(s, [{"actor": "a", "action": "x", "outcome": "maybe"}])
+        with Session(e) as s, s.begin():
+            assert audit.append_many_in(s, []) == []
+            assert audit.append_many_in(
+                s, [{"actor": "a", "action": f"x{i}"} for i in range(3)]
+            ) == [1, 2, 3]
+        assert audit.verify(e).ok and audit.verify(e).records == 3
+    finally:
+        e.dispose()
