@@ -9,6 +9,8 @@ the first problem (source, line, column, set, field position, rule) and carrying
 
 from __future__ import annotations
 
+import gc
+
 from gateway.errors import ValidationError
 
 from ._syntax import _NO_DATA, Message, Set, SetKind, Warning_
@@ -427,6 +429,16 @@ def check(
     msg: Message, *, catalogue: Catalogue | None = None, dialect: str = DEFAULT_DIALECT
 ) -> list[Warning_]:
     """The catalogue problems of ``msg``, in message order (no recording, no raising)."""
+    gc_on = gc.isenabled()
+    gc.disable()  # the check allocates small objects and frees none of them (as parse does)
+    try:
+        return _check(msg, catalogue, dialect)
+    finally:
+        if gc_on:
+            gc.enable()
+
+
+def _check(msg: Message, catalogue: Catalogue | None, dialect: str) -> list[Warning_]:
     cat = catalogue or load_catalogue()
     if dialect not in cat.dialects:
         raise ValidationError(
