@@ -389,6 +389,24 @@ def parse_latlon(
                     )
                 warn(f"{text!r} has not {decimals} decimal places", "position-decimals")
                 break
+    if latf is None and lonf is None and lat_unit != "degrees":
+        # whole minutes or seconds in range: _angle's arithmetic, inlined (the common form)
+        if lat_unit == "seconds":
+            a_mi, a_se, o_mi, o_se = int(lat[2:4]), int(lat[4:]), int(lon[3:5]), int(lon[5:])
+            if a_mi < 60 and a_se < 60 and o_mi < 60 and o_se < 60:
+                a_u = (int(lat[:2]) * 60 + a_mi) * 60 + a_se
+                o_u = (int(lon[:3]) * 60 + o_mi) * 60 + o_se
+                if a_u <= 90 * 3600 and o_u <= 180 * 3600:
+                    la, lo = a_u / 3600, o_u / 3600
+                    return GeoPoint(lat=-la if ns == "S" else la, lon=-lo if ew == "W" else lo)
+        else:
+            a_mi, o_mi = int(lat[2:]), int(lon[3:])
+            if a_mi < 60 and o_mi < 60:
+                a_u = int(lat[:2]) * 60 + a_mi
+                o_u = int(lon[:3]) * 60 + o_mi
+                if a_u <= 90 * 60 and o_u <= 180 * 60:
+                    la, lo = a_u / 60, o_u / 60
+                    return GeoPoint(lat=-la if ns == "S" else la, lon=-lo if ew == "W" else lo)
     la = _angle(lat, latf, 2, lat_unit, ns == "S", "latitude", text, warn)
     lo = _angle(lon, lonf, 3, lon_unit, ew == "W", "longitude", text, warn)
     return GeoPoint(lat=la, lon=lo)
@@ -946,11 +964,16 @@ def parse_iff_token(text: str) -> tuple[int, str] | None:
     code 01, ``20001`` = Mode 2 code 0001, ``32202`` = Mode 3 code 2202 (notes §1.7; NCDF:
     Mode 1 ``[0-7][0-3]``, Modes 2 and 3 four octal digits). None when it is not one."""
     t = text.strip().upper()
-    for mode, rx in _IFF_RE.items():
-        m = rx.match(t)
+    # each pattern starts with its mode digit: only the one of the first character can match
+    mode = _IFF_LEAD.get(t[:1])
+    if mode is not None:
+        m = _IFF_RE[mode].match(t)
         if m:
             return mode, m[1]
     return None
+
+
+_IFF_LEAD = {str(mode): mode for mode in _IFF_RE}
 
 
 _IFF_SHAPE_RE = re.compile(r"^(?:1(\d{2})|([23])(\d{4}))$")
