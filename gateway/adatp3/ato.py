@@ -334,28 +334,35 @@ def _altitude_ft(ctx: Ctx, s: Set, pos: int, f: Field) -> tuple[float | None, fl
 
 def _amsnloc(ctx: Ctx, s: Set) -> MissionLocation:
     loc = MissionLocation()
-    loc.start = ctx.dtg(s, 1, s.get(1))
-    loc.stop = ctx.dtg(s, 2, s.get(2))
+    flds = s.fields
+    n = len(flds)
+    # flds[k - 1] if n >= k is s.get(k); v.strip() in _NO_DATA is Field.empty
+    f2 = flds[1] if n >= 2 else None
+    loc.start = ctx.dtg(s, 1, flds[0] if n >= 1 else None)
+    loc.stop = ctx.dtg(s, 2, f2)
     if loc.start and loc.stop and loc.stop < loc.start:
-        ctx.warn("AMSNLOC stop time before start time", "ADATP3-SEM-TIME-ORDER", s, 2, s.get(2))
-    loc.name = value(s, 3)
-    f4 = s.get(4)
-    if f4 is not None and not f4.empty:
+        ctx.warn("AMSNLOC stop time before start time", "ADATP3-SEM-TIME-ORDER", s, 2, f2)
+    loc.name = s.value(3)
+    f4 = flds[3] if n >= 4 else None
+    if f4 is not None and f4.value.strip() not in _NO_DATA:
         loc.altitude_ft, loc.upper_altitude_ft = _altitude_ft(ctx, s, 4, f4)
-    f5 = s.get(5)
-    if f5 is not None and not f5.empty:
+    f5 = flds[4] if n >= 5 else None
+    if f5 is not None and f5.value.strip() not in _NO_DATA:
         loc.priority = ctx.typed(s, 5, f5, F.parse_int, rule="ADATP3-SEM-PRIORITY", lo=0, hi=99)
-    for i, g in enumerate(s.fields[5:], start=6):
-        if g.empty:
+    points = loc.points
+    for i, g in enumerate(flds[5:], start=6):
+        v = g.value
+        if v.strip() in _NO_DATA:
             continue
-        if F.is_position_field(g.descriptor, g.value):
+        d = g.descriptor
+        if F.is_position_field(d, v):
             p = ctx.position(s, i, g)
             if p is not None:
-                loc.points.append(p)
-        elif g.descriptor in ("RAD", "RADIUS") or (g.descriptor is None and _is_distance(g.value)):
+                points.append(p)
+        elif d in ("RAD", "RADIUS") or (d is None and _is_distance(v)):
             loc.radius_m = ctx.typed(s, i, g, F.parse_distance)
-        elif g.descriptor is None and g.value.upper() in LOCATION_TYPES and loc.kind is None:
-            loc.kind = g.value.upper()
+        elif d is None and v.upper() in LOCATION_TYPES and loc.kind is None:
+            loc.kind = v.upper()
         else:
             ctx.warn(f"AMSNLOC field {g.text!r} not understood; kept in the raw set",
                      "ADATP3-SEM-AMSNLOC-FIELD", s, i, g)  # fmt: skip
