@@ -17,11 +17,12 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import insert, select, update
+from sqlalchemy import select, update
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from gateway.store.repository import bulk_insert
 from gateway.store.service import AuditHeadRow, AuditRow
 
 GENESIS = "0" * 64
@@ -137,9 +138,9 @@ def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
     """Append several records (dicts of :func:`append`'s arguments) inside the caller's
     transaction ``s``; returns their sequence numbers.
 
-    One update of the head reserves the whole run of sequence numbers (so the head row is
-    locked, on PostgreSQL, only from here to the caller's commit: call it last), the hashes are
-    chained in memory and the rows go in with one executemany. The chain is the same as
+    One update of the head reserves the whole run of sequence numbers and returns the hash to
+    chain from (the head row is locked, on PostgreSQL, from here to the caller's commit: call
+    it last), the hashes are chained in memory and the rows go in with one bulk insert. The chain is the same as
     :func:`append_in` called once per record would make."""
     recs = list(records)
     if not recs:
@@ -148,22 +149,24 @@ def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
         if r.get("outcome", "ok") not in OUTCOMES:
             raise ValueError(f"outcome must be one of {OUTCOMES}")
     n = len(recs)
-    first = append_in(s, **recs[0])  # creates the head on the first record ever
-    if n == 1:
-        return [first.seq]
-    s.execute(
-        update(AuditHeadRow).where(AuditHeadRow.id == 1).values(seq=AuditHeadRow.seq + (n - 1))
-    )
-    head = s.execute(
-        select(AuditHeadRow).where(AuditHeadRow.id == 1).execution_options(populate_existing=True)
-    ).scalar_one()
-    seq0 = head.seq - (n - 2)  # the first new number after the first record
-    if seq0 != first.seq + 1:  # pragma: no cover - the head row is locked by this transaction
-        raise RuntimeError("audit head moved during an append")
-    prev = first.hash
+    # one UPDATE reserves seq+1 .. seq+n and reads the hash the chain continues from
+    got = s.execute(
+        update(AuditHeadRow)
+        .where(AuditHeadRow.id == 1)
+        .values(seq=AuditHeadRow.seq + n)
+        .returning(AuditHeadRow.seq, AuditHeadRow.hash)
+        .execution_options(synchronize_session=False)
+    ).first()
+    if got is None:  # first records ever: append_in creates the head
+        first = append_in(s, **recs[0])
+        if n == 1:
+            return [first.seq]
+        return [first.seq, *append_many_in(s, recs[1:])]
+    last_seq, prev = got
+    seq0 = last_seq - n + 1
     now = datetime.now(UTC)
     rows: list[dict[str, Any]] = []
-    for k, r in enumerate(recs[1:]):
+    for k, r in enumerate(recs):
         details = _canonical(r.get("details"))
         body = {
             "seq": seq0 + k,
@@ -187,10 +190,14 @@ def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
         )
         body["hash"] = prev
         rows.append(body)
-    s.execute(insert(AuditRow), rows)
-    head.hash = prev
-    s.flush()
-    return [first.seq, *(r["seq"] for r in rows)]
+    bulk_insert(s, AuditRow, rows)
+    s.execute(
+        update(AuditHeadRow)
+        .where(AuditHeadRow.id == 1)
+        .values(hash=prev)
+        .execution_options(synchronize_session=False)
+    )
+    return [r["seq"] for r in rows]
 
 
 def append_many(engine: Engine, records: Iterable[dict[str, Any]]) -> int:

@@ -17,7 +17,8 @@ from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import JSON, and_, bindparam, case, exists, func, insert, or_, select, update
-from sqlalchemy.orm import Session, selectinload
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, make_transient_to_detached, selectinload
 
 from gateway.model import (
     AirspaceControlOrder,
@@ -122,6 +123,11 @@ def message_kind(decoded: object) -> str:
     return "generic"
 
 
+def bulk_insert(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+    """Public name of :func:`_bulk` (for the service tables: the audit trail)."""
+    _bulk(session, table, rows)
+
+
 def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
     """Insert ``rows`` (dicts keyed by column name, all with the same keys) into ``table``'s
     table inside the session's transaction, in one bulk operation: ``COPY ... FROM STDIN`` on
@@ -162,6 +168,67 @@ def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
             cur.executemany(f"INSERT INTO {name} ({cols}) VALUES ({marks})", data)
     finally:
         cur.close()
+
+
+def _insert_persistent(session: Session, row: Any) -> None:
+    """INSERT one new ORM object's row straight through the DBAPI cursor and attach the
+    object to the session as persistent (as if loaded): the same row and the same object as
+    ``session.add(row); session.flush()`` give, without a unit-of-work flush. Every column is
+    written (unset ones as their scalar default or NULL), so nothing is left to load later.
+    Other drivers, and objects with pending relationships, go through the ORM flush."""
+    tbl = type(row).__table__
+    conn = session.connection()
+    dialect = conn.dialect
+    if (dialect.name, dialect.driver) not in (("sqlite", "pysqlite"), ("postgresql", "psycopg")):
+        session.add(row)
+        session.flush()
+        return
+    state = row.__dict__
+    values: dict[str, Any] = {}
+    for c in tbl.columns:
+        if c.primary_key:
+            continue
+        v = state.get(c.key)
+        if v is None and c.default is not None:
+            v = c.default.arg([]) if c.default.is_callable else c.default.arg
+            if isinstance(v, list):  # default=list is called with a context: give a new list
+                v = []
+            setattr(row, c.key, v)
+        elif c.key not in state:
+            setattr(row, c.key, None)
+        values[c.key] = v
+    names = list(values)
+    convs = _converters(tbl, names, dialect)
+    params = tuple(
+        v if (v := values[n]) is None or cv is None else cv(v)
+        for n, cv in zip(names, convs, strict=True)
+    )
+    prep = dialect.identifier_preparer
+    cols = ", ".join(prep.quote(n) for n in names)
+    raw = conn.connection.dbapi_connection
+    assert raw is not None
+    cur = raw.cursor()
+    try:
+        if dialect.name == "postgresql":
+            sql = (
+                f"INSERT INTO {prep.format_table(tbl)} ({cols}) VALUES "
+                f"({', '.join('%s' for _ in names)}) RETURNING id"
+            )
+        else:
+            sql = (
+                f"INSERT INTO {prep.format_table(tbl)} ({cols}) VALUES "
+                f"({', '.join('?' for _ in names)})"
+            )
+        try:
+            cur.execute(sql, params)
+        except dialect.loaded_dbapi.IntegrityError as exc:
+            raise IntegrityError(sql, params, exc) from exc
+        new_id = cur.fetchone()[0] if dialect.name == "postgresql" else cur.lastrowid
+    finally:
+        cur.close()
+    row.id = new_id
+    make_transient_to_detached(row)
+    session.add(row)
 
 
 _json_text = json.JSONEncoder(ensure_ascii=False, separators=(",", ":")).encode
@@ -258,8 +325,7 @@ def save_message(
         general_text=[list(p) for p in getattr(decoded, "general_text", None) or []] or None,
         **cols,
     )
-    session.add(row)
-    session.flush()  # the id; a duplicate SHA-256 fails here
+    _insert_persistent(session, row)  # the id; a duplicate SHA-256 fails here
     mid = row.id
 
     _bulk(session, MessageReferenceRow, convert.reference_rows(mid, header.references))
