@@ -108,12 +108,12 @@ def parse_dtg(text: str, *, reference: datetime | None = None, warn: Warn = None
     """
     if warn is None:
         return _parse_dtg_cached(text, reference)
-    return parse_dtg_parts(text, reference=reference, warn=warn).value
+    return _dtg(text, reference, warn)[0]
 
 
 @lru_cache(maxsize=4096)
 def _parse_dtg_cached(text: str, reference: datetime | None) -> datetime:
-    return parse_dtg_parts(text, reference=reference).value
+    return _dtg(text, reference, None)[0]
 
 
 _DAYS = (31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31)
@@ -126,17 +126,38 @@ def _days_in_month(y: int, mo: int) -> int:
 
 
 def parse_dtg_parts(text: str, *, reference: datetime | None = None, warn: Warn = None) -> DtgParts:
+    value, has_month, has_year, has_seconds = _dtg(text, reference, warn)
+    return DtgParts(value=value, has_month=has_month, has_year=has_year, has_seconds=has_seconds)
+
+
+#: Zone letter -> the offset to subtract from the local time (built once, see _ZONE_OFFSET).
+_ZONE_DELTA: dict[str, timedelta] = {z: timedelta(hours=h) for z, h in _ZONE_OFFSET.items()}
+_ONE_DAY = timedelta(days=1)
+
+
+def _dtg_build(
+    dd: int, hh: int, mi: int, ss: int, end_of_day: bool, offset: timedelta, y: int, mo: int
+) -> datetime | None:
+    if dd > _days_in_month(y, mo):
+        return None
+    base = datetime(y, mo, dd, 0 if end_of_day else hh, mi, ss, tzinfo=UTC)
+    if end_of_day:
+        base += _ONE_DAY
+    return base - offset
+
+
+def _dtg(text: str, reference: datetime | None, warn: Warn) -> tuple[datetime, bool, bool, bool]:
+    """The DTG ``text`` read (see :func:`parse_dtg`): its value and whether it gave the month,
+    the year and the seconds."""
     t = text.strip().upper()
     m = _DTG_RE.match(t)
     if not m:
         raise _fail(
             f"not a date-time group: {text!r}", "dtg-format", "DDHHMM[SS]Z[MON[YYYY]]", text
         )
-    dd, hh, mi = int(m["dd"]), int(m["hh"]), int(m["mi"])
-    ss = int(m["ss"]) if m["ss"] else 0
-    zone = m["zone"]
-    mon = m["mon"]
-    yyyy = m["yyyy"]
+    sdd, shh, smi, sss, zone, mon, yyyy = m.groups()
+    dd, hh, mi = int(sdd), int(shh), int(smi)
+    ss = int(sss) if sss else 0
     if zone is None:
         if warn is None:
             raise _fail(f"date-time group {text!r} has no zone letter", "dtg-zone", "Z", text)
@@ -160,18 +181,10 @@ def parse_dtg_parts(text: str, *, reference: datetime | None = None, warn: Warn 
             warn(f"two-digit year in {text!r} taken as 20{yyyy}", "dtg-year")
             year += 2000
     month = _MONTH_NO[mon] if mon else None
-    offset = timedelta(hours=_ZONE_OFFSET[zone])
-
-    def build(y: int, mo: int) -> datetime | None:
-        if dd > _days_in_month(y, mo):
-            return None
-        base = datetime(y, mo, dd, 0 if end_of_day else hh, mi, ss, tzinfo=UTC)
-        if end_of_day:
-            base += timedelta(days=1)
-        return base - offset
+    offset = _ZONE_DELTA[zone]
 
     if month is not None and year is not None:
-        value = build(year, month)
+        value = _dtg_build(dd, hh, mi, ss, end_of_day, offset, year, month)
         if value is None:
             raise _fail(f"day {dd} does not exist in {mon} {year}", "dtg-range", "valid date", t)
     else:
@@ -186,29 +199,33 @@ def parse_dtg_parts(text: str, *, reference: datetime | None = None, warn: Warn 
         ref = reference if reference.tzinfo else reference.replace(tzinfo=UTC)
         cands: list[datetime] = []
         # fast path: the reference's own month (nearest by construction, see the docstring)
-        c0 = build(ref.year, month or ref.month) if month in (None, ref.month) else None
+        c0 = (
+            _dtg_build(dd, hh, mi, ss, end_of_day, offset, ref.year, month or ref.month)
+            if month in (None, ref.month)
+            else None
+        )
         if c0 is not None and (month is not None or abs((c0 - ref).total_seconds()) <= 14 * 86400):
             cands.append(c0)
         elif month is not None:
             for y in (ref.year - 1, ref.year, ref.year + 1):
-                c = build(y, month)
+                c = _dtg_build(dd, hh, mi, ss, end_of_day, offset, y, month)
                 if c is not None:
                     cands.append(c)
         else:
             for k in (-1, 0, 1):
                 idx = ref.year * 12 + (ref.month - 1) + k
-                c = build(idx // 12, idx % 12 + 1)
+                c = _dtg_build(dd, hh, mi, ss, end_of_day, offset, idx // 12, idx % 12 + 1)
                 if c is not None:
                     cands.append(c)
         if not cands:
             raise _fail(f"day {dd} fits no month near the reference", "dtg-range", "valid date", t)
-        value = min(cands, key=lambda c: abs((c - ref).total_seconds()))
-    return DtgParts(
-        value=value,
-        has_month=month is not None,
-        has_year=year is not None,
-        has_seconds=bool(m["ss"]),
-    )
+        # (min of one candidate is that candidate)
+        value = (
+            cands[0]
+            if len(cands) == 1
+            else min(cands, key=lambda c: abs((c - ref).total_seconds()))
+        )
+    return value, month is not None, year is not None, bool(sss)
 
 
 def format_dtg(dt: datetime, *, form: str = "DDHHMMZMONYYYY", seconds: bool | None = None) -> str:

@@ -10,6 +10,7 @@ replaced. Inputs are the benchmark messages (bench/gen_adatp3.py), the corpus me
 from __future__ import annotations
 
 import sys
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
@@ -247,6 +248,99 @@ def _check_message(text: str) -> None:
                     assert (ds[key][1] if key in ds else None) is s.first(key)
 
 
+def ref_dtg_parts(
+    text: str, *, reference: datetime | None = None, warn: F.Warn = None
+) -> F.DtgParts:
+    """parse_dtg_parts as it was before the inlined build (kept as the reference)."""
+    t = text.strip().upper()
+    m = F._DTG_RE.match(t)
+    if not m:
+        raise F._fail(
+            f"not a date-time group: {text!r}", "dtg-format", "DDHHMM[SS]Z[MON[YYYY]]", text
+        )
+    dd, hh, mi = int(m["dd"]), int(m["hh"]), int(m["mi"])
+    ss = int(m["ss"]) if m["ss"] else 0
+    zone = m["zone"]
+    mon = m["mon"]
+    yyyy = m["yyyy"]
+    if zone is None:
+        if warn is None:
+            raise F._fail(f"date-time group {text!r} has no zone letter", "dtg-zone", "Z", text)
+        warn(f"date-time group {text!r} has no zone letter; taken as Z", "dtg-zone")
+        zone = "Z"
+    if yyyy is not None and mon is None:
+        raise F._fail(
+            f"date-time group {text!r} has a year but no month", "dtg-format", "MON", text
+        )
+    if mon is not None and mon not in F._MONTH_NO:
+        raise F._fail(f"unknown month {mon!r} in {text!r}", "dtg-month", "JAN..DEC", mon)
+    if not (1 <= dd <= 31):
+        raise F._fail(f"day {dd} out of range in {text!r}", "dtg-range", "01-31", dd)
+    end_of_day = hh == 24 and mi == 0 and ss == 0
+    if not end_of_day and (hh > 23 or mi > 59 or ss > 59):
+        raise F._fail(f"time out of range in {text!r}", "dtg-range", "HH 00-23, MM/SS 00-59", t)
+    year: int | None = None
+    if yyyy is not None:
+        year = int(yyyy)
+        if len(yyyy) == 2:
+            if warn is None:
+                raise F._fail(f"two-digit year in {text!r}", "dtg-year", "YYYY", yyyy)
+            warn(f"two-digit year in {text!r} taken as 20{yyyy}", "dtg-year")
+            year += 2000
+    month = F._MONTH_NO[mon] if mon else None
+    offset = timedelta(hours=F._ZONE_OFFSET[zone])
+
+    def build(y: int, mo: int) -> datetime | None:
+        if dd > F._days_in_month(y, mo):
+            return None
+        base = datetime(y, mo, dd, 0 if end_of_day else hh, mi, ss, tzinfo=UTC)
+        if end_of_day:
+            base += timedelta(days=1)
+        return base - offset
+
+    if month is not None and year is not None:
+        value = build(year, month)
+        if value is None:
+            raise F._fail(f"day {dd} does not exist in {mon} {year}", "dtg-range", "valid date", t)
+    else:
+        if reference is None:
+            raise F._fail(
+                f"date-time group {text!r} needs a reference period for its "
+                + ("year" if month is not None else "month and year"),
+                "dtg-reference",
+                "DDHHMMZMONYYYY or a message period",
+                text,
+            )
+        ref = reference if reference.tzinfo else reference.replace(tzinfo=UTC)
+        cands: list[datetime] = []
+        # fast path: the reference's own month (nearest by construction, see the docstring)
+        c0 = build(ref.year, month or ref.month) if month in (None, ref.month) else None
+        if c0 is not None and (month is not None or abs((c0 - ref).total_seconds()) <= 14 * 86400):
+            cands.append(c0)
+        elif month is not None:
+            for y in (ref.year - 1, ref.year, ref.year + 1):
+                c = build(y, month)
+                if c is not None:
+                    cands.append(c)
+        else:
+            for k in (-1, 0, 1):
+                idx = ref.year * 12 + (ref.month - 1) + k
+                c = build(idx // 12, idx % 12 + 1)
+                if c is not None:
+                    cands.append(c)
+        if not cands:
+            raise F._fail(
+                f"day {dd} fits no month near the reference", "dtg-range", "valid date", t
+            )
+        value = min(cands, key=lambda c: abs((c - ref).total_seconds()))
+    return F.DtgParts(
+        value=value,
+        has_month=month is not None,
+        has_year=year is not None,
+        has_seconds=bool(m["ss"]),
+    )
+
+
 def ref_iff(text: str) -> tuple[int, str] | None:
     t = text.strip().upper()
     for mode, rx in F._IFF_RE.items():
@@ -345,3 +439,53 @@ def test_code_sets_are_the_catalogue_lists() -> None:
         ck = V._Checker(msg, cat, dialect)
         for name in cat.codes:
             assert ck.code_set(name) == cat.code_list(name, dialect)
+
+
+DTG_TEXT = st.builds(
+    lambda dd, hh, mi, ss, zone, mon, year: f"{dd:02d}{hh:02d}{mi:02d}{ss}{zone}{mon}{year}",
+    st.integers(0, 33),
+    st.integers(0, 25),
+    st.integers(0, 61),
+    st.sampled_from(["", "00", "30", "60"]),
+    st.sampled_from(["", "Z", "A", "M", "N", "Y", "J"]),
+    st.sampled_from(["", "JAN", "FEB", "DEC", "XYZ"]),
+    st.sampled_from(["", "2026", "2024", "26", "0001", "9999"]),
+)
+REFERENCE = st.one_of(
+    st.none(),
+    st.datetimes(
+        min_value=datetime(1, 3, 1), max_value=datetime(9998, 10, 1), timezones=st.just(UTC)
+    ),
+    st.datetimes(min_value=datetime(1, 3, 1), max_value=datetime(9998, 10, 1)),
+)
+
+
+@given(text=DTG_TEXT, reference=REFERENCE, lenient=st.booleans())
+def test_dtg_matches_the_reference(text: str, reference: datetime | None, lenient: bool) -> None:
+    got_w: list[tuple[str, str]] = []
+    want_w: list[tuple[str, str]] = []
+    got = outcome(
+        F.parse_dtg_parts,
+        text,
+        reference=reference,
+        warn=(lambda m, r: got_w.append((m, r))) if lenient else None,
+    )
+    want = outcome(
+        ref_dtg_parts,
+        text,
+        reference=reference,
+        warn=(lambda m, r: want_w.append((m, r))) if lenient else None,
+    )
+    assert got == want and got_w == want_w
+    if want[0] == "ok" and not lenient:
+        assert F.parse_dtg(text, reference=reference) == want[1].value
+
+
+def test_dtg_month_edges_match_the_reference() -> None:
+    ref0 = datetime(2026, 12, 31, 6, 0, tzinfo=UTC)
+    for days in range(0, 400, 7):
+        ref = ref0 + timedelta(days=days)
+        for text in ("010300Z", "310000Z", "292400Z", "301200ZFEB", "151200ZJAN", "011200ZDEC"):
+            assert outcome(F.parse_dtg_parts, text, reference=ref) == outcome(
+                ref_dtg_parts, text, reference=ref
+            )
