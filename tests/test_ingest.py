@@ -210,10 +210,10 @@ def test_failure_mid_message_stores_nothing_of_it(engine, monkeypatch: pytest.Mo
     targets: the whole message is rolled back, and a rejection is kept instead."""
     real = repo._bulk
 
-    def failing(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+    def failing(session: Session, table: type, rows: list[dict[str, Any]], **kw: Any) -> Any:
         if table is TargetRow:
             raise RuntimeError("disk on fire")
-        real(session, table, rows)
+        return real(session, table, rows, **kw)
 
     monkeypatch.setattr(repo, "_bulk", failing)
     [r] = ingest(engine, ATO1)
@@ -239,12 +239,12 @@ def test_a_store_failure_in_a_batch_costs_only_that_message(
 
     real = repo._bulk
 
-    def failing(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+    def failing(session: Session, table: type, rows: list[dict[str, Any]], **kw: Any) -> Any:
         if table is TargetRow and any(
             str(r.get("tot", "")).startswith("2016-07-28 13:13") for r in rows
         ):
             raise RuntimeError("disk on fire")
-        real(session, table, rows)
+        return real(session, table, rows, **kw)
 
     monkeypatch.setattr(repo, "_bulk", failing)
     texts = [

@@ -128,22 +128,40 @@ def bulk_insert(session: Session, table: type, rows: list[dict[str, Any]]) -> No
     _bulk(session, table, rows)
 
 
-def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+def _bulk(
+    session: Session, table: type, rows: list[dict[str, Any]], *, ids: bool = False
+) -> list[int] | None:
     """Insert ``rows`` (dicts keyed by column name, all with the same keys) into ``table``'s
     table inside the session's transaction, in one bulk operation: ``COPY ... FROM STDIN`` on
     PostgreSQL (psycopg), one DBAPI ``executemany`` on SQLite, a Core executemany INSERT
-    elsewhere. Values go through the columns' own conversions (JSON text, UTC timestamps)."""
+    elsewhere. Values go through the columns' own conversions (JSON text, UTC timestamps).
+
+    ``ids=True`` on SQLite returns the new rows' ids in order: a table with an INTEGER PRIMARY
+    KEY (no AUTOINCREMENT) gives each new row one more than the largest id in it, so one
+    executemany makes consecutive ids ending at ``last_insert_rowid()``. Elsewhere it returns
+    None and the caller queries them."""
     if not rows:
-        return
+        return [] if ids else None
     tbl = table.__table__  # type: ignore[attr-defined]
     conn = session.connection()
     dialect = conn.dialect
     driver = dialect.name, dialect.driver
     if driver not in (("sqlite", "pysqlite"), ("postgresql", "psycopg")):
         conn.execute(insert(tbl), rows)
-        return
+        return None
     names = list(rows[0])
-    convs = _converters(tbl, names, dialect)
+    key = (tbl.name, dialect.name, tuple(names))
+    plan = _BULK_SQL.get(key)
+    if plan is None:
+        prep = dialect.identifier_preparer
+        cols_sql = ", ".join(prep.quote(n) for n in names)
+        name = prep.format_table(tbl)
+        if dialect.name == "postgresql":
+            sql = f"COPY {name} ({cols_sql}) FROM STDIN"
+        else:
+            sql = f"INSERT INTO {name} ({cols_sql}) VALUES ({', '.join('?' for _ in names)})"
+        plan = _BULK_SQL[key] = (sql, _converters(tbl, names, dialect))
+    sql, convs = plan
     # column by column: one list per column, converted where the column type needs it, then
     # zipped into row tuples (C loops instead of a generator per row)
     cols: list[Any] = []
@@ -155,19 +173,25 @@ def _bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
     data = list(zip(*cols, strict=True))
     raw = conn.connection.dbapi_connection
     assert raw is not None
-    cols = ", ".join(dialect.identifier_preparer.quote(n) for n in names)
-    name = dialect.identifier_preparer.format_table(tbl)
     cur = raw.cursor()
     try:
         if dialect.name == "postgresql":
-            with cur.copy(f"COPY {name} ({cols}) FROM STDIN") as cp:  # type: ignore[attr-defined]
+            with cur.copy(sql) as cp:  # type: ignore[attr-defined]
                 for t in data:
                     cp.write_row(t)
-        else:
-            marks = ", ".join("?" for _ in names)
-            cur.executemany(f"INSERT INTO {name} ({cols}) VALUES ({marks})", data)
+            return None
+        cur.executemany(sql, data)
+        if not ids:
+            return None
+        last = cur.execute("SELECT last_insert_rowid()").fetchone()[0]
+        if last >= (1 << 63) - 1:  # pragma: no cover - ids past the largest: SQLite picks at random
+            return None
+        return list(range(last - len(data) + 1, last + 1))
     finally:
         cur.close()
+
+
+_BULK_SQL: dict[tuple[str, str, tuple[str, ...]], tuple[str, list[Any]]] = {}
 
 
 def _insert_persistent(session: Session, row: Any) -> None:
@@ -349,14 +373,21 @@ def _save_missions(session: Session, mid: int, missions: list[Mission]) -> None:
         key = convert.unit_key(m)
         if key not in unit_seq and any(v is not None for v in key):
             unit_seq[key] = len(unit_seq)
-    _bulk(session, TaskingUnitRow, [convert.unit_row(mid, s, k) for k, s in unit_seq.items()])
-    unit_ids = _ids(session, TaskingUnitRow, mid) if unit_seq else []
+    unit_ids = _bulk(
+        session,
+        TaskingUnitRow,
+        [convert.unit_row(mid, s, k) for k, s in unit_seq.items()],
+        ids=True,
+    )
+    if unit_ids is None:
+        unit_ids = _ids(session, TaskingUnitRow, mid)
     rows = []
     for i, m in enumerate(missions):
         s = unit_seq.get(convert.unit_key(m))
         rows.append(convert.mission_row(mid, unit_ids[s] if s is not None else None, i, m))
-    _bulk(session, MissionRow, rows)
-    ids = _ids(session, MissionRow, mid)
+    ids = _bulk(session, MissionRow, rows, ids=True)
+    if ids is None:
+        ids = _ids(session, MissionRow, mid)
     aircraft: list[dict[str, Any]] = []
     locations: list[dict[str, Any]] = []
     targets: list[dict[str, Any]] = []
@@ -376,8 +407,14 @@ def _save_missions(session: Session, mid: int, missions: list[Mission]) -> None:
 
 
 def _save_airspaces(session: Session, mid: int, spaces: list[Airspace]) -> None:
-    _bulk(session, AirspaceRow, [convert.airspace_row(mid, i, a) for i, a in enumerate(spaces)])
-    ids = _ids(session, AirspaceRow, mid)
+    ids = _bulk(
+        session,
+        AirspaceRow,
+        [convert.airspace_row(mid, i, a) for i, a in enumerate(spaces)],
+        ids=True,
+    )
+    if ids is None:
+        ids = _ids(session, AirspaceRow, mid)
     periods: list[dict[str, Any]] = []
     points: list[dict[str, Any]] = []
     raw: list[dict[str, Any]] = []

@@ -461,3 +461,53 @@ def test_listing_without_raw_sets(engine) -> None:  # type: ignore[no-untyped-de
         [full] = list_mission_records(s)
     assert lean.mission.raw_sets == [] and full.mission.raw_sets == m.raw_sets
     assert lean.mission == dataclasses.replace(m, raw_sets=[])
+
+
+def test_bulk_insert_ids_are_the_new_rows_ids(db_url: str) -> None:
+    """``_bulk(ids=True)`` gives the ids of the rows it inserted, in order (SQLite: computed
+    from last_insert_rowid; elsewhere None, and the caller queries), also after deletions
+    left gaps and removed the largest id."""
+    from sqlalchemy import delete
+
+    from gateway.model import GenericMessage, MessageHeader
+    from gateway.store import convert, open_database
+    from gateway.store import repository as repo
+    from gateway.store.tasking import TaskingUnitRow
+
+    eng = open_database(db_url)
+    try:
+        with Session(eng) as s, s.begin():
+            row = repo.save_message(
+                s,
+                GenericMessage(header=MessageHeader(identifier="GENADMIN", originator="X")),
+                raw_text="MSGID/GENADMIN/X//",
+            )
+            mid = row.id
+
+        def rows(k0: int, n: int) -> list[dict[str, object]]:
+            return [
+                convert.unit_row(mid, k, ("GB", "F", f"{k}SQN", None, None, None))
+                for k in range(k0, k0 + n)
+            ]
+
+        for k0, n, drop in ((0, 5, None), (5, 3, "last"), (8, 4, "middle"), (12, 1, None)):
+            with Session(eng) as s, s.begin():
+                if drop == "last":
+                    top = s.scalar(select(func.max(TaskingUnitRow.id)))
+                    s.execute(delete(TaskingUnitRow).where(TaskingUnitRow.id == top))
+                elif drop == "middle":
+                    s.execute(delete(TaskingUnitRow).where(TaskingUnitRow.seq == 2))
+                got = repo._bulk(s, TaskingUnitRow, rows(k0, n), ids=True)
+                want = list(
+                    s.scalars(
+                        select(TaskingUnitRow.id)
+                        .where(TaskingUnitRow.seq >= k0, TaskingUnitRow.seq < k0 + n)
+                        .order_by(TaskingUnitRow.seq)
+                    )
+                )
+            if eng.dialect.name == "sqlite":
+                assert got == want and len(got) == n
+            else:
+                assert got is None and len(want) == n
+    finally:
+        eng.dispose()
