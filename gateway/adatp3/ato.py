@@ -439,16 +439,20 @@ def _route(ctx: Ctx, s: Set) -> list[RoutePointRef]:
     pts: list[RoutePointRef] = []
     cur: RoutePointRef | None = None
     for i, g in enumerate(s.fields[1:], start=2):
-        if _is_point(g):
+        d = g.descriptor
+        v = g.value
+        empty = v.strip() in _NO_DATA  # g.empty
+        # _is_point(g); a bare field with no data is no lat/long (no F.is_position_field call)
+        if d in _POINT_DESCRIPTORS or (d is None and not empty and F.is_position_field(None, v)):
             cur = RoutePointRef()
-            if g.descriptor in ("ICAO", "NAME"):
-                cur.kind, cur.name = g.descriptor, (None if g.empty else g.value)
+            if d in ("ICAO", "NAME"):
+                cur.kind, cur.name = d, (None if empty else v)
             else:
                 cur.kind = "POSITION"
                 cur.position = ctx.position(s, i, g)
             pts.append(cur)
             continue
-        if g.empty:
+        if empty:
             continue
         if cur is None:
             ctx.warn(f"ROUTE field {g.text!r} before any route point", "ADATP3-SEM-ROUTE", s, i, g)

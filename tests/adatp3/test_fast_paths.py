@@ -241,6 +241,8 @@ def _check_message(text: str) -> None:
                 del msg.warnings[before:]
                 assert got == want and got_w == want_w, (s.text, pos)
                 assert F.parse_iff_token(f.value) == ref_iff(f.value)
+                if f.descriptor is None and ref_empty(f):  # the ROUTE pre-test
+                    assert not A._is_point(f)
                 assert A._is_distance(f.value) == ref_is_distance(f.value)
             if s.set_id == "AMSNDAT":
                 ds = A.descriptors(s)
@@ -420,6 +422,11 @@ def test_field_plan_matches_setdef_field(fields: list[tuple[int, str, bool]], pr
         got = table[pos - 1] if pos <= len(table) else tail
         assert got is want
     assert mandatory == tuple(fd for fd in sd.fields if fd.occ == "M")
+
+
+@pytest.mark.parametrize("v", ["", "-", " ", " - ", "\t-", "-\u00a0"])
+def test_no_data_is_no_bare_position(v: str) -> None:
+    assert ref_empty(Field(text=v, value=v)) and not F.is_position_field(None, v)
 
 
 def test_field_plan_of_every_catalogue_rule() -> None:
