@@ -2,13 +2,16 @@
 process, ingesting generated ATO and ACO messages while others query missions and plans.
 
 Run: ``.venv/bin/python -m bench.bench_service_load [--duration 60] [--ingest-clients 4]
-[--query-clients 4] [--batch 1] [--db URL] [--json]``. Without ``--db`` a fresh SQLite file is
+[--query-clients 4] [--query-rate R] [--batch 1] [--processes N] [--db URL] [--json]``. Without ``--db`` a fresh SQLite file is
 used; ``--db postgresql+psycopg://...`` (or ``--pg`` with ``GATEWAY_TEST_PG_URL``) runs on a
 scratch schema of PostgreSQL. Each ingest request carries ``--batch`` messages, each message
 a distinct generated ATO (3 missions) or ACO (4 airspaces), so every one is stored (no
 duplicate short-cut). Query clients cycle through ``GET /missions?mission=...``,
 ``GET /missions?format=geojson&bbox=...``, ``GET /plans``, ``GET /plans/{id}`` and
-``GET /airspaces?active_at=...``. Targets (issue 6 section 6): >= 200 ingested messages/s and
+``GET /airspaces?active_at=...``; by default each as soon as the previous one is answered
+(closed loop), with ``--query-rate R`` R queries per second per client (open loop, the load
+of people and systems looking at the picture). The report gives the machine's CPU shares
+during the run, steal included (on a shared VM the figures drop with it). Targets (issue 6 section 6): >= 200 ingested messages/s and
 p99 <= 250 ms for queries on SQLite.
 """
 
@@ -86,11 +89,62 @@ def _start(url: str, home: Path, port: int, processes: int = 1) -> subprocess.Po
     raise RuntimeError("service not ready")
 
 
+def _machine_cpu() -> list[int] | None:
+    """The ``cpu`` line of /proc/stat (jiffies: user nice system idle iowait irq softirq
+    steal), or None off Linux."""
+    try:
+        with open("/proc/stat") as fh:
+            return [int(x) for x in fh.readline().split()[1:9]]
+    except OSError:
+        return None
+
+
+def _cpu_report(a: list[int] | None, b: list[int] | None) -> dict[str, Any] | None:
+    """Shares of the machine's CPU time during the run: busy, idle and stolen by the
+    hypervisor (on a shared VM a high steal share means the figures are low)."""
+    if a is None or b is None:
+        return None
+    d = [y - x for x, y in zip(a, b, strict=True)]
+    total = sum(d) or 1
+    return {
+        "cpus": os.cpu_count(),
+        "busy_pct": round(100 * (d[0] + d[1] + d[2] + d[5] + d[6]) / total, 1),
+        "idle_pct": round(100 * (d[3] + d[4]) / total, 1),
+        "steal_pct": round(100 * d[7] / total, 1),
+        "load_avg": [round(x, 2) for x in os.getloadavg()],
+    }
+
+
+def _tree_cpu(pid: int) -> float | None:
+    """CPU seconds (user + system) of process ``pid`` and its descendants (uvicorn workers),
+    from /proc; None off Linux."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    total, todo, seen = 0, [pid], set()
+    while todo:
+        p = todo.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])  # utime, stime
+            for t in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{t}/children") as fh:
+                    todo += [int(c) for c in fh.read().split()]
+        except OSError:
+            if p == pid:
+                return None
+    return total / tick
+
+
 def _pct(xs: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(xs), q)) * 1000 if xs else float("nan")
 
 
-async def _run(base: str, tokens: dict[str, str], args: argparse.Namespace) -> dict[str, Any]:
+async def _run(
+    base: str, tokens: dict[str, str], args: argparse.Namespace, server_pid: int | None = None
+) -> dict[str, Any]:
     stop_at = time.monotonic() + args.duration
     ingest_lat: list[float] = []
     query_lat: dict[str, list[float]] = {}
@@ -125,7 +179,14 @@ async def _run(base: str, tokens: dict[str, str], args: argparse.Namespace) -> d
 
         async def querier(k: int) -> None:
             i = k
+            period = 1.0 / args.query_rate if args.query_rate > 0 else 0.0
+            next_at = time.monotonic() + period * k / max(1, args.query_clients)
             while time.monotonic() < stop_at:
+                if period:  # paced: one query every `period` seconds (open loop)
+                    delay = next_at - time.monotonic()
+                    if delay > 0:
+                        await asyncio.sleep(delay)
+                    next_at += period
                 i += 1
                 kind = i % 5
                 if kind == 0 and missions:
@@ -154,14 +215,21 @@ async def _run(base: str, tokens: dict[str, str], args: argparse.Namespace) -> d
                 query_lat.setdefault(name, []).append(dt)
 
         t0 = time.monotonic()
+        cpu0 = _machine_cpu()
+        srv0 = _tree_cpu(server_pid) if server_pid else None
         await asyncio.gather(
             *(ingester(k) for k in range(args.ingest_clients)),
             *(querier(k) for k in range(args.query_clients)),
         )
         wall = time.monotonic() - t0
+        cpu1 = _machine_cpu()
+        srv1 = _tree_cpu(server_pid) if server_pid else None
     allq = [x for v in query_lat.values() for x in v]
     return {
         "duration_s": round(wall, 2),
+        "query_rate_per_client": args.query_rate or "closed loop",
+        "machine": _cpu_report(cpu0, cpu1),
+        "server_cpu_s": round(srv1 - srv0, 2) if srv0 is not None and srv1 is not None else None,
         "ingest_clients": args.ingest_clients,
         "query_clients": args.query_clients,
         "batch": args.batch,
@@ -221,6 +289,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--db", default=None, help="database URL (default: fresh SQLite)")
     p.add_argument("--pg", action="store_true", help="use $GATEWAY_TEST_PG_URL (scratch schema)")
     p.add_argument("--processes", type=int, default=1, help="gateway serve --processes N")
+    p.add_argument(
+        "--query-rate",
+        type=float,
+        default=0.0,
+        help="queries per second per query client (open loop); 0: as fast as answered",
+    )
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     schema = None
@@ -241,7 +315,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         port = free_port()
         proc = _start(url, home, port, args.processes)
         try:
-            rep = asyncio.run(_run(f"http://127.0.0.1:{port}", tokens, args))
+            rep = asyncio.run(_run(f"http://127.0.0.1:{port}", tokens, args, proc.pid))
         finally:
             proc.terminate()
             proc.wait(timeout=20)
@@ -261,6 +335,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"queries {rep['queries_per_s']}/s p50 {rep['query_p50_ms']} ms "
             f"p99 {rep['query_p99_ms']} ms; errors {rep['errors']}"
         )
+        if rep.get("machine"):
+            m = rep["machine"]
+            print(
+                f"  machine: {m['cpus']} CPUs, busy {m['busy_pct']} %, idle {m['idle_pct']} %, "
+                f"steal {m['steal_pct']} %, load {m['load_avg']}; server CPU "
+                f"{rep['server_cpu_s']} s"
+            )
         for k, v in rep["per_query"].items():
             print(f"  {k:<24} n={v['n']:<6} p50 {v['p50_ms']} ms  p99 {v['p99_ms']} ms")
     return 0

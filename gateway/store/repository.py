@@ -304,6 +304,59 @@ def _stmt(key: Any, build: Any) -> Any:
     return found
 
 
+# The same statements run straight on the DBAPI cursor (SQLite, psycopg): compiled once per
+# dialect to SQL text, then executed with plain values. SQLAlchemy's execute costs about
+# 100 us per statement in Python, several times what SQLite takes to answer these indexed
+# look-ups, and the ingest path runs several per message. Values and results are plain
+# strings and integers, which need no type processing either way.
+def _in_force(col: Any) -> Any:
+    """``col IN CURRENT_STATUSES`` as plain equalities (no expanding parameter), so the
+    statement compiles once to SQL text for :func:`_raw`."""
+    return or_(*(col == v for v in CURRENT_STATUSES))
+
+
+_RAW: dict[tuple[Any, str], tuple[str, tuple[str, ...] | None, dict[str, Any]]] = {}
+
+
+def _raw(
+    session: Session, key: Any, build: Any, params: dict[str, Any], *, many: bool = False
+) -> Any:
+    """Run ``_stmt(key, build)`` with ``params`` (a dict, or with ``many`` a list of dicts).
+    Returns the rows as tuples for a SELECT (or a statement with RETURNING), else the row
+    count. Drivers other than pysqlite and psycopg go through SQLAlchemy."""
+    conn = _core(session)
+    dialect = conn.dialect
+    if (dialect.name, dialect.driver) not in (("sqlite", "pysqlite"), ("postgresql", "psycopg")):
+        res = conn.execute(_stmt(key, build), params)
+        return list(res.tuples()) if res.returns_rows else res.rowcount
+    plan = _RAW.get((key, dialect.name))
+    if plan is None:
+        compiled = _stmt(key, build).compile(
+            dialect=dialect, compile_kwargs={"render_postcompile": True}
+        )
+        order = tuple(compiled.positiontup) if compiled.positional else None
+        plan = _RAW[(key, dialect.name)] = (compiled.string, order, dict(compiled.params))
+    sql, order, fixed = plan
+
+    def bind(p: dict[str, Any]) -> Any:
+        full = {**fixed, **p}
+        return tuple(full[k] for k in order) if order is not None else full
+
+    raw = conn.connection.dbapi_connection
+    assert raw is not None
+    cur = raw.cursor()
+    try:
+        if many:
+            cur.executemany(sql, [bind(p) for p in params])
+            return cur.rowcount
+        cur.execute(sql, bind(params))
+        if cur.description is not None:
+            return cur.fetchall()
+        return cur.rowcount
+    finally:
+        cur.close()
+
+
 def _ids(session: Session, table: Any, message_id: int) -> list[int]:
     # Core on the session's connection: no ORM compile/row processing for a column of ints.
     stmt = _stmt(
@@ -530,17 +583,16 @@ def current_version_ids(
             M.identifier == bindparam("ident"),
             M.originator == bindparam("orig"),
             M.serial.is_(None) if serial is None else M.serial == bindparam("serial"),
-            M.status.in_(CURRENT_STATUSES),
+            _in_force(M.status),
             M.id != bindparam("excl"),
         )
         st = st.order_by(M.id)
         return st.with_for_update() if pg else st
 
-    stmt = _stmt(("current_ids", serial is None, pg), build)
     params = {"ident": identifier, "orig": originator, "excl": exclude}
     if serial is not None:
         params["serial"] = serial
-    return list(_core(session).execute(stmt, params).scalars())
+    return [r[0] for r in _raw(session, ("current_ids", serial is None, pg), build, params)]
 
 
 def supersede_previous(session: Session, row: MessageRow) -> MessageRow | None:
@@ -659,14 +711,14 @@ def find_referenced_id(
         )
         if serial:
             st = st.where(M.serial == bindparam("serial"))
-        in_force = case((M.status.in_(CURRENT_STATUSES), 0), else_=1)
+        in_force = case((_in_force(M.status), 0), else_=1)
         return st.order_by(in_force, M.id.desc()).limit(1)
 
-    stmt = _stmt(("referenced", bool(serial)), build)
     params = {"ident": message_type.upper(), "orig": originator}
     if serial:
         params["serial"] = serial
-    return _core(session).execute(stmt, params).scalar()
+    found = _raw(session, ("referenced", bool(serial)), build, params)
+    return found[0][0] if found else None
 
 
 def find_referenced(session: Session, ref: MessageReference) -> MessageRow | None:
@@ -698,51 +750,48 @@ def resolve_references(session: Session, row: MessageRow) -> int:
     REFs to this one (an ATO received before its ACO). Returns the number of links made."""
     made = 0
     R = MessageReferenceRow
-    conn = _core(session)
-    refs = conn.execute(
-        _stmt(
-            "refs_of",
-            lambda: select(R.id, R.message_type, R.originator, R.serial).where(
-                R.message_id == bindparam("mid")
-            ),
+    refs = _raw(
+        session,
+        "refs_of",
+        lambda: select(R.id, R.message_type, R.originator, R.serial).where(
+            R.message_id == bindparam("mid")
         ),
         {"mid": row.id},
-    ).all()
+    )
     links = []
     for ref_id, message_type, originator, serial in refs:
         target_id = find_referenced_id(session, message_type, originator, serial)
         if target_id is not None and target_id != row.id:
             links.append({"rid": ref_id, "tid": target_id})
     if links:
-        conn.execute(
-            _stmt(
-                "link_ref",
-                lambda: (
-                    update(R)
-                    .where(R.id == bindparam("rid"))
-                    .values(referenced_message_id=bindparam("tid"))
-                ),
+        _raw(
+            session,
+            "link_ref",
+            lambda: (
+                update(R)
+                .where(R.id == bindparam("rid"))
+                .values(referenced_message_id=bindparam("tid"))
             ),
             links,
+            many=True,
         )
         made += len(links)
     if row.identifier is not None and row.originator is not None:
         # Earlier messages' dangling REFs to this one. ``serial = :serial`` with a NULL serial
         # is never true, so the condition is the same as the ORM form below.
-        res = conn.execute(
-            _stmt(
-                "link_dangling",
-                lambda: (
-                    update(R)
-                    .where(
-                        R.referenced_message_id.is_(None),
-                        R.message_id != bindparam("mid"),
-                        func.upper(R.message_type) == bindparam("ident"),
-                        R.originator == bindparam("orig"),
-                        or_(R.serial.is_(None), R.serial == bindparam("b_serial")),
-                    )
-                    .values(referenced_message_id=bindparam("mid"))
-                ),
+        n = _raw(
+            session,
+            "link_dangling",
+            lambda: (
+                update(R)
+                .where(
+                    R.referenced_message_id.is_(None),
+                    R.message_id != bindparam("mid"),
+                    func.upper(R.message_type) == bindparam("ident"),
+                    R.originator == bindparam("orig"),
+                    or_(R.serial.is_(None), R.serial == bindparam("b_serial")),
+                )
+                .values(referenced_message_id=bindparam("mid"))
             ),
             {
                 "mid": row.id,
@@ -751,7 +800,7 @@ def resolve_references(session: Session, row: MessageRow) -> int:
                 "b_serial": row.serial,
             },
         )
-        return made + int(getattr(res, "rowcount", 0) or 0)
+        return made + max(0, int(n or 0))
     cond = [
         MessageReferenceRow.referenced_message_id.is_(None),
         MessageReferenceRow.message_id != row.id,
