@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import threading
 import weakref
 from typing import Any
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy.orm import Session
 
 from gateway.app.intake import ingest_bytes
 from gateway.errors import ValidationError
+from gateway.store.queries import mission_keys, mission_records_by_id
 
 from .common import engine, parse_bbox, parse_time, principal, read_body, unsupported
 
@@ -161,35 +163,57 @@ def missions(
     all: bool = Query(False, description="include superseded and cancelled versions"),
     format: str = Query("json", pattern="^(json|geojson)$"),
     raw_sets: bool = Query(False, description="include the verbatim ADatP-3 sets"),
+    limit: int | None = Query(None, ge=1, le=1_000_000, description="at most this many"),
+    offset: int = Query(0, ge=0, le=2**31, description="skip this many (after the filters)"),
 ) -> Any:
-    from gateway.store import list_mission_records
     from gateway.store.views import mission_json
 
     t0, t1, box = parse_time(since, "since"), parse_time(until, "until"), parse_bbox(bbox)
     gate = request.app.state.list_gate if mission is None and message is None else _NO_GATE
-    with gate, Session(engine(request)) as s:
-        recs = list_mission_records(
-            s,
-            mission_number=mission,
-            message_id=message,
-            include_superseded=all,
-            raw_sets=raw_sets,
-            mission_type=type.upper() if type else None,
-            bbox=box,
-        )
-    items = [mission_json(r) for r in recs]
+    filters: dict[str, Any] = {
+        "mission_number": mission,
+        "message_id": message,
+        "include_superseded": all,
+        "mission_type": type.upper() if type else None,
+        "bbox": box,
+    }
+    # the type and bbox filters below repeat the store's exactly; only since/until is not
+    # in SQL, so without it the page is cut from the keys (nothing else is converted)
+    page = slice(offset, None if limit is None else offset + limit)
+    early = not (t0 or t1)
+    eng = engine(request)
+    if raw_sets:  # (rare: the verbatim sets are not cached)
+        from gateway.store import list_mission_records
+
+        with gate, Session(eng) as s:
+            recs = list_mission_records(s, raw_sets=True, **filters)
+        entries = [(_Entry(mission_json(r)), r.status) for r in recs]
+    else:
+        with gate, Session(eng) as s:
+            keys = mission_keys(s, **filters)
+            if early:
+                keys = keys[page]
+            found = _cached(_MISSION_JSON, eng, keys, _MISSION_CACHE_MAX, s, _mission_entries)
+        entries = [(e, st) for e, (_, _, st) in zip(found, keys, strict=True)]
     if type:
         t = type.upper()
-        items = [m for m in items if t in {m["primary_mission_type"], m["secondary_mission_type"]}]
+        entries = [
+            x
+            for x in entries
+            if t in {x[0].d["primary_mission_type"], x[0].d["secondary_mission_type"]}
+        ]
     if t0 or t1:
-        items = [m for m in items if _overlaps(_mission_times(m), t0, t1)]
+        entries = [x for x in entries if _overlaps(_mission_times(x[0].d), t0, t1)]
     if box:
-        items = [m for m in items if _in_bbox(_mission_points(m), box)]
+        entries = [x for x in entries if _in_bbox(_mission_points(x[0].d), box)]
+    if not early or raw_sets:
+        entries = entries[page]
     if format == "geojson":
         feats = []
-        for m in items:
+        for e, st in entries:
+            m = e.d
             pts = _mission_points(m)
-            props = {k: v for k, v in m.items() if k not in ("raw_sets",)}
+            props = {k: (st if k == "status" else v) for k, v in m.items() if k != "raw_sets"}
             feats.append(
                 {
                     "type": "Feature",
@@ -206,7 +230,17 @@ def missions(
         return JSONResponse(
             {"type": "FeatureCollection", "features": feats}, media_type="application/geo+json"
         )
-    return items
+    return _json_array(entries)
+
+
+def _mission_entries(s: Session, ids: list[int]) -> list[tuple[tuple[int, int], dict[str, Any]]]:
+    from gateway.store.views import mission_json
+
+    # the listing shows no verbatim sets unless asked: they are not loaded ("raw_sets": [])
+    return [
+        ((r.mission_id, r.message_id), mission_json(r))
+        for r in mission_records_by_id(s, ids, raw_sets=False)
+    ]
 
 
 @router.get("/missions/{mission_number}", summary="One mission (its current version)")
@@ -238,74 +272,124 @@ def airspaces(
     message: int | None = Query(None, ge=1, le=2**62),
     all: bool = Query(False),
     format: str = Query("json", pattern="^(json|geojson)$"),
+    limit: int | None = Query(None, ge=1, le=1_000_000, description="at most this many"),
+    offset: int = Query(0, ge=0, le=2**31, description="skip this many (after the filters)"),
 ) -> Any:
-    from gateway.store.repository import airspace_records_by_id, list_airspace_keys
-    from gateway.store.views import airspace_json
+    from gateway.store.repository import list_airspace_keys
 
     t, box = parse_time(active_at, "active_at"), parse_bbox(bbox)
     gate = request.app.state.list_gate if name is None and message is None else _NO_GATE
     eng = engine(request)
-    cache = _airspace_cache(eng)
     with gate, Session(eng) as s:
         keys = list_airspace_keys(
             s, active_at=t, message_id=message, name=name, include_superseded=all
         )
-        missing = [a for a, m, _ in keys if (a, m) not in cache]
-        if missing:
-            if len(cache) + len(missing) > _AIRSPACE_CACHE_MAX:
-                cache.clear()
-            # airspace_json does not show the verbatim sets: they are not loaded
-            for r in airspace_records_by_id(s, missing, raw_sets=False):
-                cache[(r.airspace_id, r.message_id)] = airspace_json(r)
-    items = []
-    for a, m, st in keys:
-        d = cache.get((a, m))
-        if d is None:  # (cleared by another request meanwhile: rebuild just this one)
-            with Session(eng) as s:
-                [r] = airspace_records_by_id(s, [a], raw_sets=False)
-            d = cache[(a, m)] = airspace_json(r)
-        d = dict(d)
-        d["status"] = st  # the only field that changes after insert (the message's status)
-        items.append(d)
+        found = _cached(_AIRSPACE_JSON, eng, keys, _AIRSPACE_CACHE_MAX, s, _airspace_entries)
+    entries = [(e, st) for e, (_, _, st) in zip(found, keys, strict=True)]
     if usage is not None:  # as Airspace.admits
         u = usage.upper()
-        items = [a for a in items if u in (x.upper() for x in a["usages"])]
+        entries = [x for x in entries if u in (v.upper() for v in x[0].d["usages"])]
     if type:
-        items = [a for a in items if (a["acm_type"] or "").upper() == type.upper()]
+        entries = [x for x in entries if (x[0].d["acm_type"] or "").upper() == type.upper()]
     if box:
-        items = [a for a in items if _geom_in_bbox(a["geometry"], box)]
+        entries = [x for x in entries if _geom_in_bbox(x[0].d["geometry"], box)]
+    entries = entries[offset : None if limit is None else offset + limit]
     if format == "geojson":
-        feats = [
-            {
-                "type": "Feature",
-                "id": a["name"],
-                "geometry": a["geometry"],
-                "properties": {k: v for k, v in a.items() if k != "geometry"},
-            }
-            for a in items
-        ]
+        feats = []
+        for e, st in entries:
+            a = e.d
+            props = {k: (st if k == "status" else v) for k, v in a.items() if k != "geometry"}
+            feats.append(
+                {"type": "Feature", "id": a["name"], "geometry": a["geometry"], "properties": props}
+            )
         return JSONResponse(
             {"type": "FeatureCollection", "features": feats}, media_type="application/geo+json"
         )
-    return items
+    return _json_array(entries)
 
 
-# Airspace JSON by (airspace id, message id), per engine: stored airspace rows (and their
-# periods and control points) are never updated after insert, only their message's status
-# changes, so a listing converts each airspace once and afterwards runs one id query.
+def _airspace_entries(s: Session, ids: list[int]) -> list[tuple[tuple[int, int], dict[str, Any]]]:
+    from gateway.store.repository import airspace_records_by_id
+    from gateway.store.views import airspace_json
+
+    # airspace_json does not show the verbatim sets: they are not loaded
+    return [
+        ((r.airspace_id, r.message_id), airspace_json(r))
+        for r in airspace_records_by_id(s, ids, raw_sets=False)
+    ]
+
+
+# Listing JSON by (row id, message id), per engine. Stored missions and airspaces (and the
+# rows under them: aircraft, locations, targets, route points; periods, control points) are
+# never updated after insert, nor deleted; only their message's status changes, so a listing
+# converts each one once and afterwards runs one key query. Each entry keeps the JSON object
+# and, once a JSON listing needs it, its encoding split around the status value (the
+# response is then joined from bytes: the same bytes JSONResponse would render).
 _AIRSPACE_CACHE_MAX = 200_000
-_AIRSPACE_JSON: weakref.WeakKeyDictionary[Any, dict[tuple[int, int], dict[str, Any]]] = (
+_MISSION_CACHE_MAX = 50_000
+_AIRSPACE_JSON: weakref.WeakKeyDictionary[Any, dict[tuple[int, int], _Entry]] = (
     weakref.WeakKeyDictionary()
 )
-_AIRSPACE_LOCK = threading.Lock()
+_MISSION_JSON: weakref.WeakKeyDictionary[Any, dict[tuple[int, int], _Entry]] = (
+    weakref.WeakKeyDictionary()
+)
+_CACHE_LOCK = threading.Lock()
+# JSONResponse.render's encoding
+_ENCODE = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode
+_MARK = "\x00status\x00"
+_MARK_JSON = _ENCODE(_MARK)
 
 
-def _airspace_cache(eng: Any) -> dict[tuple[int, int], dict[str, Any]]:
-    with _AIRSPACE_LOCK:
-        found = _AIRSPACE_JSON.get(eng)
-        if found is None:
-            found = _AIRSPACE_JSON[eng] = {}
-        return found
+class _Entry:
+    """One listed object: ``d`` its JSON (with the status it had when converted) and, made on
+    first use, its encoding before and after the status value (``status`` is the third key,
+    after two integers, so the first occurrence of the marker is the status)."""
+
+    __slots__ = ("_parts", "d")
+
+    def __init__(self, d: dict[str, Any]) -> None:
+        self.d = d
+        self._parts: tuple[bytes, bytes] | None = None
+
+    def encoded(self, status_json: bytes) -> bytes:
+        parts = self._parts
+        if parts is None:
+            head, mark, tail = _ENCODE({**self.d, "status": _MARK}).partition(_MARK_JSON)
+            assert mark
+            parts = self._parts = (head.encode(), tail.encode())
+        return parts[0] + status_json + parts[1]
+
+
+def _json_array(entries: list[tuple[_Entry, str]]) -> Response:
+    sj: dict[str, bytes] = {}
+    body = [e.encoded(sj.get(st) or sj.setdefault(st, _ENCODE(st).encode())) for e, st in entries]
+    return Response(b"[" + b",".join(body) + b"]", media_type="application/json")
+
+
+def _cached(
+    store: weakref.WeakKeyDictionary[Any, dict[tuple[int, int], _Entry]],
+    eng: Any,
+    keys: list[tuple[int, int, str]],
+    cap: int,
+    s: Session,
+    convert: Any,
+) -> list[_Entry]:
+    """The entries of ``keys`` (``(id, message id, status)``), converting (``convert(session,
+    ids)``) only those not cached yet; more than ``cap`` new ones are converted, not kept."""
+    with _CACHE_LOCK:
+        cache = store.get(eng)
+        if cache is None:
+            cache = store[eng] = {}
+    got = {(a, m): cache.get((a, m)) for a, m, _ in keys}
+    missing = [k[0] for k, e in got.items() if e is None]
+    if missing:
+        fresh = {k: _Entry(d) for k, d in convert(s, missing)}
+        got.update(fresh)
+        if len(fresh) <= cap:
+            if len(cache) + len(fresh) > cap:
+                cache.clear()
+            cache.update(fresh)
+    return [got[(a, m)] for a, m, _ in keys]  # type: ignore[misc]
 
 
 def _coords(g: Any) -> list[tuple[float, float]]:

@@ -269,6 +269,19 @@ def mission_row(message_id: int, unit_id: int | None, seq: int, m: Mission) -> d
     }
     row.update(_place_cols("departure", m.departure))
     row.update(_place_cols("recovery", m.recovery))
+    # the extent of all the points the bbox filter tests (list_mission_records), NULL when
+    # there are none: the columns of the SQL prefilter (gateway/store/queries.py)
+    pts = [m.departure.position, m.recovery.position]
+    for loc in m.locations:
+        pts += loc.points
+    pts += [t.dmpi for t in m.targets]
+    pts += [p.position for p in m.route]
+    lats = [p.lat for p in pts if p is not None]
+    lons = [p.lon for p in pts if p is not None]
+    row["points_min_lat"] = min(lats) if lats else None
+    row["points_max_lat"] = max(lats) if lats else None
+    row["points_min_lon"] = min(lons) if lons else None
+    row["points_max_lon"] = max(lons) if lons else None
     return row
 
 

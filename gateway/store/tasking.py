@@ -53,6 +53,14 @@ class MissionRow(Base):
     __tablename__ = "mission"
     __table_args__ = (
         Index("ix_mission_mission_number", "mission_number"),
+        # the bbox prefilter: a range on the least longitude, the rest tested in the index
+        Index(
+            "ix_mission_points_extent",
+            "points_min_lon",
+            "points_max_lon",
+            "points_min_lat",
+            "points_max_lat",
+        ),
         {"comment": "Aircraft missions of an ATO / AIRTASK (AMSNDAT and what follows it)."},
     )
 
@@ -108,6 +116,21 @@ class MissionRow(Base):
     classification: Mapped[dict[str, Any] | None] = mapped_column(
         JSON, comment="classification of the mission when it differs from the message's"
     )
+    # The extent of every point of the mission (DEPLOC / ARRLOC positions, AMSNLOC points,
+    # target DMPIs, route points), NULL when it has none: set at insert (convert.mission_row),
+    # never updated (mission rows are not), only a prefilter for the exact point test.
+    points_min_lat: Mapped[float | None] = mapped_column(
+        Float, comment="least latitude of the mission's points, deg"
+    )
+    points_max_lat: Mapped[float | None] = mapped_column(
+        Float, comment="greatest latitude of the mission's points, deg"
+    )
+    points_min_lon: Mapped[float | None] = mapped_column(
+        Float, comment="least longitude of the mission's points, deg"
+    )
+    points_max_lon: Mapped[float | None] = mapped_column(
+        Float, comment="greatest longitude of the mission's points, deg"
+    )
 
     message: Mapped[MessageRow] = relationship(back_populates="missions")
     unit_row: Mapped[TaskingUnitRow | None] = relationship(back_populates="missions")
@@ -128,6 +151,12 @@ class MissionRow(Base):
         order_by="RawSetRow.seq",
         viewonly=True,
     )
+
+
+# The bounding-box prefilter of GET /missions?bbox= (gateway/store/queries.py): a range on the
+# least longitude, bounded below by the widest longitude extent, which this expression index
+# gives without a scan (max() of an indexed expression).
+Index("ix_mission_points_lon_span", MissionRow.points_max_lon - MissionRow.points_min_lon)
 
 
 class AircraftRow(Base):
