@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import bindparam, select, update
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -29,8 +29,17 @@ GENESIS = "0" * 64
 OUTCOMES = ("ok", "refused", "failed")
 
 
+_PLAIN = (str, int, float, bool, type(None))
+
+
 def _canonical(d: Any) -> Any:
-    return json.loads(json.dumps(d, sort_keys=True, default=str)) if d is not None else None
+    """``d`` as its JSON round trip gives it back (what the database returns): a flat dict of
+    plain values is that already."""
+    if d is None:
+        return None
+    if type(d) is dict and all(type(k) is str and type(v) in _PLAIN for k, v in d.items()):
+        return dict(d)
+    return json.loads(json.dumps(d, sort_keys=True, default=str))
 
 
 def record_hash(
@@ -150,13 +159,7 @@ def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
             raise ValueError(f"outcome must be one of {OUTCOMES}")
     n = len(recs)
     # one UPDATE reserves seq+1 .. seq+n and reads the hash the chain continues from
-    got = s.execute(
-        update(AuditHeadRow)
-        .where(AuditHeadRow.id == 1)
-        .values(seq=AuditHeadRow.seq + n)
-        .returning(AuditHeadRow.seq, AuditHeadRow.hash)
-        .execution_options(synchronize_session=False)
-    ).first()
+    got = s.execute(_RESERVE, {"n": n}).first()
     if got is None:  # first records ever: append_in creates the head
         first = append_in(s, **recs[0])
         if n == 1:
@@ -191,13 +194,24 @@ def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
         body["hash"] = prev
         rows.append(body)
     bulk_insert(s, AuditRow, rows)
-    s.execute(
-        update(AuditHeadRow)
-        .where(AuditHeadRow.id == 1)
-        .values(hash=prev)
-        .execution_options(synchronize_session=False)
-    )
+    s.execute(_SET_HASH, {"h": prev})
     return [r["seq"] for r in rows]
+
+
+# built once: building an UPDATE costs more than running it
+_RESERVE = (
+    update(AuditHeadRow)
+    .where(AuditHeadRow.id == 1)
+    .values(seq=AuditHeadRow.seq + bindparam("n"))
+    .returning(AuditHeadRow.seq, AuditHeadRow.hash)
+    .execution_options(synchronize_session=False)
+)
+_SET_HASH = (
+    update(AuditHeadRow)
+    .where(AuditHeadRow.id == 1)
+    .values(hash=bindparam("h"))
+    .execution_options(synchronize_session=False)
+)
 
 
 def append_many(engine: Engine, records: Iterable[dict[str, Any]]) -> int:

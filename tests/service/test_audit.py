@@ -7,6 +7,8 @@ import json
 import threading
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
@@ -149,3 +151,17 @@ def test_batch_append_on_empty_trail_and_bad_outcome(db_url) -> None:
         assert audit.verify(e).ok and audit.verify(e).records == 3
     finally:
         e.dispose()
+
+
+@given(
+    st.dictionaries(
+        st.text(max_size=8),
+        st.one_of(
+            st.none(), st.booleans(), st.integers(), st.floats(allow_nan=False), st.text(max_size=8)
+        ),
+        max_size=6,
+    )
+)
+def test_canonical_flat_dict_equals_its_json_round_trip(d: dict) -> None:  # type: ignore[type-arg]
+    """The short cut for flat dicts of plain values gives what the JSON round trip gives."""
+    assert audit._canonical(d) == json.loads(json.dumps(d, sort_keys=True, default=str))
