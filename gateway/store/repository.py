@@ -255,7 +255,31 @@ def _insert_persistent(session: Session, row: Any) -> None:
     session.add(row)
 
 
-_json_text = json.JSONEncoder(ensure_ascii=False, separators=(",", ":")).encode
+_json_any = json.JSONEncoder(ensure_ascii=False, separators=(",", ":")).encode
+_json_str = json.encoder.encode_basestring  # type: ignore[attr-defined]
+
+
+def _json_text(v: Any) -> str:
+    """Compact JSON text of ``v`` (ensure_ascii off), as the JSON column would write it. A
+    list of strings (the fields of a kept set, the commonest value) is joined directly."""
+    if type(v) is list and all(type(x) is str for x in v):
+        return "[" + ",".join(map(_json_str, v)) + "]"
+    return _json_any(v)
+
+
+_SQLITE_DT_FORMAT = (
+    "%(year)04d-%(month)02d-%(day)02d %(hour)02d:%(minute)02d:%(second)02d.%(microsecond)06d"
+)
+
+
+def _sqlite_utc_text(v: Any) -> str:
+    """A UtcDateTime value as SQLite stores it (SQLAlchemy's default DATETIME format, naive
+    UTC): ``UtcDateTime.process_bind_param`` then the DATETIME bind processor, in one step."""
+    if not isinstance(v, datetime):
+        raise TypeError(f"expected a datetime, got {type(v).__name__}")
+    if v.tzinfo is not None:
+        v = v.astimezone(UTC).replace(tzinfo=None)
+    return v.isoformat(" ", "microseconds")
 
 
 _CONVERTERS: dict[tuple[str, str, tuple[str, ...]], list[Any]] = {}
@@ -274,7 +298,12 @@ def _converters(tbl: Any, names: list[str], dialect: Any) -> list[Any]:
             out.append(_json_text)
         elif isinstance(t, UtcDateTime):
             if dialect.name == "sqlite":
-                out.append(t.dialect_impl(dialect).bind_processor(dialect))
+                impl = t.dialect_impl(dialect)
+                fmt = getattr(impl.impl_instance, "_storage_format", None)
+                if fmt == _SQLITE_DT_FORMAT:
+                    out.append(_sqlite_utc_text)
+                else:  # pragma: no cover - a changed storage format: SQLAlchemy's own path
+                    out.append(impl.bind_processor(dialect))
             else:
                 out.append(lambda v, _t=t, _d=dialect: _t.process_bind_param(v, _d))
         else:

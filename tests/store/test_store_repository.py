@@ -6,6 +6,8 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta, timezone
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -511,3 +513,45 @@ def test_bulk_insert_ids_are_the_new_rows_ids(db_url: str) -> None:
                 assert got is None and len(want) == n
     finally:
         eng.dispose()
+
+
+def _sqlalchemy_sqlite_datetime(v: datetime) -> str:
+    from sqlalchemy.dialects import sqlite
+
+    from gateway.store.base import UtcDateTime
+
+    d = sqlite.pysqlite.dialect()
+    t = UtcDateTime()
+    return t.dialect_impl(d).bind_processor(d)(v)  # type: ignore[misc]
+
+
+@given(
+    st.datetimes(min_value=datetime(1, 1, 2), max_value=datetime(9999, 12, 30)),
+    st.one_of(st.none(), st.integers(min_value=-14 * 60, max_value=14 * 60)),
+)
+def test_fast_sqlite_datetime_text_equals_sqlalchemys(v: datetime, offset_min: int | None) -> None:
+    """The bulk path's UtcDateTime conversion for SQLite writes exactly what SQLAlchemy's
+    TypeDecorator and DATETIME processor write, for naive and aware values."""
+    from gateway.store import repository as repo
+
+    if offset_min is not None:
+        v = v.replace(tzinfo=timezone(timedelta(minutes=offset_min)))
+    assert repo._sqlite_utc_text(v) == _sqlalchemy_sqlite_datetime(v)
+
+
+@given(
+    st.one_of(
+        st.lists(st.text(max_size=12), max_size=8),
+        st.lists(st.one_of(st.text(max_size=4), st.integers(), st.none()), max_size=5),
+        st.dictionaries(st.text(max_size=4), st.text(max_size=4), max_size=4),
+    )
+)
+def test_fast_json_text_equals_the_encoder(v: object) -> None:
+    """The bulk path's JSON text (a list of strings joined directly) is the compact encoder's."""
+    import json
+
+    from gateway.store import repository as repo
+
+    want = json.JSONEncoder(ensure_ascii=False, separators=(",", ":")).encode(v)
+    assert repo._json_text(v) == want
+    assert json.loads(repo._json_text(v)) == v
