@@ -6,7 +6,7 @@ Run: ``.venv/bin/python -m bench.bench_service_queries [--messages 5000] [--repe
 ATO and ACO, four approved plans) and then ``--messages`` generated messages
 (``bench.bench_service_load._one(i)``: 3 ATOs of 3 missions for every ACO of 4 airspaces)
 through ``gateway.app.intake.ingest_text``. ``--db-file`` keeps that database and reuses it
-on the next run (filled only when missing). Each of the five queries is then sent
+on the next run (filled only when missing). Each of the queries is then sent
 ``--repeat`` times (5 for the extra ``mission=U000001`` query, which matches one mission of
 every generated ATO) after one warm-up request; reported: the median and the best of the wall
 time and of the process CPU time per request, and the response size.
@@ -32,6 +32,8 @@ QUERIES = (
     ("plans", "/plans"),
     ("plans/{id}", "/plans/{plan}"),
     ("airspaces?active_at", "/airspaces?active_at=2026-12-13T12:00:00Z"),
+    # (not in the load test) a small box: a few dozen of the ~5,000 airspaces
+    ("airspaces?bbox", "/airspaces?bbox=-117,36,-115,37"),
 )
 
 

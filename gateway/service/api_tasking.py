@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session
 
 from gateway.app.intake import ingest_bytes
 from gateway.errors import ValidationError
-from gateway.store.queries import mission_keys, mission_records_by_id
+from gateway.store.queries import airspace_keys, mission_keys, mission_records_by_id
 
 from .common import engine, parse_bbox, parse_time, principal, read_body, unsupported
 
@@ -275,14 +275,14 @@ def airspaces(
     limit: int | None = Query(None, ge=1, le=1_000_000, description="at most this many"),
     offset: int = Query(0, ge=0, le=2**31, description="skip this many (after the filters)"),
 ) -> Any:
-    from gateway.store.repository import list_airspace_keys
-
     t, box = parse_time(active_at, "active_at"), parse_bbox(bbox)
     gate = request.app.state.list_gate if name is None and message is None else _NO_GATE
     eng = engine(request)
     with gate, Session(eng) as s:
-        keys = list_airspace_keys(
-            s, active_at=t, message_id=message, name=name, include_superseded=all
+        # with a bbox, only the airspaces whose stored bounding box meets it (or that have
+        # none): the vertex test below then runs on these candidates, with the same result
+        keys = airspace_keys(
+            s, active_at=t, message_id=message, name=name, include_superseded=all, bbox=box
         )
         found = _cached(_AIRSPACE_JSON, eng, keys, _AIRSPACE_CACHE_MAX, s, _airspace_entries)
     entries = [(e, st) for e, (_, _, st) in zip(found, keys, strict=True)]
