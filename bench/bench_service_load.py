@@ -109,7 +109,8 @@ def _cpu_report(a: list[int] | None, b: list[int] | None) -> dict[str, Any] | No
     return {
         "cpus": os.cpu_count(),
         "busy_pct": round(100 * (d[0] + d[1] + d[2] + d[5] + d[6]) / total, 1),
-        "idle_pct": round(100 * (d[3] + d[4]) / total, 1),
+        "idle_pct": round(100 * d[3] / total, 1),
+        "iowait_pct": round(100 * d[4] / total, 1),
         "steal_pct": round(100 * d[7] / total, 1),
         "load_avg": [round(x, 2) for x in os.getloadavg()],
     }
@@ -338,7 +339,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if rep.get("machine"):
             m = rep["machine"]
             print(
-                f"  machine: {m['cpus']} CPUs, busy {m['busy_pct']} %, idle {m['idle_pct']} %, "
+                f"  machine: {m['cpus']} CPUs, busy {m['busy_pct']} %, idle {m['idle_pct']} % "
+                f"(+ I/O wait {m['iowait_pct']} %), "
                 f"steal {m['steal_pct']} %, load {m['load_avg']}; server CPU "
                 f"{rep['server_cpu_s']} s"
             )

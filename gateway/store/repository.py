@@ -207,6 +207,9 @@ def _insert_persistent(session: Session, row: Any) -> None:
         session.add(row)
         session.flush()
         return
+    # Unset columns are filled straight into the instance dict (no attribute events): the
+    # object has no history to keep, make_transient_to_detached below takes the dict as the
+    # loaded state.
     state = row.__dict__
     values: dict[str, Any] = {}
     for c in tbl.columns:
@@ -217,9 +220,9 @@ def _insert_persistent(session: Session, row: Any) -> None:
             v = c.default.arg([]) if c.default.is_callable else c.default.arg
             if isinstance(v, list):  # default=list is called with a context: give a new list
                 v = []
-            setattr(row, c.key, v)
+            state[c.key] = v
         elif c.key not in state:
-            setattr(row, c.key, None)
+            state[c.key] = None
         values[c.key] = v
     names = list(values)
     convs = _converters(tbl, names, dialect)
