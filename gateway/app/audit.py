@@ -239,9 +239,11 @@ class VerifyReport:
         }
 
 
-def verify(engine: Engine) -> VerifyReport:
-    """Walk the chain; every edited, deleted, inserted or re-ordered record is a problem."""
+def verify(engine: Engine, anchors: Iterable[dict[str, Any]] = ()) -> VerifyReport:
+    """Walk the chain; every edited, deleted, inserted or re-ordered record is a problem, and
+    so is every anchor (see :func:`anchor`) the trail no longer holds."""
     rep = VerifyReport()
+    rep.problems.extend(check_anchors(engine, anchors))
     with Session(engine) as s:
         head = s.get(AuditHeadRow, 1)
         prev_hash = GENESIS
@@ -288,6 +290,62 @@ def verify(engine: Engine) -> VerifyReport:
                 }
             )
     return rep
+
+
+# --------------------------------------------------------------------------- anchors
+#
+# The chain alone shows an edit, a deletion or a cut tail, but someone with write access to
+# the database could rewrite every record from the edit on and the head with them. An anchor
+# is the head (sequence number and hash) copied out of the database, to a place the database's
+# writers cannot change (a file on another machine, a ticket, a signed e-mail). Verifying
+# against the anchors then also shows a rewritten chain: record ``seq`` must still hold the
+# anchored hash.
+
+
+def anchor(engine: Engine) -> dict[str, Any]:
+    """The current head as an anchor: ``{"seq", "hash", "at", "anchored_at"}`` (seq 0 and the
+    genesis hash for an empty trail)."""
+    with Session(engine) as s:
+        head = s.get(AuditHeadRow, 1)
+        at = None
+        if head is not None:
+            at = s.scalar(select(AuditRow.at).where(AuditRow.seq == head.seq))
+    return {
+        "seq": head.seq if head is not None else 0,
+        "hash": head.hash if head is not None else GENESIS,
+        "at": at,
+        "anchored_at": datetime.now(UTC),
+    }
+
+
+def check_anchors(engine: Engine, anchors: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Problems (as :func:`verify` reports them) for each anchor the trail no longer holds:
+    record ``seq`` missing, or holding another hash (the chain was rewritten since)."""
+    problems: list[dict[str, Any]] = []
+    with Session(engine) as s:
+        for a in anchors:
+            seq, want = int(a["seq"]), str(a["hash"])
+            if seq == 0:
+                continue
+            got = s.scalar(select(AuditRow.hash).where(AuditRow.seq == seq))
+            if got is None:
+                problems.append(
+                    {
+                        "seq": seq,
+                        "problem": "anchor",
+                        "message": f"anchored record {seq} is gone (the trail was cut or rebuilt)",
+                    }
+                )
+            elif got != want:
+                problems.append(
+                    {
+                        "seq": seq,
+                        "problem": "anchor",
+                        "message": f"record {seq} no longer holds the anchored hash {want[:12]}... "
+                        "(the chain was rewritten)",
+                    }
+                )
+    return problems
 
 
 def record_json(r: AuditRow) -> dict[str, Any]:

@@ -1,6 +1,9 @@
-"""``gateway audit list|verify``: the audit trail (a hash chain of every state change).
+"""``gateway audit list|verify|anchor``: the audit trail (a hash chain of every state change).
 
-``verify`` exits 1 when a record was edited, deleted or inserted, or the chain's tail cut.
+``verify`` exits 1 when a record was edited, deleted or inserted, or the chain's tail cut, or
+(with ``--anchor FILE``) when the chain no longer holds a head anchored earlier: ``anchor``
+prints the head (sequence number and hash) or appends it, one JSON line, to a file that should
+live where the database's writers cannot change it.
 """
 
 from __future__ import annotations
@@ -24,8 +27,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_json_flag(ls)
     ls.set_defaults(func=run_list)
     v = sub.add_parser("verify", help="check the hash chain; exit 1 on any tampering")
+    v.add_argument(
+        "--anchor",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="also check the heads anchored in FILE (JSON lines from `audit anchor`)",
+    )
     add_json_flag(v)
     v.set_defaults(func=run_verify)
+    a = sub.add_parser("anchor", help="print the head (seq, hash), or append it to a file")
+    a.add_argument("--out", metavar="FILE", help="append the anchor to FILE as one JSON line")
+    add_json_flag(a)
+    a.set_defaults(func=run_anchor)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -58,7 +72,10 @@ def run_verify(args: argparse.Namespace) -> int:
     from gateway.app.audit import verify
     from gateway.store import open_database
 
-    rep = verify(open_database(db_url(args)))
+    anchors = []
+    for path in args.anchor:
+        anchors += _read_anchors(path)
+    rep = verify(open_database(db_url(args)), anchors)
     if args.json:
         print_json(rep.to_dict())
     elif rep.ok:
@@ -68,3 +85,54 @@ def run_verify(args: argparse.Namespace) -> int:
         for p in rep.problems:
             print(f"  seq {p['seq']}: {p['problem']}: {p['message']}")
     return 0 if rep.ok else 1
+
+
+def _read_anchors(path: str) -> list[dict[str, object]]:
+    import json
+    from pathlib import Path
+
+    from gateway.errors import ValidationError
+
+    out = []
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise ValidationError(f"cannot read {path}: {exc.strerror}", field="--anchor") from None
+    for n, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            d = json.loads(line)
+            if not isinstance(d, dict) or not isinstance(d.get("seq"), int):
+                raise ValueError("not an anchor object")
+            if not isinstance(d.get("hash"), str) or len(d["hash"]) != 64:
+                raise ValueError("no 64-digit hash")
+        except ValueError as exc:
+            raise ValidationError(
+                f"{path}:{n}: not an anchor line ({exc})",
+                source=path,
+                line=n,
+                field="--anchor",
+                rule='{"seq": N, "hash": "<64 hex digits>"} per line',
+            ) from None
+        out.append(d)
+    return out
+
+
+def run_anchor(args: argparse.Namespace) -> int:
+    import json
+
+    from gateway.app.audit import anchor
+    from gateway.commands._util import to_jsonable
+    from gateway.store import open_database
+
+    a = to_jsonable(anchor(open_database(db_url(args))))
+    if args.out:
+        with open(args.out, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(a, sort_keys=True) + "\n")
+    if args.json:
+        print_json(a)
+    else:
+        where = f" (appended to {args.out})" if args.out else ""
+        print(f"seq {a['seq']} {a['hash']}{where}")
+    return 0

@@ -139,6 +139,13 @@ def audit_verify(request: Request) -> dict[str, Any]:
     return audit.verify(engine(request)).to_dict()
 
 
+@router.get("/audit/head", summary="The audit head as an anchor (seq, hash) to keep elsewhere")
+def audit_head(request: Request) -> dict[str, Any]:
+    """For a system outside the database's reach to pull and keep: `gateway audit verify
+    --anchor FILE` later shows a chain rewritten since."""
+    return audit.anchor(engine(request))
+
+
 @router.get("/inbox", summary="Inbox watcher state and recent receipts")
 def inbox(request: Request, limit: int = Query(100, ge=1, le=5000)) -> dict[str, Any]:
     from sqlalchemy import select

@@ -74,6 +74,7 @@ ROLE_RULES: dict[tuple[str, str], frozenset[str]] = {
     ("POST", "/consumers"): ADMIN,
     ("GET", "/audit"): ADMIN,
     ("GET", "/audit/verify"): ADMIN,
+    ("GET", "/audit/head"): ADMIN,
     ("GET", "/inbox"): ADMIN | INTAKE,
 }
 

@@ -165,3 +165,75 @@ def test_batch_append_on_empty_trail_and_bad_outcome(db_url) -> None:
 def test_canonical_flat_dict_equals_its_json_round_trip(d: dict) -> None:  # type: ignore[type-arg]
     """The short cut for flat dicts of plain values gives what the JSON round trip gives."""
     assert audit._canonical(d) == json.loads(json.dumps(d, sort_keys=True, default=str))
+
+
+def _rewrite_chain_from(eng, seq: int, **changes: object) -> None:  # type: ignore[no-untyped-def]
+    """What an attacker with write access would do: edit record ``seq`` and recompute every
+    hash from there on, and the head, so that the chain alone verifies."""
+    with Session(eng) as s, s.begin():
+        rows = list(s.scalars(select(AuditRow).where(AuditRow.seq >= seq).order_by(AuditRow.seq)))
+        prev = s.scalar(select(AuditRow.hash).where(AuditRow.seq == seq - 1)) or audit.GENESIS
+        for k, r in enumerate(rows):
+            if k == 0:
+                for key, v in changes.items():
+                    setattr(r, key, v)
+            r.prev_hash = prev
+            r.hash = audit._row_hash(r)
+            prev = r.hash
+        head = s.get(AuditHeadRow, 1)
+        head.hash = prev
+
+
+def test_anchor_shows_a_rewritten_chain(eng, db_url, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """A rewrite of the chain from an edited record on passes the chain check, but not the
+    check against a head anchored before; a chain that only grew keeps its anchors."""
+    from gateway.cli import main
+
+    out_file = tmp_path / "anchors.jsonl"
+    assert main(["--db", db_url, "audit", "anchor", "--out", str(out_file), "--json"]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert a["seq"] == 6 and len(a["hash"]) == 64
+    audit.append(eng, "u9", "plan.created", target="plan:9")  # the trail grows: still fine
+    assert main(["--db", db_url, "audit", "anchor", "--out", str(out_file)]) == 0
+    capsys.readouterr()
+    assert len(out_file.read_text().splitlines()) == 2
+    assert main(["--db", db_url, "audit", "verify", "--anchor", str(out_file)]) == 0
+    capsys.readouterr()
+
+    _rewrite_chain_from(eng, 3, actor="mallory")
+    assert audit.verify(eng).ok  # the chain alone cannot tell
+    rep = audit.verify(eng, [a])
+    assert not rep.ok and [p["problem"] for p in rep.problems] == ["anchor"]
+    code = main(["--db", db_url, "audit", "verify", "--anchor", str(out_file), "--json"])
+    problems = json.loads(capsys.readouterr().out)["problems"]
+    assert code == 1 and {p["seq"] for p in problems} == {6, 7}
+
+
+def test_anchor_of_a_cut_trail_and_bad_anchor_file(eng, db_url, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from gateway.cli import main
+
+    a = audit.anchor(eng)
+    with Session(eng) as s, s.begin():
+        s.execute(delete(AuditRow).where(AuditRow.seq >= 5))
+        s.execute(update(AuditHeadRow).values(seq=4))
+    _rewrite_chain_from(eng, 4)
+    assert audit.verify(eng).ok
+    [p] = audit.verify(eng, [a]).problems
+    assert p["seq"] == 6 and "gone" in p["message"]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"seq": 1, "hash": "ab"}\n')
+    assert main(["--db", db_url, "audit", "verify", "--anchor", str(bad)]) != 0
+    err = capsys.readouterr().err
+    assert "bad.jsonl:1" in err and "64-digit" in err
+
+
+def test_api_audit_head_is_an_anchor(svc_sqlite) -> None:  # type: ignore[no-untyped-def]
+    """GET /audit/head (admin only) gives the head an outside system keeps as an anchor; the
+    records made since the users were added (user.added ...) are counted in it."""
+    svc = svc_sqlite
+    assert svc.client.get("/audit/head", headers=svc.h("viewer")).status_code == 403
+    r = svc.client.get("/audit/head", headers=svc.h("admin"))
+    assert r.status_code == 200
+    a = r.json()
+    assert a["seq"] == audit.verify(svc.engine).head_seq and len(a["hash"]) == 64
+    assert audit.verify(svc.engine, [a]).ok
