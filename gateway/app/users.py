@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -142,21 +142,26 @@ def revoke(engine: Engine, name: str, *, by: str = "system", disable: bool = Tru
         return n
 
 
+_TOKEN_LOOKUP = (
+    select(TokenRow.id, UserRow.id, UserRow.name, UserRow.role)
+    .join(UserRow, UserRow.id == TokenRow.user_id)
+    .where(
+        TokenRow.token_sha256 == bindparam("h"),
+        TokenRow.revoked_at.is_(None),
+        UserRow.active.is_(True),
+    )
+)
+
+
 def authenticate(engine: Engine, token: str | None) -> Principal | None:
     """The user behind ``token``, or None (unknown, revoked, disabled user)."""
     if not token or not token.startswith(TOKEN_PREFIX) or len(token) > 200:
         return None
     h = hash_token(token)
-    with Session(engine) as s:
-        row = s.execute(
-            select(TokenRow.id, UserRow.id, UserRow.name, UserRow.role)
-            .join(UserRow, UserRow.id == TokenRow.user_id)
-            .where(
-                TokenRow.token_sha256 == h,
-                TokenRow.revoked_at.is_(None),
-                UserRow.active.is_(True),
-            )
-        ).first()
+    # Core on a pooled connection, statement built once: this runs on every request, and the
+    # look-up is on the database each time (a revocation counts on the very next request)
+    with engine.connect() as conn:
+        row = conn.execute(_TOKEN_LOOKUP, {"h": h}).first()
     if row is None:
         return None
     tid, uid, name, role = row
