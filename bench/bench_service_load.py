@@ -2,17 +2,23 @@
 process, ingesting generated ATO and ACO messages while others query missions and plans.
 
 Run: ``.venv/bin/python -m bench.bench_service_load [--duration 60] [--ingest-clients 4]
-[--query-clients 4] [--query-rate R] [--batch 1] [--processes N] [--db URL] [--json]``. Without ``--db`` a fresh SQLite file is
-used; ``--db postgresql+psycopg://...`` (or ``--pg`` with ``GATEWAY_TEST_PG_URL``) runs on a
-scratch schema of PostgreSQL. Each ingest request carries ``--batch`` messages, each message
-a distinct generated ATO (3 missions) or ACO (4 airspaces), so every one is stored (no
-duplicate short-cut). Query clients cycle through ``GET /missions?mission=...``,
-``GET /missions?format=geojson&bbox=...``, ``GET /plans``, ``GET /plans/{id}`` and
-``GET /airspaces?active_at=...``; by default each as soon as the previous one is answered
-(closed loop), with ``--query-rate R`` R queries per second per client (open loop, the load
-of people and systems looking at the picture). The report gives the machine's CPU shares
-during the run, steal included (on a shared VM the figures drop with it). Targets (issue 6 section 6): >= 200 ingested messages/s and
-p99 <= 250 ms for queries on SQLite.
+[--query-clients 4] [--query-rate R] [--batch 1] [--processes N] [--full-listings]
+[--db URL] [--json]``. Without ``--db`` a fresh SQLite file is used; ``--db
+postgresql+psycopg://...`` (or ``--pg`` with ``GATEWAY_TEST_PG_URL``) runs on a scratch
+schema of PostgreSQL.
+
+Each ingest request carries ``--batch`` messages, each message a distinct generated ATO (3
+missions) or ACO (4 airspaces), so every one is stored (no duplicate short-cut). Query
+clients cycle through ``GET /missions?mission=...``, ``GET /missions?format=geojson&bbox=...``,
+``GET /plans``, ``GET /plans/{id}`` and ``GET /airspaces?active_at=...&bbox=...`` (a
+planner's map view; with ``--full-listings`` every airspace in force instead, a response that
+grows with the run, since every generated ACO has its own serial and stays in force). By
+default each query client sends its next query as soon as the previous one is answered
+(closed loop); with ``--query-rate R`` it sends R queries per second (open loop, the load of
+people and systems looking at the picture). The report gives the machine's CPU shares during
+the run, steal included (on a shared VM the figures drop with it), and the server's CPU
+seconds. Targets (issue 6 section 6): >= 200 ingested messages/s and p99 <= 250 ms for
+queries on SQLite.
 """
 
 from __future__ import annotations
@@ -204,8 +210,13 @@ async def _run(
                     name, url = "plans", "/plans"
                 elif kind == 3 and plans:
                     name, url = "plans/{id}", f"/plans/{plans[i % len(plans)]}"
-                else:
+                elif args.full_listings:
                     name, url = "airspaces?active_at", "/airspaces?active_at=2026-12-13T12:00:00Z"
+                else:
+                    name, url = (
+                        "airspaces?active_at&bbox",
+                        "/airspaces?active_at=2026-12-13T12:00:00Z&bbox=-117,36,-115,37",
+                    )
                 t0 = time.perf_counter()
                 r = await c.get(url, headers=qh)
                 dt = time.perf_counter() - t0
@@ -290,6 +301,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--db", default=None, help="database URL (default: fresh SQLite)")
     p.add_argument("--pg", action="store_true", help="use $GATEWAY_TEST_PG_URL (scratch schema)")
     p.add_argument("--processes", type=int, default=1, help="gateway serve --processes N")
+    p.add_argument(
+        "--full-listings",
+        action="store_true",
+        help="query every airspace in force (no bbox): a response that grows with the run",
+    )
     p.add_argument(
         "--query-rate",
         type=float,
