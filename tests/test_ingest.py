@@ -642,3 +642,36 @@ def test_real_engine_demo_examples(engine) -> None:  # type: ignore[no-untyped-d
         assert count(engine, MissionRow) > 0
         refs = s.execute(select(MessageRow).where(MessageRow.identifier == "ATO")).scalars().all()
         assert refs
+
+
+def test_aco_and_its_change_in_one_batch_equal_two_inputs(db_url: str, tmp_path: Path) -> None:
+    """The ACO and its ACMSTAT change in one input (one write transaction, child rows written
+    per batch) give the same airspace picture, periods and control points as two inputs."""
+    from gateway.store import list_airspaces
+
+    aco = (ROOT / "examples" / "demo_aco.txt").read_text()
+    chg = (ROOT / "examples" / "demo_aco_chg.txt").read_text()
+    pictures = []
+    for k, texts in enumerate(([aco + "\n" + chg], [aco, chg])):
+        url = db_url if k == 0 else f"sqlite:///{tmp_path / 'two.db'}"
+        eng = open_database(url, migrate=True)
+        try:
+            res = [r for t in texts for r in ingest_text(eng, t, source="x")]
+            assert [r.status for r in res] == ["stored", "amended"]
+            with Session(eng) as s:
+                spaces = list_airspaces(s)
+            pictures.append(
+                sorted(
+                    (
+                        a.name,
+                        a.shape.value,
+                        len(a.control_points),
+                        [(p.start, p.end) for p in a.periods],
+                        len(a.raw_sets),
+                    )
+                    for a in spaces
+                )
+            )
+        finally:
+            eng.dispose()
+    assert pictures[0] == pictures[1] and len(pictures[0]) >= 3

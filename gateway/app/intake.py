@@ -561,6 +561,7 @@ def _commit_batch(
     audit records. Any failure rolls the whole batch back; the caller then commits message by
     message, so one bad message never costs another its place."""
     with Session(engine) as s, s.begin():
+        repo.defer_child_rows(s)  # one bulk insert per child table for the whole batch
         fresh = [p.sha for p in batch if p.duplicate is None and p.errors is None]
         # stored by another writer since the first look (PostgreSQL: concurrent instances)
         late = _stored_by_sha(s, fresh)
@@ -587,6 +588,7 @@ def _commit_batch(
                 r = _store_in(s, p, source)
                 here[p.sha] = r
             results.append(r)
+        repo.flush_pending(s)  # (a failure here rolls the batch back like any other)
         if audit_actor is not None:
             _audit_in(s, results, audit_actor, source)  # last: the head row is locked from here
     return results

@@ -16,7 +16,19 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, and_, bindparam, case, exists, func, insert, or_, select, update
+from sqlalchemy import (
+    JSON,
+    and_,
+    bindparam,
+    case,
+    event,
+    exists,
+    func,
+    insert,
+    or_,
+    select,
+    update,
+)
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, make_transient_to_detached, selectinload
 
@@ -192,6 +204,53 @@ def _bulk(
 
 
 _BULK_SQL: dict[tuple[str, str, tuple[str, ...]], tuple[str, list[Any]]] = {}
+
+
+# Deferred child rows. Within one write transaction the ingest of a batch of messages writes
+# each message's parents (message, tasking units, missions, airspaces: their ids are needed)
+# at once, and collects the rows under them (aircraft, locations, targets, route points,
+# periods, control points, kept sets) per table, to write them with one bulk insert per table
+# for the whole batch. Nothing in the ingest path reads those rows back before the commit
+# except merge_airspace_changes, which writes them first; a before-commit hook writes what is
+# left, and a rollback drops it with the rest.
+_PENDING = "gateway.pending_rows"
+
+
+def defer_child_rows(session: Session) -> None:
+    """From now until the commit, collect child rows in ``session`` instead of writing each
+    message's at once (see above)."""
+    session.info[_PENDING] = {}
+
+
+def flush_pending(session: Session) -> None:
+    """Write the child rows collected by :func:`defer_child_rows` (one bulk insert per table
+    and column set)."""
+    pending = session.info.get(_PENDING)
+    if not pending:
+        return
+    items = list(pending.items())
+    pending.clear()
+    for (table, _), rows in items:
+        _bulk(session, table, rows)
+
+
+def _child_bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> None:
+    pending = session.info.get(_PENDING)
+    if pending is None:
+        _bulk(session, table, rows)
+    elif rows:
+        pending.setdefault((table, tuple(rows[0])), []).extend(rows)
+
+
+@event.listens_for(Session, "before_commit")
+def _write_pending(session: Session) -> None:
+    flush_pending(session)
+    session.info.pop(_PENDING, None)
+
+
+@event.listens_for(Session, "after_rollback")
+def _drop_pending(session: Session) -> None:
+    session.info.pop(_PENDING, None)
 
 
 def _insert_persistent(session: Session, row: Any) -> None:
@@ -438,7 +497,7 @@ def save_message(
     mid = row.id
 
     _bulk(session, MessageReferenceRow, convert.reference_rows(mid, header.references))
-    _bulk(
+    _child_bulk(
         session,
         RawSetRow,
         convert.raw_set_rows(mid, list(getattr(decoded, "raw_sets", None) or [])),
@@ -484,11 +543,11 @@ def _save_missions(session: Session, mid: int, missions: list[Mission]) -> None:
         targets += convert.target_rows(mission_id, m.targets)
         route += convert.route_rows(mission_id, m.route)
         raw += convert.raw_set_rows(mid, m.raw_sets, mission_id=mission_id)
-    _bulk(session, AircraftRow, aircraft)
-    _bulk(session, MissionLocationRow, locations)
-    _bulk(session, TargetRow, targets)
-    _bulk(session, RoutePointRow, route)
-    _bulk(session, RawSetRow, raw)
+    _child_bulk(session, AircraftRow, aircraft)
+    _child_bulk(session, MissionLocationRow, locations)
+    _child_bulk(session, TargetRow, targets)
+    _child_bulk(session, RoutePointRow, route)
+    _child_bulk(session, RawSetRow, raw)
 
 
 def _save_airspaces(session: Session, mid: int, spaces: list[Airspace]) -> None:
@@ -507,9 +566,9 @@ def _save_airspaces(session: Session, mid: int, spaces: list[Airspace]) -> None:
         periods += convert.period_rows(airspace_id, a.periods)
         points += convert.control_point_rows(airspace_id, a.control_points)
         raw += convert.raw_set_rows(mid, a.raw_sets, airspace_id=airspace_id)
-    _bulk(session, AirspacePeriodRow, periods)
-    _bulk(session, ControlPointRow, points)
-    _bulk(session, RawSetRow, raw)
+    _child_bulk(session, AirspacePeriodRow, periods)
+    _child_bulk(session, ControlPointRow, points)
+    _child_bulk(session, RawSetRow, raw)
 
 
 def record_rejection(
@@ -690,6 +749,7 @@ def merge_airspace_changes(
     ``DELETE`` removes the named ACM; ACMs it does not name are carried over unchanged (their
     verbatim sets stay with the earlier message). Returns the merged list and warnings for
     names that do not match."""
+    flush_pending(session)  # the earlier version may be in this very batch
     merged = list_airspaces(session, message_id=previous_message_id, include_superseded=True)
     for a in merged:
         a.raw_sets = []

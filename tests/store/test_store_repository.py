@@ -555,3 +555,43 @@ def test_fast_json_text_equals_the_encoder(v: object) -> None:
     want = json.JSONEncoder(ensure_ascii=False, separators=(",", ":")).encode(v)
     assert repo._json_text(v) == want
     assert json.loads(repo._json_text(v)) == v
+
+
+def test_deferred_child_rows_are_written_at_commit_and_dropped_on_rollback(db_url: str) -> None:
+    """With defer_child_rows, a message's missions are written at once and the rows under them
+    at the commit (the before-commit hook, when nobody flushed); a rollback writes none."""
+    from gateway.store import open_database
+    from gateway.store import repository as repo
+    from gateway.store.tasking import TargetRow
+
+    eng = open_database(db_url)
+    try:
+
+        def ato(serial: str) -> AirTaskingOrder:
+            return AirTaskingOrder(
+                header=MessageHeader(identifier="ATO", originator="X", serial=serial),
+                missions=[
+                    Mission(
+                        mission_number=f"M{serial}", targets=[Target(name="T1"), Target(name="T2")]
+                    )
+                ],
+            )
+
+        with Session(eng) as s, s.begin():
+            repo.defer_child_rows(s)
+            repo.save_message(s, ato("1"), raw_text="a")
+            assert s.scalar(select(func.count()).select_from(TargetRow)) == 0  # not yet
+            assert s.scalar(select(func.count()).select_from(MissionRow)) == 1
+        with Session(eng) as s:
+            assert s.scalar(select(func.count()).select_from(TargetRow)) == 2
+        with Session(eng) as s:
+            s.begin()
+            repo.defer_child_rows(s)
+            repo.save_message(s, ato("2"), raw_text="b")
+            s.rollback()
+            assert repo._PENDING not in s.info
+        with Session(eng) as s:
+            assert s.scalar(select(func.count()).select_from(TargetRow)) == 2
+            assert s.scalar(select(func.count()).select_from(MissionRow)) == 1
+    finally:
+        eng.dispose()
