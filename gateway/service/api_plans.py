@@ -8,7 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import APIRouter, Body, Query, Request, Response
+from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
+from pydantic_core import to_jsonable_python
 from sqlalchemy.orm import Session
 
 from gateway.app import audit, plans
@@ -89,9 +91,18 @@ async def _import(request: Request, plan_id: int | None) -> dict[str, Any]:
     return _ref(ref)
 
 
-@router.get("", summary="List plans")
-def list_plans(request: Request) -> list[dict[str, Any]]:
-    return plans.list_plans(engine(request))
+def _json(body: Any) -> JSONResponse:
+    """``body`` as the declared ``response_model`` of ``dict``/``list`` of ``Any`` would
+    render it: FastAPI validates (an identity for ``Any`` values, walked all the same) and
+    serializes with pydantic in JSON mode, then JSONResponse encodes. The values are plain
+    but for datetimes, so only the serialization is kept: the same serializer, the same
+    bytes (datetimes as pydantic writes them, NaN/inf as null)."""
+    return JSONResponse(to_jsonable_python(body))
+
+
+@router.get("", summary="List plans", response_model=list[dict[str, Any]])
+def list_plans(request: Request) -> JSONResponse:
+    return _json(plans.list_plans(engine(request)))
 
 
 @router.post("", openapi_extra=_PLAN_BODY, status_code=201, summary="Create a plan from a file")
@@ -131,17 +142,29 @@ def from_mission(request: Request, body: FromMission) -> dict[str, Any]:
     return _ref(ref)
 
 
-@router.get("/{plan_id}", summary="A plan, its versions and one version's content")
+@router.get(
+    "/{plan_id}",
+    summary="A plan, its versions and one version's content",
+    response_model=dict[str, Any],
+)
 def show_plan(
     request: Request, plan_id: PlanId, version: int | None = Query(None, ge=1, le=2**31)
-) -> dict[str, Any]:
-    d = plans.show_plan(engine(request), plan_id, version=version)
+) -> JSONResponse:
     from gateway.app.dissemination import plan_classification
+    from gateway.commands._util import to_jsonable
+    from gateway.store import plans as store
 
-    with Session(engine(request)) as s:
-        _, plan = plans.load_version(s, plan_id, d["shown_version"])
-    d["product_classification"] = classification_json(plan_classification(engine(request), plan))
-    return d
+    # what plans.show_plan gives, with the version's plan loaded (hash verified, CRD parsed)
+    # once: its classification is taken from the same object, not from a second load
+    eng = engine(request)
+    with Session(eng) as s:
+        row = store.require_plan(s, plan_id)
+        d = plans.plan_json(s, row)
+        v, plan = plans.load_version(s, plan_id, version)
+        d["shown_version"] = v.version
+        d["plan"] = to_jsonable(plan)
+    d["product_classification"] = classification_json(plan_classification(eng, plan))
+    return _json(d)
 
 
 @router.get("/{plan_id}/versions", summary="Versions of a plan")
