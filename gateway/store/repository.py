@@ -148,10 +148,14 @@ def _bulk(
     PostgreSQL (psycopg), one DBAPI ``executemany`` on SQLite, a Core executemany INSERT
     elsewhere. Values go through the columns' own conversions (JSON text, UTC timestamps).
 
-    ``ids=True`` on SQLite returns the new rows' ids in order: a table with an INTEGER PRIMARY
+    On PostgreSQL a few rows (the usual case: the rows of one message, or of one batch) go in
+    as one multi-row ``INSERT ... VALUES``: one round trip, where COPY takes several.
+
+    ``ids=True`` returns the new rows' ids in order. SQLite: a table with an INTEGER PRIMARY
     KEY (no AUTOINCREMENT) gives each new row one more than the largest id in it, so one
-    executemany makes consecutive ids ending at ``last_insert_rowid()``. Elsewhere it returns
-    None and the caller queries them."""
+    executemany makes consecutive ids ending at ``last_insert_rowid()``. PostgreSQL: the
+    INSERT returns ``id, seq`` and the rows' distinct ``seq`` values put the ids in order
+    (RETURNING promises no order). Otherwise it returns None and the caller queries them."""
     if not rows:
         return [] if ids else None
     tbl = table.__table__  # type: ignore[attr-defined]
@@ -174,6 +178,9 @@ def _bulk(
             sql = f"INSERT INTO {name} ({cols_sql}) VALUES ({', '.join('?' for _ in names)})"
         plan = _BULK_SQL[key] = (sql, _converters(tbl, names, dialect))
     sql, convs = plan
+    pg_values = (
+        dialect.name == "postgresql" and len(rows) <= 500 and len(rows) * len(names) <= 30000
+    )
     # column by column: one list per column, converted where the column type needs it, then
     # zipped into row tuples (C loops instead of a generator per row)
     cols: list[Any] = []
@@ -187,6 +194,18 @@ def _bulk(
     assert raw is not None
     cur = raw.cursor()
     try:
+        if pg_values:
+            into = sql[len("COPY ") : -len(" FROM STDIN")]
+            one = "(" + ", ".join("%s" for _ in names) + ")"
+            with_ids = ids and "seq" in names and len({r["seq"] for r in rows}) == len(rows)
+            ins = f"INSERT INTO {into} VALUES {', '.join([one] * len(data))}"
+            if with_ids:
+                ins += " RETURNING id, seq"
+            cur.execute(ins, [v for t in data for v in t])
+            if not with_ids:
+                return None
+            by_seq = {seq: i for i, seq in cur.fetchall()}
+            return [by_seq[r["seq"]] for r in rows]
         if dialect.name == "postgresql":
             with cur.copy(sql) as cp:  # type: ignore[attr-defined]
                 for t in data:

@@ -467,7 +467,7 @@ def test_listing_without_raw_sets(engine) -> None:  # type: ignore[no-untyped-de
 
 def test_bulk_insert_ids_are_the_new_rows_ids(db_url: str) -> None:
     """``_bulk(ids=True)`` gives the ids of the rows it inserted, in order (SQLite: computed
-    from last_insert_rowid; elsewhere None, and the caller queries), also after deletions
+    from last_insert_rowid; PostgreSQL: INSERT ... RETURNING id, seq), also after deletions
     left gaps and removed the largest id."""
     from sqlalchemy import delete
 
@@ -507,10 +507,7 @@ def test_bulk_insert_ids_are_the_new_rows_ids(db_url: str) -> None:
                         .order_by(TaskingUnitRow.seq)
                     )
                 )
-            if eng.dialect.name == "sqlite":
-                assert got == want and len(got) == n
-            else:
-                assert got is None and len(want) == n
+            assert got == want and len(got) == n  # SQLite: last_insert_rowid; PG: RETURNING
     finally:
         eng.dispose()
 
