@@ -178,8 +178,15 @@ def _bulk(
             sql = f"INSERT INTO {name} ({cols_sql}) VALUES ({', '.join('?' for _ in names)})"
         plan = _BULK_SQL[key] = (sql, _converters(tbl, names, dialect))
     sql, convs = plan
+    # PostgreSQL: COPY is the faster way in, even for 3 rows (and psycopg parses a long VALUES
+    # list in Python); only when the ids are wanted do a few rows go in as one
+    # INSERT ... RETURNING (one round trip, where COPY then a SELECT of the ids takes several)
     pg_values = (
-        dialect.name == "postgresql" and len(rows) <= 500 and len(rows) * len(names) <= 30000
+        ids
+        and dialect.name == "postgresql"
+        and len(rows) <= 100
+        and "seq" in names
+        and len({r["seq"] for r in rows}) == len(rows)
     )
     # column by column: one list per column, converted where the column type needs it, then
     # zipped into row tuples (C loops instead of a generator per row)
@@ -197,13 +204,8 @@ def _bulk(
         if pg_values:
             into = sql[len("COPY ") : -len(" FROM STDIN")]
             one = "(" + ", ".join("%s" for _ in names) + ")"
-            with_ids = ids and "seq" in names and len({r["seq"] for r in rows}) == len(rows)
-            ins = f"INSERT INTO {into} VALUES {', '.join([one] * len(data))}"
-            if with_ids:
-                ins += " RETURNING id, seq"
+            ins = f"INSERT INTO {into} VALUES {', '.join([one] * len(data))} RETURNING id, seq"
             cur.execute(ins, [v for t in data for v in t])
-            if not with_ids:
-                return None
             by_seq = {seq: i for i, seq in cur.fetchall()}
             return [by_seq[r["seq"]] for r in rows]
         if dialect.name == "postgresql":
