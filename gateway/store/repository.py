@@ -153,9 +153,9 @@ def _bulk(
 
     ``ids=True`` returns the new rows' ids in order. SQLite: a table with an INTEGER PRIMARY
     KEY (no AUTOINCREMENT) gives each new row one more than the largest id in it, so one
-    executemany makes consecutive ids ending at ``last_insert_rowid()``. PostgreSQL: the
-    INSERT returns ``id, seq`` and the rows' distinct ``seq`` values put the ids in order
-    (RETURNING promises no order). Otherwise it returns None and the caller queries them."""
+    executemany makes consecutive ids ending at ``last_insert_rowid()``. PostgreSQL: up to 100
+    rows go in as a pipelined one-row ``INSERT ... RETURNING id`` each, so the ids come in
+    the rows' order. Otherwise it returns None and the caller queries them."""
     if not rows:
         return [] if ids else None
     tbl = table.__table__  # type: ignore[attr-defined]
@@ -178,16 +178,11 @@ def _bulk(
             sql = f"INSERT INTO {name} ({cols_sql}) VALUES ({', '.join('?' for _ in names)})"
         plan = _BULK_SQL[key] = (sql, _converters(tbl, names, dialect))
     sql, convs = plan
-    # PostgreSQL: COPY is the faster way in, even for 3 rows (and psycopg parses a long VALUES
-    # list in Python); only when the ids are wanted do a few rows go in as one
-    # INSERT ... RETURNING (one round trip, where COPY then a SELECT of the ids takes several)
-    pg_values = (
-        ids
-        and dialect.name == "postgresql"
-        and len(rows) <= 100
-        and "seq" in names
-        and len({r["seq"] for r in rows}) == len(rows)
-    )
+    # PostgreSQL: COPY is the faster way in, even for 3 rows; only when the ids are wanted do a
+    # few rows go in as a one-row INSERT ... RETURNING id run by executemany (psycopg pipelines
+    # it: one round trip; the statement is short, so psycopg parses and prepares it once),
+    # where COPY then a SELECT of the ids takes several round trips
+    pg_values = ids and dialect.name == "postgresql" and len(rows) <= 100
     # column by column: one list per column, converted where the column type needs it, then
     # zipped into row tuples (C loops instead of a generator per row)
     cols: list[Any] = []
@@ -203,11 +198,16 @@ def _bulk(
     try:
         if pg_values:
             into = sql[len("COPY ") : -len(" FROM STDIN")]
-            one = "(" + ", ".join("%s" for _ in names) + ")"
-            ins = f"INSERT INTO {into} VALUES {', '.join([one] * len(data))} RETURNING id, seq"
-            cur.execute(ins, [v for t in data for v in t])
-            by_seq = {seq: i for i, seq in cur.fetchall()}
-            return [by_seq[r["seq"]] for r in rows]
+            one = ", ".join("%s" for _ in names)
+            cur.executemany(  # type: ignore[call-arg]
+                f"INSERT INTO {into} VALUES ({one}) RETURNING id", data, returning=True
+            )
+            new_ids = []
+            while True:  # one result set per row, in the order of the rows
+                new_ids.append(cur.fetchone()[0])
+                if not cur.nextset():
+                    break
+            return new_ids
         if dialect.name == "postgresql":
             with cur.copy(sql) as cp:  # type: ignore[attr-defined]
                 for t in data:
