@@ -235,6 +235,8 @@ _BULK_SQL: dict[tuple[str, str, tuple[str, ...]], tuple[str, list[Any]]] = {}
 # except merge_airspace_changes, which writes them first; a before-commit hook writes what is
 # left, and a rollback drops it with the rest.
 _PENDING = "gateway.pending_rows"
+#: message id -> its REF rows (id, type, originator, serial) just written by save_message
+_NEW_REFS = "gateway.new_refs"
 
 
 def defer_child_rows(session: Session) -> None:
@@ -267,11 +269,13 @@ def _child_bulk(session: Session, table: type, rows: list[dict[str, Any]]) -> No
 def _write_pending(session: Session) -> None:
     flush_pending(session)
     session.info.pop(_PENDING, None)
+    session.info.pop(_NEW_REFS, None)
 
 
 @event.listens_for(Session, "after_rollback")
 def _drop_pending(session: Session) -> None:
     session.info.pop(_PENDING, None)
+    session.info.pop(_NEW_REFS, None)
 
 
 def _insert_persistent(session: Session, row: Any) -> None:
@@ -517,7 +521,13 @@ def save_message(
     _insert_persistent(session, row)  # the id; a duplicate SHA-256 fails here
     mid = row.id
 
-    _bulk(session, MessageReferenceRow, convert.reference_rows(mid, header.references))
+    ref_rows = convert.reference_rows(mid, header.references)
+    ref_ids = _bulk(session, MessageReferenceRow, ref_rows, ids=True)
+    if ref_ids is not None:  # resolve_references then needs no query for them
+        session.info.setdefault(_NEW_REFS, {})[mid] = [
+            (i, r["message_type"], r["originator"], r["serial"])
+            for i, r in zip(ref_ids, ref_rows, strict=True)
+        ]
     _child_bulk(
         session,
         RawSetRow,
@@ -863,14 +873,16 @@ def resolve_references(session: Session, row: MessageRow) -> int:
     REFs to this one (an ATO received before its ACO). Returns the number of links made."""
     made = 0
     R = MessageReferenceRow
-    refs = _raw(
-        session,
-        "refs_of",
-        lambda: select(R.id, R.message_type, R.originator, R.serial).where(
-            R.message_id == bindparam("mid")
-        ),
-        {"mid": row.id},
-    )
+    refs = session.info.get(_NEW_REFS, {}).pop(row.id, None)  # as save_message wrote them
+    if refs is None:
+        refs = _raw(
+            session,
+            "refs_of",
+            lambda: select(R.id, R.message_type, R.originator, R.serial).where(
+                R.message_id == bindparam("mid")
+            ),
+            {"mid": row.id},
+        )
     links = []
     for ref_id, message_type, originator, serial in refs:
         target_id = find_referenced_id(session, message_type, originator, serial)
