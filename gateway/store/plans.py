@@ -31,7 +31,7 @@ from sqlalchemy import (
     inspect,
     select,
 )
-from sqlalchemy.orm import Mapped, Session, mapped_column, relationship
+from sqlalchemy.orm import Mapped, Session, mapped_column, relationship, selectinload
 
 from gateway.errors import StoreError
 
@@ -216,7 +216,15 @@ def require_plan(session: Session, plan_id: int) -> PlanRow:
 
 
 def list_plans(session: Session) -> list[PlanRow]:
-    return list(session.scalars(select(PlanRow).order_by(PlanRow.id)))
+    """Every plan with its versions loaded in one more query (not one per plan), their
+    content (the CRD text) left to load on first use."""
+    return list(
+        session.scalars(
+            select(PlanRow)
+            .options(selectinload(PlanRow.versions).defer(PlanVersionRow.content))
+            .order_by(PlanRow.id)
+        )
+    )
 
 
 def get_version(
