@@ -1,16 +1,21 @@
-"""Tasking intake: ADatP-3 text in, mission database rows out, one transaction per message.
+"""Tasking intake: ADatP-3 text in, mission database rows out, each message all or nothing.
 
-This is the one ingest pipeline of the gateway, used by ``gateway ingest`` and by the HTTP
-service alike. For each message of an input text:
+This is the one ingest pipeline of the gateway, used by ``gateway ingest``, the HTTP service
+and the inbox alike. For each message of an input text:
 
 1. cut the text into messages (:func:`gateway.adatp3.parser.split_messages`);
-2. a message whose SHA-256 is already stored is a no-op reported as ``duplicate``;
-3. parse it, validate it (``strict``) and decode it to the domain model;
-4. store it in one transaction with everything decoded from it, apply its MSGID qualifier
-   (CHG / UPD / AMP supersede the earlier version, MSGCORRCANX corrects or cancels what its
-   REF names) and link its REF sets;
-5. any failure in 3 or 4 rolls the whole message back and leaves a rejection record holding
-   the raw text and the errors instead, so nothing received is dropped.
+2. a message whose SHA-256 is already stored is a no-op reported as ``duplicate`` (one
+   look-up for a batch of messages);
+3. parse it, validate it (``strict``) and decode it to the domain model, outside any lock;
+4. store it with everything decoded from it, apply its MSGID qualifier (CHG / UPD / AMP
+   supersede the earlier version, MSGCORRCANX corrects or cancels what its REF names), link
+   its REF sets, and (``audit_actor``) append its audit record; up to
+   :data:`BATCH_MESSAGES` messages share one write transaction (held under ``write_lock``);
+5. any failure in 3 leaves a rejection record holding the raw text and the errors instead, so
+   nothing received is dropped; any failure in 4 rolls the batch back, and the batch is then
+   written again one message per transaction, the failing message becoming a rejection.
+
+A result is returned (acknowledged, in the service) only after its message is committed.
 
 Concurrent ingest (several processes into one PostgreSQL database) stores each message once:
 the unique constraint on ``message.sha256`` makes the loser's INSERT fail, and that failure is
