@@ -14,7 +14,8 @@ from sqlalchemy.orm import Session
 
 from gateway.app.intake import ingest_bytes
 from gateway.errors import ValidationError
-from gateway.store.queries import airspace_keys, mission_keys, mission_records_by_id
+from gateway.store.queries import mission_keys, mission_records_by_id
+from gateway.store.repository import list_airspace_keys
 
 from .common import engine, parse_bbox, parse_time, principal, read_body, unsupported
 
@@ -281,7 +282,7 @@ def airspaces(
     with gate, Session(eng) as s:
         # with a bbox, only the airspaces whose stored bounding box meets it (or that have
         # none): the vertex test below then runs on these candidates, with the same result
-        keys = airspace_keys(
+        keys = list_airspace_keys(
             s, active_at=t, message_id=message, name=name, include_superseded=all, bbox=box
         )
         found = _cached(_AIRSPACE_JSON, eng, keys, _AIRSPACE_CACHE_MAX, s, _airspace_entries)

@@ -7,25 +7,22 @@ filter runs a prefilter in SQL on each mission's stored point extent (``mission.
 indexed) and the exact point test on the candidates only. :func:`mission_records_by_id`
 converts the missions of given ids.
 
-:func:`airspace_keys` lists what :func:`gateway.store.repository.list_airspace_keys` lists,
-optionally prefiltered by a bbox in SQL: the airspaces whose stored bounding box
-(``airspace.min_lat`` ... ``max_lon``, the extent of its GeoJSON) meets the box, plus those
-without one (NULL extent). The caller keeps its exact test on these candidates.
+:func:`extent_prefilter` and :func:`missions_with_point_in` are the mission bbox filter
+(also of ``list_mission_records``). The airspace keys, with their bbox prefilter, are
+:func:`gateway.store.repository.list_airspace_keys`.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
-from datetime import datetime
 from typing import Any
 
 from sqlalchemy import and_, exists, func, or_, select
 from sqlalchemy.orm import Session
 
-from .airspaces import AirspaceRow
+from . import convert
 from .messages import MessageRow
-from .repository import CURRENT_STATUSES, MissionRecord, _airspace_conds, _mission_load
+from .repository import CURRENT_STATUSES, MissionRecord, _mission_load
 from .tasking import MissionLocationRow, MissionRow, RoutePointRow, TargetRow
 
 # Slack on the lower bound of the least-longitude range, in degrees: the widest extent is
@@ -59,7 +56,7 @@ def mission_keys(
             or_(M.primary_mission_type == mission_type, M.secondary_mission_type == mission_type)
         )
     if bbox is not None:
-        pre = _extent_prefilter(session, bbox)
+        pre = extent_prefilter(session, bbox)
         if pre is None:  # no mission has a point
             return []
         conds.append(pre)
@@ -76,7 +73,7 @@ def mission_keys(
     return keys
 
 
-def _extent_prefilter(session: Session, bbox: tuple[float, float, float, float]) -> Any:
+def extent_prefilter(session: Session, bbox: tuple[float, float, float, float]) -> Any:
     """A condition on MissionRow that every mission with a point in ``bbox`` meets (its
     extent meets the box), as index ranges: ``points_min_lon`` lies between the box's west
     edge less the widest longitude extent of any mission, and its east edge. None when no
@@ -127,13 +124,10 @@ def missions_with_point_in(
             L.mission_id.in_(rest), L.points.is_not(None)
         )
         for mission_id, text in session.execute(located).all():
-            if mission_id in hits or not text:
+            if mission_id in hits:
                 continue
-            g = json.loads(text)  # as convert.points_from_geojson
-            coords = g.get("coordinates") or []
-            if g.get("type") == "Point":
-                coords = [coords]
-            if any(lo_lon <= c[0] <= hi_lon and lo_lat <= c[1] <= hi_lat for c in coords):
+            pts = convert.points_from_geojson(text)
+            if any(lo_lon <= p.lon <= hi_lon and lo_lat <= p.lat <= hi_lat for p in pts):
                 hits.add(int(mission_id))
     return hits
 
@@ -142,7 +136,6 @@ def mission_records_by_id(
     session: Session, ids: Sequence[int], *, raw_sets: bool = False
 ) -> list[MissionRecord]:
     """The missions with these ids (any status), in order of message then mission."""
-    from . import convert
 
     out: list[MissionRecord] = []
     for i in range(0, len(ids), _CHUNK):
@@ -163,49 +156,3 @@ def mission_records_by_id(
             for m, status in session.execute(stmt).all()
         ]
     return out
-
-
-def airspace_keys(
-    session: Session,
-    *,
-    active_at: datetime | None = None,
-    message_id: int | None = None,
-    name: str | None = None,
-    include_superseded: bool = False,
-    bbox: tuple[float, float, float, float] | None = None,
-) -> list[tuple[int, int, str]]:
-    """``(airspace_id, message_id, status)`` as ``list_airspace_keys`` with these filters, in
-    its order; with ``bbox`` (``min_lon, min_lat, max_lon, max_lat``) only the candidates of
-    a vertex test: the airspaces whose stored bounding box meets the box (edges included),
-    and those with no stored box (NULL: no geometry or no coordinates), which go on to the
-    caller's exact test unfiltered, as without this prefilter.
-
-    The stored box is the min/max of the very coordinates of the GeoJSON the listing shows
-    (``convert.airspace_row``; both from ``geometry_geojson`` of the same geometry), compared
-    without arithmetic: a vertex inside the box implies the overlap, so no airspace the
-    exact test keeps is dropped."""
-    A = AirspaceRow
-    conds = _airspace_conds(active_at, message_id, name, include_superseded)
-    if bbox is not None:
-        lo_lon, lo_lat, hi_lon, hi_lat = bbox
-        conds.append(
-            or_(
-                and_(
-                    A.min_lon <= hi_lon,
-                    A.max_lon >= lo_lon,
-                    A.min_lat <= hi_lat,
-                    A.max_lat >= lo_lat,
-                ),
-                A.min_lon.is_(None),
-                A.max_lon.is_(None),
-                A.min_lat.is_(None),
-                A.max_lat.is_(None),
-            )
-        )
-    stmt = (
-        select(A.id, A.message_id, MessageRow.status)
-        .join(MessageRow, MessageRow.id == A.message_id)
-        .where(*conds)
-        .order_by(A.message_id, A.seq)
-    )
-    return [(int(a), int(m), str(st)) for a, m, st in session.execute(stmt).all()]

@@ -23,6 +23,7 @@ from sqlalchemy import (
     case,
     event,
     exists,
+    false,
     func,
     insert,
     or_,
@@ -1089,36 +1090,20 @@ def list_mission_records(
 def _mission_bbox_condition(
     session: Session, conds: list[Any], bbox: tuple[float, float, float, float]
 ) -> Any:
-    """A WHERE condition on MissionRow: a point of the mission lies in ``bbox``. Positions
-    kept as columns are tested in SQL; AMSNLOC points (GeoJSON text) are read, for the
-    missions ``conds`` admit, as (mission id, text) pairs and tested here."""
-    lo_lon, lo_lat, hi_lon, hi_lat = bbox
+    """A WHERE condition on MissionRow: a point of the mission lies in ``bbox``. The missions
+    ``conds`` admit are narrowed in SQL on their stored extent, and the exact point test runs
+    on those candidates only (:mod:`gateway.store.queries`)."""
+    from .queries import extent_prefilter, missions_with_point_in
 
-    def inside(lat: Any, lon: Any) -> Any:
-        return and_(lon >= lo_lon, lon <= hi_lon, lat >= lo_lat, lat <= hi_lat)
-
-    M, T, R, L = MissionRow, TargetRow, RoutePointRow, MissionLocationRow
-    located = (
-        select(L.mission_id, L.points)
-        .join(M, M.id == L.mission_id)
-        .join(MessageRow, MessageRow.id == M.message_id)
-        .where(*conds, L.points.is_not(None))
-    )
-    hits: set[int] = set()
-    for mission_id, text in session.connection().execute(located):
-        if mission_id in hits:
-            continue
-        for p in convert.points_from_geojson(text):
-            if lo_lon <= p.lon <= hi_lon and lo_lat <= p.lat <= hi_lat:
-                hits.add(mission_id)
-                break
-    return or_(
-        inside(M.departure_lat, M.departure_lon),
-        inside(M.recovery_lat, M.recovery_lon),
-        exists(select(T.id).where(T.mission_id == M.id, inside(T.dmpi_lat, T.dmpi_lon))),
-        exists(select(R.id).where(R.mission_id == M.id, inside(R.lat, R.lon))),
-        M.id.in_(sorted(hits)),
-    )
+    pre = extent_prefilter(session, bbox)
+    if pre is None:  # no mission has a point
+        return false()
+    M = MissionRow
+    candidates = session.execute(
+        select(M.id).join(MessageRow, MessageRow.id == M.message_id).where(*conds, pre)
+    ).scalars()
+    hits = missions_with_point_in(session, [int(x) for x in candidates], bbox)
+    return M.id.in_(sorted(hits))
 
 
 def list_missions(session: Session, **filters: Any) -> list[Mission]:
@@ -1239,14 +1224,41 @@ def list_airspace_keys(
     message_id: int | None = None,
     name: str | None = None,
     include_superseded: bool = False,
+    bbox: tuple[float, float, float, float] | None = None,
 ) -> list[tuple[int, int, str]]:
     """``(airspace_id, message_id, status)`` of the airspaces :func:`list_airspace_records`
-    lists with these filters (``usage`` aside), in its order: one query, no conversion."""
+    lists with these filters (``usage`` aside), in its order: one query, no conversion.
+
+    With ``bbox`` (``min_lon, min_lat, max_lon, max_lat``) only the candidates of a vertex
+    test: the airspaces whose stored bounding box meets the box (edges included), and those
+    with no stored box (NULL: no geometry or no coordinates), which go on to the caller's
+    exact test unfiltered. The stored box is the min/max of the very coordinates of the
+    GeoJSON the listing shows (``convert.airspace_row``), compared without arithmetic: a
+    vertex inside the box implies the overlap, so no airspace the exact test keeps is
+    dropped."""
+    A = AirspaceRow
+    conds = _airspace_conds(active_at, message_id, name, include_superseded)
+    if bbox is not None:
+        lo_lon, lo_lat, hi_lon, hi_lat = bbox
+        conds.append(
+            or_(
+                and_(
+                    A.min_lon <= hi_lon,
+                    A.max_lon >= lo_lon,
+                    A.min_lat <= hi_lat,
+                    A.max_lat >= lo_lat,
+                ),
+                A.min_lon.is_(None),
+                A.max_lon.is_(None),
+                A.min_lat.is_(None),
+                A.max_lat.is_(None),
+            )
+        )
     stmt = (
-        select(AirspaceRow.id, AirspaceRow.message_id, MessageRow.status)
-        .join(MessageRow, MessageRow.id == AirspaceRow.message_id)
-        .where(*_airspace_conds(active_at, message_id, name, include_superseded))
-        .order_by(AirspaceRow.message_id, AirspaceRow.seq)
+        select(A.id, A.message_id, MessageRow.status)
+        .join(MessageRow, MessageRow.id == A.message_id)
+        .where(*conds)
+        .order_by(A.message_id, A.seq)
     )
     return [(int(a), int(m), str(st)) for a, m, st in session.execute(stmt).all()]
 

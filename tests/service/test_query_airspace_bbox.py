@@ -24,7 +24,6 @@ from gateway.model.airspace import (
     Polygon,
 )
 from gateway.store import list_airspace_records
-from gateway.store.queries import airspace_keys
 from gateway.store.repository import list_airspace_keys, save_message
 from gateway.store.views import airspace_json
 
@@ -147,8 +146,7 @@ def test_prefilter_keeps_the_boxless_and_matches_the_key_listing(svc: Any) -> No
     box = (-117.0, 36.0, -115.0, 37.0)
     with Session(svc.engine) as s:
         every = list_airspace_keys(s)
-        assert airspace_keys(s) == every  # no bbox: the same keys, same order
-        cand = airspace_keys(s, bbox=box)
+        cand = list_airspace_keys(s, bbox=box)
     names = {k[0]: n for k, n in zip(every, ["E", "N", "F", "P"], strict=True)}
     assert [names[k[0]] for k in cand] == ["E", "N", "P"]  # F's box is outside
     assert [a["name"] for a in _get(svc, box).json()] == ["P"]  # the vertex test drops E, N
