@@ -196,12 +196,19 @@ def test_check_drops_each_message_before_the_collector_resumes(
     def counting():  # type: ignore[no-untyped-def]
         with real():
             yield
-            alive_at_end.append(sum(1 for o in gc.get_objects() if isinstance(o, Set)))
+            alive_at_end.append(
+                sum(1 for o in gc.get_objects() if isinstance(o, Set) and id(o) not in before)
+            )
 
     from bench.gen_adatp3 import generate_ato
 
     f = tmp_path / "ato.txt"
     f.write_text(format_message(parse(generate_ato(20))), encoding="ascii")
+    # only the sets ``check`` makes count: the writer's parse above and earlier tests may leave
+    # cyclic garbage that the collector has not reached yet (a full run left 12 such sets)
+    gc.collect()
+    kept = [o for o in gc.get_objects() if isinstance(o, Set)]  # held: their ids stay theirs
+    before = {id(o) for o in kept}
     monkeypatch.setattr(bulk, "bulk_ingest", counting)
     assert main(["adatp3", "check", str(f)]) == 0
     assert "ok (1 message)" in capsys.readouterr().out
