@@ -75,6 +75,7 @@ from .ts import (
     pat_section,
     payload_offset,
     pes_packet,
+    pid_in,
     pts_diff,
     read_pcr,
     sniff_video_codec,
@@ -1234,7 +1235,7 @@ class KlvInserter:
         of the block, or None when it had none."""
         pid = _pids(block.array())
         psi = [PAT_PID, *(self.pat.values() if self.pat else ())]
-        hit = np.flatnonzero(np.isin(pid, psi))
+        hit = np.flatnonzero(pid_in(pid, psi))
         if not hit.size:
             out += self._process(block)
             return None
@@ -1272,7 +1273,7 @@ class KlvInserter:
         pcr = read_pcr(bytes(block.data[i * TS_PACKET_SIZE : i * TS_PACKET_SIZE + 12]))
         if pcr is None:
             return None
-        gone = int(_any_of(pid[:i], [PAT_PID, tg.pmt_pid, *self.drop]).sum())
+        gone = int(pid_in(pid[:i], [PAT_PID, tg.pmt_pid, *self.drop]).sum())
         return pcr, i - gone
 
     def _process(self, block: PacketBlock, f: PacketFields | None = None) -> list[Any]:
@@ -1306,14 +1307,24 @@ class KlvInserter:
             restart = None
             kidx = self._kidx
             kbase = self._kbase
-            for j in idx.tolist():
+            # the fields of the packets acted on, as Python values (one conversion each, not
+            # a numpy scalar per packet and field)
+            rows = zip(
+                idx.tolist(),
+                pid[idx].tolist(),
+                f.tei[idx].tolist(),
+                pusi[idx].tolist(),
+                offsets[idx].tolist(),
+                (kidx[idx] if kidx is not None else idx).tolist(),
+                strict=True,
+            )
+            for j, p, tei, pu, off, kept in rows:
                 if kidx is not None:
                     if self._gap_changes:
                         self._apply_gaps(j)
-                    self._pos = kbase + int(kidx[j]) + self._added
+                    self._pos = kbase + kept + self._added
                     if self._psi_overdue(self._pos):
                         last = self._pace(pieces, mv, last, j)
-                p = int(pid[j])
                 pkt = bytes(data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE])
                 if j > last:
                     pieces.append(mv[last * TS_PACKET_SIZE : j * TS_PACKET_SIZE])
@@ -1321,11 +1332,9 @@ class KlvInserter:
                 if p == NULL_PID and self.cbr:
                     pieces.append(self._cbr.null(pkt))
                 elif p == self.video_pid and p not in psi_pids:
-                    self._video_start(pkt, bool(f.tei[j]), int(offsets[j]), pieces)
+                    self._video_start(pkt, tei, off, pieces)
                 elif p in psi_pids:
-                    if self._psi_packet(
-                        p, pkt, bool(f.tei[j]), bool(pusi[j]), int(offsets[j]), pieces
-                    ):
+                    if self._psi_packet(p, pkt, tei, pu, off, pieces):
                         restart = j + 1  # the program changed: look at the rest again
                         break
                 else:  # a PID being replaced
@@ -1363,7 +1372,7 @@ class KlvInserter:
     def _packets_that_matter(self, pid: Any, pusi: Any, psi_pids: list[int]) -> Any:
         """Indices of the packets the inserter acts on: PSI, replaced PIDs, video frame starts
         and (CBR) null packets; every other packet is copied through."""
-        mask = _any_of(pid, [*psi_pids, *self.drop])
+        mask = pid_in(pid, [*psi_pids, *self.drop])
         if self.video_pid is not None:
             mask |= (pid == self.video_pid) & pusi
             if self.cbr:
@@ -1695,7 +1704,7 @@ def _head_rate(dem: TsDemuxer, head: bytes, *, replace_existing: bool) -> float 
     gone = [PAT_PID, prog.pmt_pid]
     if replace_existing:
         gone += [s.pid for s in prog.klv_streams if s.pid != prog.pcr_pid]
-    kept = np.concatenate(([0], np.cumsum(~np.isin(packet_pids(head[:usable]), gone))))
+    kept = np.concatenate(([0], np.cumsum(~pid_in(packet_pids(head[:usable]), gone))))
     rates = []
     for (o0, v0), (o1, v1) in itertools.pairwise(pcrs):
         dt = ((v1 - v0) % PCR_MODULO) / PCR_CLOCK
@@ -1719,16 +1728,6 @@ def _head_peak_bits(dem: TsDemuxer) -> float | None:
             r = (o1 - o0) * 8 / dt
             best = r if best is None else max(best, r)
     return best
-
-
-def _any_of(pid: np.ndarray, values: list[int]) -> np.ndarray:
-    """``pid`` is one of ``values`` (a few PIDs: one comparison each, cheaper than np.isin)."""
-    if len(values) > 8:
-        return np.isin(pid, values)
-    mask = np.zeros(pid.shape, dtype=bool)
-    for v in values:
-        mask |= pid == v
-    return mask
 
 
 def _pids(arr: np.ndarray) -> np.ndarray:

@@ -375,10 +375,29 @@ def _aligned_block(
 
 
 def _pids_of(arr: np.ndarray, pos: int, count: int) -> list[int]:
-    """The PIDs of ``count`` packets from ``arr[pos]``."""
+    """The PIDs of ``count`` packets from ``arr[pos]`` (ascending)."""
     end = pos + count * TS_PACKET_SIZE
     hp = arr[pos + 1 : end : TS_PACKET_SIZE].astype(np.uint16)
-    return np.unique(((hp & 0x1F) << 8) | arr[pos + 2 : end : TS_PACKET_SIZE]).tolist()
+    return present_pids(((hp & 0x1F) << 8) | arr[pos + 2 : end : TS_PACKET_SIZE]).tolist()
+
+
+def pid_in(pid: np.ndarray, values: Iterable[int]) -> np.ndarray:
+    """``pid`` is one of ``values`` (a few PIDs: one comparison each, cheaper than np.isin)."""
+    vals = list(values)
+    if len(vals) > 8:
+        return np.isin(pid, vals)
+    mask = np.zeros(pid.shape, dtype=bool)
+    for v in vals:
+        mask |= pid == v
+    return mask
+
+
+def present_pids(pids: np.ndarray) -> np.ndarray:
+    """The distinct values of an array of PIDs, ascending (a flag per PID value: linear, where
+    ``np.unique`` sorts)."""
+    seen = np.zeros(0x2000, dtype=bool)
+    seen[pids] = True
+    return np.flatnonzero(seen)
 
 
 class _Resync:
@@ -606,19 +625,21 @@ def count_transport_errors(f: PacketFields, offsets: np.ndarray, errors: ErrorLo
 
 def packet_fields(arr: np.ndarray) -> PacketFields:
     """The TS header fields of every packet of ``arr`` (shape ``(n, 188)``), (ISO/IEC 13818-1 2.4.3.2)."""
-    b1 = arr[:, 1]
-    b3 = arr[:, 3]
-    afc = (b3 >> 4) & 3
-    has_af = (afc & 2) != 0
+    # the 4 header bytes and the adaptation field's length and flags bytes of each packet, read
+    # as one big-endian word each (two strided passes over the block; every field is then
+    # taken from those small contiguous arrays, not by a pass of its own over the block)
+    w = arr[:, :4].view(">u4")[:, 0].astype(np.uint32)
+    af = arr[:, 4:6].view(">u2")[:, 0].astype(np.uint16)
+    has_af = (w & 0x20) != 0
     return PacketFields(
-        pid=((b1.astype(np.uint16) & 0x1F) << 8) | arr[:, 2],
-        pusi=(b1 & 0x40) != 0,
-        tei=(b1 & 0x80) != 0,
-        afc=afc,
-        cc=b3 & 0x0F,
+        pid=((w >> 8) & 0x1FFF).astype(np.uint16),
+        pusi=(w & 0x400000) != 0,
+        tei=(w & 0x800000) != 0,
+        afc=((w >> 4) & 3).astype(np.uint8),
+        cc=(w & 0x0F).astype(np.uint8),
         has_af=has_af,
-        af_len=np.where(has_af, arr[:, 4], 0),
-        af_flags=np.where(has_af, arr[:, 5], 0),
+        af_len=np.where(has_af, af >> 8, 0).astype(np.uint8),
+        af_flags=np.where(has_af, af & 0xFF, 0).astype(np.uint8),
     )
 
 
@@ -645,38 +666,52 @@ class ContinuityChecker:
         errors: ErrorLog,
         pids: Iterable[int] | None = None,
     ) -> int:
+        """Count the counter jumps of a block (``pids``: only those PIDs' packets); faults are
+        logged per PID, in ascending PID order. Returns the number of jumps."""
         pid = fields.pid
-        # (the PIDs present: a count per PID value is linear, np.unique sorts)
-        wanted = np.flatnonzero(np.bincount(pid)) if pids is None else np.asarray(list(pids))
+        sel = ((fields.afc & 1) != 0) & (pid != NULL_PID)
+        if pids is not None:
+            sel &= pid_in(pid, pids)
+        idx = np.flatnonzero(sel)
+        if not idx.size:
+            return 0
+        # the packets with payload of each PID together, in stream order (a stable sort), so
+        # that every PID's counter steps are one elementwise difference
+        order = np.argsort(pid[idx], kind="stable")
+        idx = idx[order]
+        gp = pid[idx]
+        cc = fields.cc[idx].astype(np.int16)
+        n = idx.size
+        starts = np.flatnonzero(np.concatenate(([True], gp[1:] != gp[:-1])))
+        present = gp[starts].tolist()
+        last = self.last
+        prev = np.array([last.get(p, -1) for p in present], dtype=np.int16)
+        before = np.empty(n, dtype=np.int16)
+        before[1:] = cc[:-1]
+        before[starts] = prev
+        d = (cc - before) & 15
+        bad = (d != 1) & (d != 0)
+        bad &= ~fields.discontinuity[idx]
+        bad[starts[prev < 0]] = False  # a PID's first packet ever: nothing to compare with
+        ends = np.append(starts[1:], n)
         found = 0
-        payload = fields.has_payload
-        discontinuity = fields.discontinuity
-        for p in wanted.tolist():
-            if p == NULL_PID:
-                continue
-            idx = np.flatnonzero((pid == p) & payload)
-            if not idx.size:
-                continue
-            cc = fields.cc[idx].astype(np.int16)
-            prev = self.last.get(p)
-            seq = np.concatenate(([prev], cc)) if prev is not None else cc
-            d = (seq[1:] - seq[:-1]) & 15
-            bad = (d != 1) & (d != 0)
-            disc = discontinuity[idx] if prev is not None else discontinuity[idx[1:]]
-            bad &= ~disc
-            nbad = int(bad.sum())
-            if nbad:
-                first = int(np.flatnonzero(bad)[0])
-                j = idx[first] if prev is not None else idx[first + 1]
+        if bad.any():
+            nbad = np.add.reduceat(bad.astype(np.int64), starts).tolist()
+            for g, k in enumerate(nbad):
+                if not k:
+                    continue
+                p = present[g]
+                j = idx[int(starts[g]) + int(np.flatnonzero(bad[starts[g] : ends[g]])[0])]
                 errors.add(
                     "continuity",
-                    f"continuity counter jump on PID 0x{p:04X} ({nbad} in this block)",
+                    f"continuity counter jump on PID 0x{p:04X} ({k} in this block)",
                     offset=int(offsets[j]),
                     pid=p,
-                    n=nbad,
+                    n=k,
                 )
-                found += nbad
-            self.last[p] = int(cc[-1])
+                found += k
+        for p, c in zip(present, cc[ends - 1].tolist(), strict=True):
+            last[p] = c
         return found
 
 
@@ -1358,8 +1393,9 @@ class TsDemuxer:
         offsets = block.offsets
         n = block.count
         self.packets += n
-        upid, ucount = np.unique(f.pid, return_counts=True)
-        for p, c in zip(upid.tolist(), ucount.tolist(), strict=True):
+        counts = np.bincount(f.pid)
+        upid = np.flatnonzero(counts)
+        for p, c in zip(upid.tolist(), counts[upid].tolist(), strict=True):
             self.pid_counts[p] = self.pid_counts.get(p, 0) + c
         count_transport_errors(f, offsets, self.errors)
         self._cc.check(f, offsets, self.errors)
@@ -1374,9 +1410,9 @@ class TsDemuxer:
             payload_pids = self._payload_pids()
             video = self.video_pids - payload_pids if self.read_frames else set()
             pid = f.pid[start:]
-            mask = np.isin(pid, list(psi | payload_pids))
+            mask = pid_in(pid, psi | payload_pids)
             if video:
-                mask |= np.isin(pid, list(video)) & f.pusi[start:]
+                mask |= pid_in(pid, video) & f.pusi[start:]
             idx = np.flatnonzero(mask) + start
             changed = False
             for j in idx.tolist():
@@ -1584,6 +1620,8 @@ __all__ = [
     "parse_pmt",
     "pat_section",
     "pes_packet",
+    "pid_in",
+    "present_pids",
     "psi_section",
     "pts_diff",
     "read_pcr",
