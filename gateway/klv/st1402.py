@@ -108,8 +108,9 @@ PSI_FRAME_SHARE = 0.9
 SYNC_TARGET_DELAY_S = 0.8
 #: ... but never so long that it might reach the decoder less than this ahead of its PTS
 SYNC_GUARD_S = 0.15
-#: the output file's write buffer (bytes) in :func:`insert_klv`
-WRITE_BUFFER = 1 << 20
+#: buffers per system call when :func:`insert_klv` writes a block's pieces to its own output
+#: file (one ``writev``: the pieces go from the input's buffers to the file, no copy between)
+IOV_MAX = os.sysconf("SC_IOV_MAX") if hasattr(os, "sysconf") else 1024
 #: a null packet (PID 0x1FFF), filler in CBR mode
 NULL_PACKET = bytes((0x47, 0x1F, 0xFF, 0x10)) + b"\xff" * 184
 
@@ -1473,10 +1474,11 @@ class KlvInserter:
             if self._next_pcr is not None
             else None
         )
-        sel = np.flatnonzero(pid == self.target.pcr_pid)
+        sel = np.flatnonzero(
+            (pid == self.target.pcr_pid) & f.has_af & (f.af_len > 0) & ((f.af_flags & 0x10) != 0)
+        )
         if not sel.size:
             return
-        sel = sel[f.has_af[sel] & (f.af_len[sel] > 0) & ((f.af_flags[sel] & 0x10) != 0)]
         data = block.data
         kbase = self._kbase
         pending = self._gap_changes
@@ -1774,6 +1776,23 @@ def head_packet_rate(
     return _head_rate(dem, head, replace_existing=replace_existing)
 
 
+def _writev(fd: int, pieces: list[Any]) -> None:
+    """Every byte of ``pieces`` written to the file ``fd``: ``writev`` of up to IOV_MAX
+    pieces a call, going on after a short write."""
+    for i in range(0, len(pieces), IOV_MAX):
+        batch = pieces[i : i + IOV_MAX]
+        done = os.writev(fd, batch)
+        for p in batch:
+            n = len(p)
+            if done >= n:
+                done -= n
+                continue
+            view = memoryview(p)[done:]
+            while view:
+                view = view[os.write(fd, view) :]
+            done = 0
+
+
 class _Chain:
     """A reader that gives back the probed head first, then the rest of the file."""
 
@@ -1850,12 +1869,20 @@ def insert_klv(
             metadata_std=std,
         )
         fout: BinaryIO = (
-            # a buffer of some blocks' size: the pieces (runs of input packets, a frame's KLV)
-            # are copied into it and go out in big writes, not one system call per piece
-            open(os.fspath(cast("str", dst)), "wb", buffering=WRITE_BUFFER)  # noqa: SIM115
+            # unbuffered: a block's pieces (runs of input packets, a frame's KLV) go out in one
+            # writev from where they are, not copied into a write buffer first
+            open(os.fspath(cast("str", dst)), "wb", buffering=0)  # noqa: SIM115
             if own_out
             else cast("BinaryIO", dst)
         )
+        out_fd = fout.fileno() if own_out else -1
+
+        def write(pieces: list[Any]) -> None:
+            if own_out:
+                _writev(out_fd, pieces)
+            else:
+                fout.writelines(pieces)
+
         try:
             total_in = 0
             total_out = 0
@@ -1864,14 +1891,14 @@ def insert_klv(
                 _Chain(head, fin), chunk_packets=chunk_packets, errors=ins.errors
             ):
                 pieces = ins.process(block)
-                fout.writelines(pieces)
+                write(pieces)
                 total_out += sum(map(len, pieces))
                 consumed = int(block.offsets[-1]) + TS_PACKET_SIZE - total_in if block.count else 0
                 total_in += consumed
                 if progress is not None:
                     progress(consumed)
             tail = ins.flush()
-            fout.write(tail)
+            write([tail])
             total_out += len(tail)
         finally:
             if own_out:

@@ -638,8 +638,8 @@ def packet_fields(arr: np.ndarray) -> PacketFields:
         afc=((w >> 4) & 3).astype(np.uint8),
         cc=(w & 0x0F).astype(np.uint8),
         has_af=has_af,
-        af_len=np.where(has_af, af >> 8, 0).astype(np.uint8),
-        af_flags=np.where(has_af, af & 0xFF, 0).astype(np.uint8),
+        af_len=((af >> 8) * has_af).astype(np.uint8),
+        af_flags=((af & 0xFF) * has_af).astype(np.uint8),
     )
 
 
@@ -666,52 +666,45 @@ class ContinuityChecker:
         errors: ErrorLog,
         pids: Iterable[int] | None = None,
     ) -> int:
-        """Count the counter jumps of a block (``pids``: only those PIDs' packets); faults are
-        logged per PID, in ascending PID order. Returns the number of jumps."""
+        """Count the counter jumps of a block (``pids``: only those PIDs' packets), logged per
+        PID in ascending PID order. Returns the number of jumps."""
         pid = fields.pid
-        sel = ((fields.afc & 1) != 0) & (pid != NULL_PID)
+        payload = (fields.afc & 1) != 0
         if pids is not None:
-            sel &= pid_in(pid, pids)
-        idx = np.flatnonzero(sel)
-        if not idx.size:
-            return 0
-        # the packets with payload of each PID together, in stream order (a stable sort), so
-        # that every PID's counter steps are one elementwise difference
-        order = np.argsort(pid[idx], kind="stable")
-        idx = idx[order]
-        gp = pid[idx]
-        cc = fields.cc[idx].astype(np.int16)
-        n = idx.size
-        starts = np.flatnonzero(np.concatenate(([True], gp[1:] != gp[:-1])))
-        present = gp[starts].tolist()
+            payload &= pid_in(pid, pids)
+        discontinuity = fields.discontinuity
+        cc_all = fields.cc
         last = self.last
-        prev = np.array([last.get(p, -1) for p in present], dtype=np.int16)
-        before = np.empty(n, dtype=np.int16)
-        before[1:] = cc[:-1]
-        before[starts] = prev
-        d = (cc - before) & 15
-        bad = (d != 1) & (d != 0)
-        bad &= ~fields.discontinuity[idx]
-        bad[starts[prev < 0]] = False  # a PID's first packet ever: nothing to compare with
-        ends = np.append(starts[1:], n)
         found = 0
-        if bad.any():
-            nbad = np.add.reduceat(bad.astype(np.int64), starts).tolist()
-            for g, k in enumerate(nbad):
-                if not k:
-                    continue
-                p = present[g]
-                j = idx[int(starts[g]) + int(np.flatnonzero(bad[starts[g] : ends[g]])[0])]
+        # (the PIDs present: a flag per PID value is linear, np.unique sorts)
+        for p in present_pids(pid).tolist():
+            if p == NULL_PID:
+                continue
+            m = (pid == p) & payload
+            cc = cc_all[m].astype(np.int16)  # (boolean selections: no index arrays)
+            if not cc.size:
+                continue
+            prev = last.get(p)
+            if prev is not None:
+                d = (cc - np.concatenate(((prev,), cc[:-1]))) & 15
+                disc = discontinuity[m]
+            else:
+                d = (cc[1:] - cc[:-1]) & 15
+                disc = discontinuity[m][1:]
+            bad = (d != 1) & (d != 0) & ~disc
+            nbad = int(np.count_nonzero(bad))
+            if nbad:
+                first = int(np.flatnonzero(bad)[0])
+                j = np.flatnonzero(m)[first if prev is not None else first + 1]
                 errors.add(
                     "continuity",
-                    f"continuity counter jump on PID 0x{p:04X} ({k} in this block)",
+                    f"continuity counter jump on PID 0x{p:04X} ({nbad} in this block)",
                     offset=int(offsets[j]),
                     pid=p,
-                    n=k,
+                    n=nbad,
                 )
-                found += k
-        for p, c in zip(present, cc[ends - 1].tolist(), strict=True):
-            last[p] = c
+                found += nbad
+            last[p] = int(cc[-1])
         return found
 
 
