@@ -713,7 +713,8 @@ class KlvInserter:
         # sync: (output place, PTS) of each metadata AU and video frame, (output place, PCR) of
         # each PCR: the decoder delays of the report
         self._klv_places: list[tuple[int, int]] = []
-        self._klv_au: list[tuple[int, list[int]]] = []  # (first place, header sizes)
+        self._klv_heads: list[int] = []  # the header size of each packet of those AUs
+        self._klv_npk: list[int] = []  # the number of packets of each AU
         self._frame_places: list[tuple[int, int]] = []
         self._frame_place_open = False
         self._now90: int | None = None  # sync: the program clock (90 kHz) at a frame start
@@ -1083,13 +1084,14 @@ class KlvInserter:
                     place = self._pos + lead + len(out) // TS_PACKET_SIZE
                     self._klv_places.append((place, pts))
                     if len(pk) == TS_PACKET_SIZE:  # (the usual AU: one packet)
-                        heads = [5 + pk[4] if pk[3] & 0x20 else 4]
+                        self._klv_heads.append(5 + pk[4] if pk[3] & 0x20 else 4)
+                        self._klv_npk.append(1)
                     else:
-                        heads = [
+                        self._klv_heads += [
                             5 + pk[i + 4] if pk[i + 3] & 0x20 else 4
                             for i in range(0, len(pk), TS_PACKET_SIZE)
                         ]
-                    self._klv_au.append((place, heads))
+                        self._klv_npk.append(len(pk) // TS_PACKET_SIZE)
                 out = out + pk if out else pk
         return out
 
@@ -1119,18 +1121,20 @@ class KlvInserter:
         track = self._pcr_track
         if len(track) < 2 or not self._klv_places:
             return
-        pos = np.array([k for k, _ in track], dtype=np.float64)
-        pcr = np.array([v for _, v in track], dtype=np.float64) / 300.0
+        tr = np.array(track, dtype=np.float64)
+        pos = tr[:, 0]
+        pcr = tr[:, 1] / 300.0
         pcr[1:] += np.cumsum(np.where(np.diff(pcr) < -PTS_MODULO / 2, float(PTS_MODULO), 0.0))
 
         def delays(places: list[tuple[int, int]]) -> np.ndarray:
-            at = np.array([k for k, _ in places], dtype=np.float64)
+            pl = np.array(places, dtype=np.int64)
+            at = pl[:, 0].astype(np.float64)
             arrival = np.interp(at, pos, pcr)
             if pos[-1] > pos[0]:  # extrapolate past the ends at the mean rate
                 slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0])
                 arrival = np.where(at > pos[-1], pcr[-1] + (at - pos[-1]) * slope, arrival)
                 arrival = np.where(at < pos[0], pcr[0] - (pos[0] - at) * slope, arrival)
-            pts = np.array([v for _, v in places], dtype=np.int64)
+            pts = pl[:, 1]
             d = (pts - np.round(arrival).astype(np.int64)) % PTS_MODULO
             return np.where(d >= PTS_MODULO // 2, d - PTS_MODULO, d) / PTS_CLOCK
 
@@ -1141,9 +1145,15 @@ class KlvInserter:
             v = delays(self._frame_places)
             r.video_delay_max_s = round(float(v.max()), 4)
         # the metadata T-STD over our own packets (the same model as `klv check`)
-        offs = np.array([(p + i) * TS_PACKET_SIZE for p, h in self._klv_au for i in range(len(h))])
-        hdr = np.array([x for _p, h in self._klv_au for x in h])
-        first = np.cumsum([0] + [len(h) for _p, h in self._klv_au[:-1]])
+        npk = np.array(self._klv_npk, dtype=np.int64)
+        first = np.zeros(npk.size, dtype=np.int64)
+        np.cumsum(npk[:-1], out=first[1:])
+        au_places = np.array([k for k, _ in self._klv_places], dtype=np.int64)
+        # each packet's place: its AU's first place + its index in the AU
+        offs = (
+            np.repeat(au_places - first, npk) + np.arange(int(npk.sum()), dtype=np.int64)
+        ) * TS_PACKET_SIZE
+        hdr = np.array(self._klv_heads, dtype=np.int64)
         t0 = pcr[0] / PTS_CLOCK
         slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0]) / PTS_CLOCK if pos[-1] > pos[0] else 0.0
 
@@ -1782,6 +1792,8 @@ def _writev(fd: int, pieces: list[Any]) -> None:
     for i in range(0, len(pieces), IOV_MAX):
         batch = pieces[i : i + IOV_MAX]
         done = os.writev(fd, batch)
+        if done == sum(map(len, batch)):
+            continue
         for p in batch:
             n = len(p)
             if done >= n:
