@@ -322,3 +322,30 @@ if __name__ == "__main__":  # print the tables to pin (run on the code whose out
             out, report = run(_input(name), Path(d))
         print(f"    {case!r}: ({_sha(out)!r}, {_sha(report)!r}),")
     print("}")
+
+
+def test_short_writes_still_write_everything(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """insert_klv writes its own output file by writev: a short write (a signal, a full pipe)
+    goes on where it stopped."""
+    import os
+
+    from gateway.klv import st1402
+
+    data = _input("noisy")
+    src, ref, out = tmp_path / "in.ts", tmp_path / "ref.ts", tmp_path / "out.ts"
+    src.write_bytes(data)
+    insert_klv(src, ref, frame_packet, mode="sync")
+    real = os.writev
+    calls = []
+
+    def short(fd: int, buffers: list[Any]) -> int:
+        # half of what was asked (at least one byte), the rest left to the caller
+        whole = b"".join(bytes(b) for b in buffers)
+        calls.append(len(whole))
+        return real(fd, [whole[: max(len(whole) // 2, 1)]])
+
+    monkeypatch.setattr(st1402.os, "writev", short)
+    insert_klv(src, out, frame_packet, mode="sync")
+    assert calls and out.read_bytes() == ref.read_bytes()
