@@ -126,23 +126,37 @@ class TelemetryTable:
     text: dict[int, list[str]] = field(default_factory=dict)
     source: str | None = None
 
-    _grid: Any = None  # (times list, [(tag, values list, wraps)], [(tag, filled texts)])
+    _grid: Any = None  # the columns by time row, see _prepare
 
     def _prepare(self) -> Any:
         """Every column filled onto the common time grid once (NaN gaps interpolated, angles
-        unwrapped, texts forward-filled), so that :meth:`at` is one bisection and a lerp."""
+        unwrapped, texts forward-filled) and laid out by time row: for each row the values of
+        every numeric column and their steps to the next row, so that :meth:`at` is one
+        bisection and one lerp over a row."""
         times = self.times
-        cols = []
+        tags: list[int] = []
+        grid: list[np.ndarray] = []
+        wraps: list[int] = []
         for tag, col in self.columns.items():
             ok = ~np.isnan(col)
             if not ok.any():
                 continue
             tt, vv = times[ok], col[ok]
-            wraps = tag in WRAPPING
-            if wraps:
+            if tag in WRAPPING:
                 vv = np.unwrap(np.radians(vv))
-            cols.append((tag, np.interp(times, tt, vv).tolist(), wraps))
-        texts = []
+                wraps.append(tag)
+            tags.append(tag)
+            grid.append(np.interp(times, tt, vv))
+        n = len(times)
+        if grid:
+            g = np.array(grid).T  # (rows, columns)
+            rows = [tuple(r) for r in g.tolist()]
+            # (the step to the next row: the same double subtraction as at the lerp)
+            steps = [tuple(r) for r in np.diff(g, axis=0).tolist()] + [tuple([0.0] * len(tags))]
+        else:
+            rows = steps = [()] * n
+        text_tags: list[int] = []
+        text_cols: list[list[str]] = []
         for tag, vals in self.text.items():
             first = next((x for x in vals if x), None)
             if first is None:
@@ -151,14 +165,16 @@ class TelemetryTable:
             for x in vals:
                 cur = x or cur
                 filled.append(cur)
-            texts.append((tag, filled))
-        self._grid = (times.tolist(), cols, texts)
+            text_tags.append(tag)
+            text_cols.append(filled)
+        text_rows = list(zip(*text_cols, strict=True)) if text_cols else [()] * n
+        self._grid = (times.tolist(), tags, rows, steps, wraps, text_tags, text_rows)
         return self._grid
 
     def at(self, t: float) -> dict[int, Any]:
         """Items (tag -> physical value) at POSIX time ``t`` (clamped to the recording)."""
         grid = self._grid or self._prepare()
-        times, cols, texts = grid
+        times, tags, rows, steps, wraps, text_tags, text_rows = grid
         n = len(times)
         i = bisect_right(times, t) - 1
         if i < 0:
@@ -167,12 +183,13 @@ class TelemetryTable:
             i, w = n - 1, 0.0
         else:
             w = (t - times[i]) / (times[i + 1] - times[i])
-        out: dict[int, Any] = {}
-        for tag, vals, wraps in cols:
-            v = vals[i] if w == 0.0 else vals[i] + (vals[i + 1] - vals[i]) * w
-            out[tag] = math.degrees(v) % 360.0 if wraps else v
-        for tag, vals in texts:
-            out[tag] = vals[i]
+        if w == 0.0:
+            out = dict(zip(tags, rows[i], strict=True))
+        else:
+            out = dict(zip(tags, [v + d * w for v, d in zip(rows[i], steps[i])], strict=True))
+        for tag in wraps:
+            out[tag] = math.degrees(out[tag]) % 360.0
+        out.update(zip(text_tags, text_rows[i], strict=True))
         return out
 
 
