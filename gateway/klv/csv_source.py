@@ -186,7 +186,9 @@ class TelemetryTable:
         if w == 0.0:
             out = dict(zip(tags, rows[i], strict=True))
         else:
-            out = dict(zip(tags, [v + d * w for v, d in zip(rows[i], steps[i])], strict=True))
+            out = dict(
+                zip(tags, [v + d * w for v, d in zip(rows[i], steps[i], strict=True)], strict=True)
+            )
         for tag in wraps:
             out[tag] = math.degrees(out[tag]) % 360.0
         out.update(zip(text_tags, text_rows[i], strict=True))

@@ -744,33 +744,29 @@ def packetize(pid: int, payload: bytes, cc: int, *, stuff_psi: bool = False) -> 
     adaptation-field stuffing (PES) or with 0xFF after the section (PSI, ``stuff_psi``).
     Returns the packets and the next continuity counter.
     """
-    out = bytearray()
-    pos = 0
     n = len(payload)
-    first = True
-    while first or pos < n:
-        rest = n - pos
-        if rest >= 184:
-            out += ts_header(pid, cc, pusi=first)
-            out += payload[pos : pos + 184]
-            pos += 184
-        elif stuff_psi:
-            out += ts_header(pid, cc, pusi=first)
-            out += payload[pos:]
-            out += b"\xff" * (184 - rest)
-            pos = n
-        else:
-            stuffing = 184 - rest  # adaptation field of this many bytes (incl. its length byte)
-            out += ts_header(pid, cc, pusi=first, afc=3)
-            if stuffing == 1:
-                out += b"\x00"
-            else:
-                out += bytes((stuffing - 1, 0x00)) + b"\xff" * (stuffing - 2)
-            out += payload[pos:]
-            pos = n
-        cc = (cc + 1) & 15
-        first = False
-    return bytes(out), cc
+    hi, lo = pid >> 8, pid & 0xFF
+    full, rest = divmod(n, 184)
+    out: list[bytes] = []
+    for k in range(full):
+        out.append(bytes((SYNC_BYTE, (0 if k else 0x40) | hi, lo, 0x10 | ((cc + k) & 15))))
+        out.append(payload[k * 184 : (k + 1) * 184])
+    if rest or not full:  # the short last packet (the only one of an empty payload)
+        pusi, c = (0 if full else 0x40) | hi, (cc + full) & 15
+        stuffing = 184 - rest
+        if stuff_psi:  # 0xFF after the section
+            out += (
+                bytes((SYNC_BYTE, pusi, lo, 0x10 | c)),
+                payload[full * 184 :],
+                b"\xff" * stuffing,
+            )
+        else:  # an adaptation field of this many bytes (incl. its length byte)
+            af = (
+                b"\x00" if stuffing == 1 else bytes((stuffing - 1, 0x00)) + b"\xff" * (stuffing - 2)
+            )
+            out += (bytes((SYNC_BYTE, pusi, lo, 0x30 | c)), af, payload[full * 184 :])
+        full += 1
+    return b"".join(out), (cc + full) & 15
 
 
 def psi_section(table_id: int, table_id_extension: int, version: int, body: bytes) -> bytes:
