@@ -1421,22 +1421,14 @@ class KlvInserter:
         self._frame_place_open = False
         pieces.append(pkt)
 
-    def _target_key(self) -> tuple[Any, ...]:
-        return (
-            self.video_pid,
-            tuple(sorted(self.drop)),
-            self.target.pmt_pid if self.target else None,
-        )
-
     def _psi_packet(
         self, p: int, pkt: bytes, tei: bool, pusi: bool, offset: int, pieces: list[Any]
     ) -> bool:
         """An input PAT/PMT packet: read, and replaced by our tables when they are due. True
-        when the program (video PID, replaced PIDs, PMT PID) changed."""
+        when the input's tables changed (the program, chosen again, may have too)."""
         if tei:
             self._drop(pieces)
             return False
-        old_target = self._target_key()
         changed = self._input_psi(p, pkt, pusi, offset)
         if (
             self.cbr
@@ -1465,7 +1457,7 @@ class KlvInserter:
                 self._added += len(ins) // TS_PACKET_SIZE
         else:
             self._drop(pieces)
-        return changed or self._target_key() != old_target
+        return changed  # (the program is chosen again only when the tables changed)
 
     def _measure_rate(self, block: PacketBlock, f: Any) -> None:
         """Kept-packet positions of the block, and the PCRs of the target's PCR PID in it (the
