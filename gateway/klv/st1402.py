@@ -1121,20 +1121,18 @@ class KlvInserter:
         track = self._pcr_track
         if len(track) < 2 or not self._klv_places:
             return
-        tr = np.array(track, dtype=np.float64)
-        pos = tr[:, 0]
-        pcr = tr[:, 1] / 300.0
+        pos = np.array([k for k, _ in track], dtype=np.float64)
+        pcr = np.array([v for _, v in track], dtype=np.float64) / 300.0
         pcr[1:] += np.cumsum(np.where(np.diff(pcr) < -PTS_MODULO / 2, float(PTS_MODULO), 0.0))
 
         def delays(places: list[tuple[int, int]]) -> np.ndarray:
-            pl = np.array(places, dtype=np.int64)
-            at = pl[:, 0].astype(np.float64)
+            at = np.array([k for k, _ in places], dtype=np.float64)
             arrival = np.interp(at, pos, pcr)
             if pos[-1] > pos[0]:  # extrapolate past the ends at the mean rate
                 slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0])
                 arrival = np.where(at > pos[-1], pcr[-1] + (at - pos[-1]) * slope, arrival)
                 arrival = np.where(at < pos[0], pcr[0] - (pos[0] - at) * slope, arrival)
-            pts = pl[:, 1]
+            pts = np.array([v for _, v in places], dtype=np.int64)
             d = (pts - np.round(arrival).astype(np.int64)) % PTS_MODULO
             return np.where(d >= PTS_MODULO // 2, d - PTS_MODULO, d) / PTS_CLOCK
 
