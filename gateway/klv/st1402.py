@@ -1327,9 +1327,10 @@ class KlvInserter:
                 (kidx[idx] if kidx is not None else idx).tolist(),
                 strict=True,
             )
+            gaps = self._gap_changes
             for j, p, tei, pu, off, kept in rows:
                 if kidx is not None:
-                    if self._gap_changes:
+                    if gaps and gaps[0][0] < j:  # a PCR before this packet: a new rate
                         self._apply_gaps(j)
                     self._pos = kbase + kept + self._added
                     if self._psi_overdue(self._pos):
