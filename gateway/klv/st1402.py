@@ -1083,15 +1083,14 @@ class KlvInserter:
                     # report (decoder delay, buffers) is run at the end
                     place = self._pos + lead + len(out) // TS_PACKET_SIZE
                     self._klv_places.append((place, pts))
-                    if len(pk) == TS_PACKET_SIZE:  # (the usual AU: one packet)
-                        self._klv_heads.append(5 + pk[4] if pk[3] & 0x20 else 4)
-                        self._klv_npk.append(1)
-                    else:
-                        self._klv_heads += [
-                            5 + pk[i + 4] if pk[i + 3] & 0x20 else 4
-                            for i in range(0, len(pk), TS_PACKET_SIZE)
-                        ]
-                        self._klv_npk.append(len(pk) // TS_PACKET_SIZE)
+                    # each packet's header size (4, + its adaptation field): from its bytes
+                    # 3 and 4, taken a packet apart by slicing
+                    heads = [
+                        5 + a if b & 0x20 else 4
+                        for b, a in zip(pk[3::TS_PACKET_SIZE], pk[4::TS_PACKET_SIZE], strict=True)
+                    ]
+                    self._klv_heads += heads
+                    self._klv_npk.append(len(heads))
                 out = out + pk if out else pk
         return out
 
