@@ -393,11 +393,9 @@ def pid_in(pid: np.ndarray, values: Iterable[int]) -> np.ndarray:
 
 
 def present_pids(pids: np.ndarray) -> np.ndarray:
-    """The distinct values of an array of PIDs, ascending (a flag per PID value: linear, where
+    """The distinct values of an array of PIDs, ascending (a count per PID value: linear, where
     ``np.unique`` sorts)."""
-    seen = np.zeros(0x2000, dtype=bool)
-    seen[pids] = True
-    return np.flatnonzero(seen)
+    return np.flatnonzero(np.bincount(pids))
 
 
 class _Resync:
