@@ -376,9 +376,9 @@ def _aligned_block(
 
 def _pids_of(arr: np.ndarray, pos: int, count: int) -> list[int]:
     """The PIDs of ``count`` packets from ``arr[pos]`` (ascending)."""
-    end = pos + count * TS_PACKET_SIZE
-    hp = arr[pos + 1 : end : TS_PACKET_SIZE].astype(np.uint16)
-    return present_pids(((hp & 0x1F) << 8) | arr[pos + 2 : end : TS_PACKET_SIZE]).tolist()
+    rows = arr[pos : pos + count * TS_PACKET_SIZE].reshape(-1, TS_PACKET_SIZE)
+    # bytes 1-2 of each packet as one big-endian word: one strided pass
+    return present_pids(rows[:, 1:3].view(">u2")[:, 0] & 0x1FFF).tolist()
 
 
 def pid_in(pid: np.ndarray, values: Iterable[int]) -> np.ndarray:
