@@ -1202,15 +1202,14 @@ class KlvInserter:
         if self._held is not None:
             block, f = self._resume_held(block, out)
         while block.count:
-            if self.target is None:
-                rest = self._until_psi(block, out)
-                if rest is None:
-                    break
-                block = rest
-                f = None
-                continue
             if f is None:
                 f = packet_fields(block.array())
+            if self.target is None:
+                cut = self._until_psi(block, f, out)
+                if cut is None:
+                    break
+                block, f = _sub_block(block, cut, block.count), _sub_fields(f, cut, block.count)
+                continue
             if self.psi_lookahead:
                 self._hold_last_interval(block, f, out)
             else:
@@ -1238,18 +1237,17 @@ class KlvInserter:
         self._next_pcr, self._next_pcr_kept = None, 0
         return block, f
 
-    def _until_psi(self, block: PacketBlock, out: list[Any]) -> PacketBlock | None:
-        """Program not known yet: process up to and including the next PAT/PMT packet; the rest
-        of the block, or None when it had none."""
-        pid = _pids(block.array())
+    def _until_psi(self, block: PacketBlock, f: PacketFields, out: list[Any]) -> int | None:
+        """Program not known yet: process up to and including the next PAT/PMT packet; where
+        the rest of the block starts, or None when it had none."""
         psi = [PAT_PID, *(self.pat.values() if self.pat else ())]
-        hit = np.flatnonzero(pid_in(pid, psi))
+        hit = np.flatnonzero(pid_in(f.pid, psi))
         if not hit.size:
-            out += self._process(block)
+            out += self._process(block, f)
             return None
         cut = int(hit[0]) + 1
-        out += self._process(_sub_block(block, 0, cut))
-        return _sub_block(block, cut, block.count)
+        out += self._process(_sub_block(block, 0, cut), _sub_fields(f, 0, cut))
+        return cut
 
     def _hold_last_interval(self, block: PacketBlock, f: PacketFields, out: list[Any]) -> None:
         """Process the block up to its last PCR of the program's PCR PID, looking ahead to that
@@ -1730,11 +1728,6 @@ def _head_peak_bits(dem: TsDemuxer) -> float | None:
             r = (o1 - o0) * 8 / dt
             best = r if best is None else max(best, r)
     return best
-
-
-def _pids(arr: np.ndarray) -> np.ndarray:
-    """The PID of every packet (row) of ``arr``."""
-    return ((arr[:, 1].astype(np.int32) & 0x1F) << 8) | arr[:, 2]
 
 
 def _pcr_rows(f: PacketFields, pcr_pid: int) -> np.ndarray:
