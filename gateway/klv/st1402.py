@@ -658,6 +658,7 @@ class KlvInserter:
         self.programs: dict[int, Program] = {}  # by PMT PID, as parsed from the input
         self._sections: dict[int, Any] = {}
         self._last_section: dict[int, bytes] = {}
+        self._psi_repeat: dict[int, bytes | None] = {}  # see _input_psi
         # target state
         self.target: Program | None = None
         self.video_pid: int | None = None
@@ -830,10 +831,20 @@ class KlvInserter:
         asm = self._sections.get(pid)
         if asm is None:
             asm = self._sections[pid] = SectionAssembler()
+        payload = pkt[payload_offset(pkt) :]
+        # a packet that starts from an idle assembler (no section open) and is the same as the
+        # last one of its PID that did nothing there (only repeated sections, ended by
+        # stuffing, no fault) does nothing again: the tables repeat every 0.1 s
+        idle = pusi and asm.buf is None
+        if idle and self._psi_repeat.get(pid) == payload:
+            return False
+        faults = self.errors.total
+        fresh = False
         changed = False
-        for sec, soff in asm.push(pkt[payload_offset(pkt) :], pusi, off, self.errors, pid):
+        for sec, soff in asm.push(payload, pusi, off, self.errors, pid):
             if self._last_section.get(pid) == sec:
                 continue  # a repetition: already checked and applied
+            fresh = True
             try:
                 check_section(sec, soff)
                 self._last_section[pid] = sec
@@ -858,6 +869,8 @@ class KlvInserter:
                     offset=exc.offset,
                     pid=pid,
                 )
+        quiet = idle and not fresh and asm.buf is None and self.errors.total == faults
+        self._psi_repeat[pid] = payload if quiet else None
         if changed:
             self._select()
         return changed
