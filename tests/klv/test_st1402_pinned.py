@@ -97,7 +97,26 @@ def _synth(kind: str) -> bytes:
     return path.read_bytes()
 
 
+def _psi_faults(data: bytes) -> bytes:
+    """Every third PAT/PMT packet with a CRC byte flipped, every fifth with a pointer_field past
+    the packet: repeated tables with faults among them (each one is counted)."""
+    from gateway.klv.ts import TS_PACKET_SIZE, packet_pids
+
+    buf = bytearray(data)
+    pids = packet_pids(bytes(buf[: len(buf) - len(buf) % TS_PACKET_SIZE]))
+    psi = [i for i, p in enumerate(pids.tolist()) if p in (0, 0x1000)]
+    for k, i in enumerate(psi):
+        at = i * TS_PACKET_SIZE
+        if k % 5 == 4 and buf[at + 1] & 0x40:
+            buf[at + 4] = 200  # pointer_field past the packet
+        elif k % 3 == 2:
+            buf[at + 4 + 1 + 3 + ((buf[at + 6] & 0x0F) << 8 | buf[at + 7]) - 1] ^= 0x5A  # CRC
+    return bytes(buf)
+
+
 def _input(name: str) -> bytes:
+    if name == "psi_faults":
+        return _psi_faults(_input("kwiver_aphill_klv_10s"))
     if name.startswith("kwiver"):
         path = CORPORA / "klv" / f"{name}.ts"
         if not path.is_file():
@@ -153,6 +172,8 @@ CASES: dict[str, tuple[str, Callable[[bytes, Path], tuple[bytes, str]]]] = {
     "h264_klv_sync": ("kwiver_h264_klv", _file(mode="sync")),
     "h264_klv_async_keep": ("kwiver_h264_klv", _file(mode="async", replace_existing=False)),
     "h264_klv_sync_chunks": ("kwiver_h264_klv", _file(mode="sync", chunk_packets=61)),
+    "aphill_psi_faults_sync": ("psi_faults", _file(mode="sync")),
+    "aphill_psi_faults_async": ("psi_faults", _file(mode="async", chunk_packets=50)),
     "h264_no_klv_sync_big": ("kwiver_h264_no_klv", _file(mode="sync", source="big")),
     "h264_no_klv_async_big": ("kwiver_h264_no_klv", _file(mode="async", source="big")),
     "h265_tricky_sync": ("kwiver_h265_tricky_klv", _file(mode="sync")),
@@ -188,6 +209,15 @@ INPUTS: dict[str, str] = {
 
 #: case -> (sha256 of the output bytes, sha256 of the report without paths and timings)
 PINNED: dict[str, tuple[str, str]] = {
+    # (main's output on these too: taken with main's code before the PSI repeat shortcut)
+    "aphill_psi_faults_sync": (
+        "f0a7f80a3889dab4ff15010fe8211931840ed2929509ae01812e3669d0effc4c",
+        "74e4d5e4af4271c8121e3853cdf0678d39df637c1e13a2385b6142a072ddb8ab",
+    ),
+    "aphill_psi_faults_async": (
+        "17adee62af0c50c6075e8c6ad31beafb7df0ea8dbf0d2bf7fcd4ca390d0d2295",
+        "4cf418affabffe7f33c271b21cef1b47df8b69b601a5ec6eca25280bcb2bbd29",
+    ),
     "aphill_async_prepared": (
         "1b1de1473d133587a97c28da3985d6072ce0e9dae329984ff049318e0f06e603",
         "ff7350c240cc18b9eafcf713cf6e8cd53b014878c4807f612d9e570f365ea5da",
@@ -313,7 +343,7 @@ if __name__ == "__main__":  # print the tables to pin (run on the code whose out
     import tempfile
 
     print("INPUTS = {")
-    for k in sorted({n for n, _r in CASES.values() if not n.startswith("kwiver")}):
+    for k in sorted({n for n, _r in CASES.values() if not n.startswith(("kwiver", "psi_"))}):
         print(f"    {k!r}: {_sha(_input(k))!r},")
     print("}\nPINNED = {")
     for case in sorted(CASES):
