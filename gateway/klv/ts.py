@@ -674,7 +674,7 @@ class ContinuityChecker:
         cc_all = fields.cc
         last = self.last
         found = 0
-        # (the PIDs present: a flag per PID value is linear, np.unique sorts)
+        # (the PIDs present: a count per PID value, linear; np.unique sorts)
         for p in present_pids(pid).tolist():
             if p == NULL_PID:
                 continue
