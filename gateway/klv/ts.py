@@ -358,7 +358,12 @@ def _aligned_block(
     n = len(buf)
     arr = np.frombuffer(buf, dtype=np.uint8)
     whole = n - n % TS_PACKET_SIZE
-    if not whole or not bool(np.all(arr[0:whole:TS_PACKET_SIZE] == SYNC_BYTE)):
+    if not whole:
+        return None
+    # bytes 0-3 of each packet as one big-endian word: the sync bytes and (for the resync
+    # state) the PIDs from one strided pass over the buffer
+    head = arr[:whole].reshape(-1, TS_PACKET_SIZE)[:, :4].view(">u4")[:, 0].astype(np.uint32)
+    if not bool(np.all((head >> 24) == SYNC_BYTE)):
         return None
     take = -1
     if n == whole:
@@ -370,7 +375,8 @@ def _aligned_block(
     offs = base_offset + np.arange(0, take, TS_PACKET_SIZE, dtype=np.int64)
     if state is not None:
         state.in_loss = False
-        state.known.update(_pids_of(arr, 0, take // TS_PACKET_SIZE))
+        pids = (head[: take // TS_PACKET_SIZE] >> 8) & 0x1FFF
+        state.known.update(present_pids(pids).tolist())
     return PacketBlock(cast("bytes", buf if take == n else buf[:take]), offs), take
 
 
