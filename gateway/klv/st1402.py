@@ -75,6 +75,7 @@ from .ts import (
     pat_section,
     payload_offset,
     pes_packet,
+    pid_in,
     pts_diff,
     read_pcr,
     sniff_video_codec,
@@ -107,8 +108,9 @@ PSI_FRAME_SHARE = 0.9
 SYNC_TARGET_DELAY_S = 0.8
 #: ... but never so long that it might reach the decoder less than this ahead of its PTS
 SYNC_GUARD_S = 0.15
-#: the output file's write buffer (bytes) in :func:`insert_klv`
-WRITE_BUFFER = 1 << 20
+#: buffers per system call when :func:`insert_klv` writes a block's pieces to its own output
+#: file (one ``writev``: the pieces go from the input's buffers to the file, no copy between)
+IOV_MAX = os.sysconf("SC_IOV_MAX") if hasattr(os, "sysconf") else 1024
 #: a null packet (PID 0x1FFF), filler in CBR mode
 NULL_PACKET = bytes((0x47, 0x1F, 0xFF, 0x10)) + b"\xff" * 184
 
@@ -656,6 +658,7 @@ class KlvInserter:
         self.programs: dict[int, Program] = {}  # by PMT PID, as parsed from the input
         self._sections: dict[int, Any] = {}
         self._last_section: dict[int, bytes] = {}
+        self._psi_repeat: dict[int, bytes | None] = {}  # see _input_psi
         # target state
         self.target: Program | None = None
         self.video_pid: int | None = None
@@ -711,7 +714,8 @@ class KlvInserter:
         # sync: (output place, PTS) of each metadata AU and video frame, (output place, PCR) of
         # each PCR: the decoder delays of the report
         self._klv_places: list[tuple[int, int]] = []
-        self._klv_au: list[tuple[int, list[int]]] = []  # (first place, header sizes)
+        self._klv_heads: list[int] = []  # the header size of each packet of those AUs
+        self._klv_npk: list[int] = []  # the number of packets of each AU
         self._frame_places: list[tuple[int, int]] = []
         self._frame_place_open = False
         self._now90: int | None = None  # sync: the program clock (90 kHz) at a frame start
@@ -827,10 +831,20 @@ class KlvInserter:
         asm = self._sections.get(pid)
         if asm is None:
             asm = self._sections[pid] = SectionAssembler()
+        payload = pkt[payload_offset(pkt) :]
+        # a packet that starts from an idle assembler (no section open) and is the same as the
+        # last one of its PID that did nothing there (only repeated sections, ended by
+        # stuffing, no fault) does nothing again: the tables repeat every 0.1 s
+        idle = pusi and asm.buf is None
+        if idle and self._psi_repeat.get(pid) == payload:
+            return False
+        faults = self.errors.total
+        fresh = False
         changed = False
-        for sec, soff in asm.push(pkt[payload_offset(pkt) :], pusi, off, self.errors, pid):
+        for sec, soff in asm.push(payload, pusi, off, self.errors, pid):
             if self._last_section.get(pid) == sec:
                 continue  # a repetition: already checked and applied
+            fresh = True
             try:
                 check_section(sec, soff)
                 self._last_section[pid] = sec
@@ -855,6 +869,8 @@ class KlvInserter:
                     offset=exc.offset,
                     pid=pid,
                 )
+        quiet = idle and not fresh and asm.buf is None and self.errors.total == faults
+        self._psi_repeat[pid] = payload if quiet else None
         if changed:
             self._select()
         return changed
@@ -1080,14 +1096,14 @@ class KlvInserter:
                     # report (decoder delay, buffers) is run at the end
                     place = self._pos + lead + len(out) // TS_PACKET_SIZE
                     self._klv_places.append((place, pts))
-                    if len(pk) == TS_PACKET_SIZE:  # (the usual AU: one packet)
-                        heads = [5 + pk[4] if pk[3] & 0x20 else 4]
-                    else:
-                        heads = [
-                            5 + pk[i + 4] if pk[i + 3] & 0x20 else 4
-                            for i in range(0, len(pk), TS_PACKET_SIZE)
-                        ]
-                    self._klv_au.append((place, heads))
+                    # each packet's header size (4, + its adaptation field): from its bytes
+                    # 3 and 4, taken a packet apart by slicing
+                    heads = [
+                        5 + a if b & 0x20 else 4
+                        for b, a in zip(pk[3::TS_PACKET_SIZE], pk[4::TS_PACKET_SIZE], strict=True)
+                    ]
+                    self._klv_heads += heads
+                    self._klv_npk.append(len(heads))
                 out = out + pk if out else pk
         return out
 
@@ -1139,9 +1155,15 @@ class KlvInserter:
             v = delays(self._frame_places)
             r.video_delay_max_s = round(float(v.max()), 4)
         # the metadata T-STD over our own packets (the same model as `klv check`)
-        offs = np.array([(p + i) * TS_PACKET_SIZE for p, h in self._klv_au for i in range(len(h))])
-        hdr = np.array([x for _p, h in self._klv_au for x in h])
-        first = np.cumsum([0] + [len(h) for _p, h in self._klv_au[:-1]])
+        npk = np.array(self._klv_npk, dtype=np.int64)
+        first = np.zeros(npk.size, dtype=np.int64)
+        np.cumsum(npk[:-1], out=first[1:])
+        au_places = np.array([k for k, _ in self._klv_places], dtype=np.int64)
+        # each packet's place: its AU's first place + its index in the AU
+        offs = (
+            np.repeat(au_places - first, npk) + np.arange(int(npk.sum()), dtype=np.int64)
+        ) * TS_PACKET_SIZE
+        hdr = np.array(self._klv_heads, dtype=np.int64)
         t0 = pcr[0] / PTS_CLOCK
         slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0]) / PTS_CLOCK if pos[-1] > pos[0] else 0.0
 
@@ -1193,15 +1215,14 @@ class KlvInserter:
         if self._held is not None:
             block, f = self._resume_held(block, out)
         while block.count:
-            if self.target is None:
-                rest = self._until_psi(block, out)
-                if rest is None:
-                    break
-                block = rest
-                f = None
-                continue
             if f is None:
                 f = packet_fields(block.array())
+            if self.target is None:
+                cut = self._until_psi(block, f, out)
+                if cut is None:
+                    break
+                block, f = _sub_block(block, cut, block.count), _sub_fields(f, cut, block.count)
+                continue
             if self.psi_lookahead:
                 self._hold_last_interval(block, f, out)
             else:
@@ -1229,18 +1250,17 @@ class KlvInserter:
         self._next_pcr, self._next_pcr_kept = None, 0
         return block, f
 
-    def _until_psi(self, block: PacketBlock, out: list[Any]) -> PacketBlock | None:
-        """Program not known yet: process up to and including the next PAT/PMT packet; the rest
-        of the block, or None when it had none."""
-        pid = _pids(block.array())
+    def _until_psi(self, block: PacketBlock, f: PacketFields, out: list[Any]) -> int | None:
+        """Program not known yet: process up to and including the next PAT/PMT packet; where
+        the rest of the block starts, or None when it had none."""
         psi = [PAT_PID, *(self.pat.values() if self.pat else ())]
-        hit = np.flatnonzero(np.isin(pid, psi))
+        hit = np.flatnonzero(pid_in(f.pid, psi))
         if not hit.size:
-            out += self._process(block)
+            out += self._process(block, f)
             return None
         cut = int(hit[0]) + 1
-        out += self._process(_sub_block(block, 0, cut))
-        return _sub_block(block, cut, block.count)
+        out += self._process(_sub_block(block, 0, cut), _sub_fields(f, 0, cut))
+        return cut
 
     def _hold_last_interval(self, block: PacketBlock, f: PacketFields, out: list[Any]) -> None:
         """Process the block up to its last PCR of the program's PCR PID, looking ahead to that
@@ -1272,7 +1292,7 @@ class KlvInserter:
         pcr = read_pcr(bytes(block.data[i * TS_PACKET_SIZE : i * TS_PACKET_SIZE + 12]))
         if pcr is None:
             return None
-        gone = int(_any_of(pid[:i], [PAT_PID, tg.pmt_pid, *self.drop]).sum())
+        gone = int(pid_in(pid[:i], [PAT_PID, tg.pmt_pid, *self.drop]).sum())
         return pcr, i - gone
 
     def _process(self, block: PacketBlock, f: PacketFields | None = None) -> list[Any]:
@@ -1306,14 +1326,25 @@ class KlvInserter:
             restart = None
             kidx = self._kidx
             kbase = self._kbase
-            for j in idx.tolist():
+            # the fields of the packets acted on, as Python values (one conversion each, not
+            # a numpy scalar per packet and field)
+            rows = zip(
+                idx.tolist(),
+                pid[idx].tolist(),
+                f.tei[idx].tolist(),
+                pusi[idx].tolist(),
+                offsets[idx].tolist(),
+                (kidx[idx] if kidx is not None else idx).tolist(),
+                strict=True,
+            )
+            gaps = self._gap_changes
+            for j, p, tei, pu, off, kept in rows:
                 if kidx is not None:
-                    if self._gap_changes:
+                    if gaps and gaps[0][0] < j:  # a PCR before this packet: a new rate
                         self._apply_gaps(j)
-                    self._pos = kbase + int(kidx[j]) + self._added
+                    self._pos = kbase + kept + self._added
                     if self._psi_overdue(self._pos):
                         last = self._pace(pieces, mv, last, j)
-                p = int(pid[j])
                 pkt = bytes(data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE])
                 if j > last:
                     pieces.append(mv[last * TS_PACKET_SIZE : j * TS_PACKET_SIZE])
@@ -1321,11 +1352,9 @@ class KlvInserter:
                 if p == NULL_PID and self.cbr:
                     pieces.append(self._cbr.null(pkt))
                 elif p == self.video_pid and p not in psi_pids:
-                    self._video_start(pkt, bool(f.tei[j]), int(offsets[j]), pieces)
+                    self._video_start(pkt, tei, off, pieces)
                 elif p in psi_pids:
-                    if self._psi_packet(
-                        p, pkt, bool(f.tei[j]), bool(pusi[j]), int(offsets[j]), pieces
-                    ):
+                    if self._psi_packet(p, pkt, tei, pu, off, pieces):
                         restart = j + 1  # the program changed: look at the rest again
                         break
                 else:  # a PID being replaced
@@ -1363,7 +1392,7 @@ class KlvInserter:
     def _packets_that_matter(self, pid: Any, pusi: Any, psi_pids: list[int]) -> Any:
         """Indices of the packets the inserter acts on: PSI, replaced PIDs, video frame starts
         and (CBR) null packets; every other packet is copied through."""
-        mask = _any_of(pid, [*psi_pids, *self.drop])
+        mask = pid_in(pid, [*psi_pids, *self.drop])
         if self.video_pid is not None:
             mask |= (pid == self.video_pid) & pusi
             if self.cbr:
@@ -1401,22 +1430,14 @@ class KlvInserter:
         self._frame_place_open = False
         pieces.append(pkt)
 
-    def _target_key(self) -> tuple[Any, ...]:
-        return (
-            self.video_pid,
-            tuple(sorted(self.drop)),
-            self.target.pmt_pid if self.target else None,
-        )
-
     def _psi_packet(
         self, p: int, pkt: bytes, tei: bool, pusi: bool, offset: int, pieces: list[Any]
     ) -> bool:
         """An input PAT/PMT packet: read, and replaced by our tables when they are due. True
-        when the program (video PID, replaced PIDs, PMT PID) changed."""
+        when the input's tables changed (the program, chosen again, may have too)."""
         if tei:
             self._drop(pieces)
             return False
-        old_target = self._target_key()
         changed = self._input_psi(p, pkt, pusi, offset)
         if (
             self.cbr
@@ -1445,7 +1466,7 @@ class KlvInserter:
                 self._added += len(ins) // TS_PACKET_SIZE
         else:
             self._drop(pieces)
-        return changed or self._target_key() != old_target
+        return changed  # (the program is chosen again only when the tables changed)
 
     def _measure_rate(self, block: PacketBlock, f: Any) -> None:
         """Kept-packet positions of the block, and the PCRs of the target's PCR PID in it (the
@@ -1464,10 +1485,11 @@ class KlvInserter:
             if self._next_pcr is not None
             else None
         )
-        sel = np.flatnonzero(pid == self.target.pcr_pid)
+        sel = np.flatnonzero(
+            (pid == self.target.pcr_pid) & f.has_af & (f.af_len > 0) & ((f.af_flags & 0x10) != 0)
+        )
         if not sel.size:
             return
-        sel = sel[f.has_af[sel] & (f.af_len[sel] > 0) & ((f.af_flags[sel] & 0x10) != 0)]
         data = block.data
         kbase = self._kbase
         pending = self._gap_changes
@@ -1695,7 +1717,7 @@ def _head_rate(dem: TsDemuxer, head: bytes, *, replace_existing: bool) -> float 
     gone = [PAT_PID, prog.pmt_pid]
     if replace_existing:
         gone += [s.pid for s in prog.klv_streams if s.pid != prog.pcr_pid]
-    kept = np.concatenate(([0], np.cumsum(~np.isin(packet_pids(head[:usable]), gone))))
+    kept = np.concatenate(([0], np.cumsum(~pid_in(packet_pids(head[:usable]), gone))))
     rates = []
     for (o0, v0), (o1, v1) in itertools.pairwise(pcrs):
         dt = ((v1 - v0) % PCR_MODULO) / PCR_CLOCK
@@ -1719,21 +1741,6 @@ def _head_peak_bits(dem: TsDemuxer) -> float | None:
             r = (o1 - o0) * 8 / dt
             best = r if best is None else max(best, r)
     return best
-
-
-def _any_of(pid: np.ndarray, values: list[int]) -> np.ndarray:
-    """``pid`` is one of ``values`` (a few PIDs: one comparison each, cheaper than np.isin)."""
-    if len(values) > 8:
-        return np.isin(pid, values)
-    mask = np.zeros(pid.shape, dtype=bool)
-    for v in values:
-        mask |= pid == v
-    return mask
-
-
-def _pids(arr: np.ndarray) -> np.ndarray:
-    """The PID of every packet (row) of ``arr``."""
-    return ((arr[:, 1].astype(np.int32) & 0x1F) << 8) | arr[:, 2]
 
 
 def _pcr_rows(f: PacketFields, pcr_pid: int) -> np.ndarray:
@@ -1773,6 +1780,25 @@ def head_packet_rate(
     head = data[:probe_bytes]
     dem, _guessed, _seen = probe_layout(head)
     return _head_rate(dem, head, replace_existing=replace_existing)
+
+
+def _writev(fd: int, pieces: list[Any]) -> None:
+    """Every byte of ``pieces`` written to the file ``fd``: ``writev`` of up to IOV_MAX
+    pieces a call, going on after a short write."""
+    for i in range(0, len(pieces), IOV_MAX):
+        batch = pieces[i : i + IOV_MAX]
+        done = os.writev(fd, batch)
+        if done == sum(map(len, batch)):
+            continue
+        for p in batch:
+            n = len(p)
+            if done >= n:
+                done -= n
+                continue
+            view = memoryview(p)[done:]
+            while view:
+                view = view[os.write(fd, view) :]
+            done = 0
 
 
 class _Chain:
@@ -1851,12 +1877,20 @@ def insert_klv(
             metadata_std=std,
         )
         fout: BinaryIO = (
-            # a buffer of some blocks' size: the pieces (runs of input packets, a frame's KLV)
-            # are copied into it and go out in big writes, not one system call per piece
-            open(os.fspath(cast("str", dst)), "wb", buffering=WRITE_BUFFER)  # noqa: SIM115
+            # unbuffered: a block's pieces (runs of input packets, a frame's KLV) go out in one
+            # writev from where they are, not copied into a write buffer first
+            open(os.fspath(cast("str", dst)), "wb", buffering=0)  # noqa: SIM115
             if own_out
             else cast("BinaryIO", dst)
         )
+        out_fd = fout.fileno() if own_out else -1
+
+        def write(pieces: list[Any]) -> None:
+            if own_out:
+                _writev(out_fd, pieces)
+            else:
+                fout.writelines(pieces)
+
         try:
             total_in = 0
             total_out = 0
@@ -1865,14 +1899,14 @@ def insert_klv(
                 _Chain(head, fin), chunk_packets=chunk_packets, errors=ins.errors
             ):
                 pieces = ins.process(block)
-                fout.writelines(pieces)
+                write(pieces)
                 total_out += sum(map(len, pieces))
                 consumed = int(block.offsets[-1]) + TS_PACKET_SIZE - total_in if block.count else 0
                 total_in += consumed
                 if progress is not None:
                     progress(consumed)
             tail = ins.flush()
-            fout.write(tail)
+            write([tail])
             total_out += len(tail)
         finally:
             if own_out:

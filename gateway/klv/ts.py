@@ -358,7 +358,12 @@ def _aligned_block(
     n = len(buf)
     arr = np.frombuffer(buf, dtype=np.uint8)
     whole = n - n % TS_PACKET_SIZE
-    if not whole or not bool(np.all(arr[0:whole:TS_PACKET_SIZE] == SYNC_BYTE)):
+    if not whole:
+        return None
+    # bytes 0-3 of each packet as one big-endian word: the sync bytes and (for the resync
+    # state) the PIDs from one strided pass over the buffer
+    head = arr[:whole].reshape(-1, TS_PACKET_SIZE)[:, :4].view(">u4")[:, 0].astype(np.uint32)
+    if not bool(np.all((head >> 24) == SYNC_BYTE)):
         return None
     take = -1
     if n == whole:
@@ -370,15 +375,33 @@ def _aligned_block(
     offs = base_offset + np.arange(0, take, TS_PACKET_SIZE, dtype=np.int64)
     if state is not None:
         state.in_loss = False
-        state.known.update(_pids_of(arr, 0, take // TS_PACKET_SIZE))
+        pids = (head[: take // TS_PACKET_SIZE] >> 8) & 0x1FFF
+        state.known.update(present_pids(pids).tolist())
     return PacketBlock(cast("bytes", buf if take == n else buf[:take]), offs), take
 
 
 def _pids_of(arr: np.ndarray, pos: int, count: int) -> list[int]:
-    """The PIDs of ``count`` packets from ``arr[pos]``."""
-    end = pos + count * TS_PACKET_SIZE
-    hp = arr[pos + 1 : end : TS_PACKET_SIZE].astype(np.uint16)
-    return np.unique(((hp & 0x1F) << 8) | arr[pos + 2 : end : TS_PACKET_SIZE]).tolist()
+    """The PIDs of ``count`` packets from ``arr[pos]`` (ascending)."""
+    rows = arr[pos : pos + count * TS_PACKET_SIZE].reshape(-1, TS_PACKET_SIZE)
+    # bytes 1-2 of each packet as one big-endian word: one strided pass
+    return present_pids(rows[:, 1:3].view(">u2")[:, 0] & 0x1FFF).tolist()
+
+
+def pid_in(pid: np.ndarray, values: Iterable[int]) -> np.ndarray:
+    """``pid`` is one of ``values`` (a few PIDs: one comparison each, cheaper than np.isin)."""
+    vals = list(values)
+    if len(vals) > 8:
+        return np.isin(pid, vals)
+    mask = np.zeros(pid.shape, dtype=bool)
+    for v in vals:
+        mask |= pid == v
+    return mask
+
+
+def present_pids(pids: np.ndarray) -> np.ndarray:
+    """The distinct values of an array of PIDs, ascending (a count per PID value: linear, where
+    ``np.unique`` sorts)."""
+    return np.flatnonzero(np.bincount(pids))
 
 
 class _Resync:
@@ -606,19 +629,21 @@ def count_transport_errors(f: PacketFields, offsets: np.ndarray, errors: ErrorLo
 
 def packet_fields(arr: np.ndarray) -> PacketFields:
     """The TS header fields of every packet of ``arr`` (shape ``(n, 188)``), (ISO/IEC 13818-1 2.4.3.2)."""
-    b1 = arr[:, 1]
-    b3 = arr[:, 3]
-    afc = (b3 >> 4) & 3
-    has_af = (afc & 2) != 0
+    # the 4 header bytes and the adaptation field's length and flags bytes of each packet, read
+    # as one big-endian word each (two strided passes over the block; every field is then
+    # taken from those small contiguous arrays, not by a pass of its own over the block)
+    w = arr[:, :4].view(">u4")[:, 0].astype(np.uint32)
+    af = arr[:, 4:6].view(">u2")[:, 0].astype(np.uint16)
+    has_af = (w & 0x20) != 0
     return PacketFields(
-        pid=((b1.astype(np.uint16) & 0x1F) << 8) | arr[:, 2],
-        pusi=(b1 & 0x40) != 0,
-        tei=(b1 & 0x80) != 0,
-        afc=afc,
-        cc=b3 & 0x0F,
+        pid=((w >> 8) & 0x1FFF).astype(np.uint16),
+        pusi=(w & 0x400000) != 0,
+        tei=(w & 0x800000) != 0,
+        afc=((w >> 4) & 3).astype(np.uint8),
+        cc=(w & 0x0F).astype(np.uint8),
         has_af=has_af,
-        af_len=np.where(has_af, arr[:, 4], 0),
-        af_flags=np.where(has_af, arr[:, 5], 0),
+        af_len=((af >> 8) * has_af).astype(np.uint8),
+        af_flags=((af & 0xFF) * has_af).astype(np.uint8),
     )
 
 
@@ -645,29 +670,36 @@ class ContinuityChecker:
         errors: ErrorLog,
         pids: Iterable[int] | None = None,
     ) -> int:
+        """Count the counter jumps of a block (``pids``: only those PIDs' packets), logged per
+        PID in ascending PID order. Returns the number of jumps."""
         pid = fields.pid
-        # (the PIDs present: a count per PID value is linear, np.unique sorts)
-        wanted = np.flatnonzero(np.bincount(pid)) if pids is None else np.asarray(list(pids))
-        found = 0
-        payload = fields.has_payload
+        payload = (fields.afc & 1) != 0
+        if pids is not None:
+            payload &= pid_in(pid, pids)
         discontinuity = fields.discontinuity
-        for p in wanted.tolist():
+        cc_all = fields.cc
+        last = self.last
+        found = 0
+        # (the PIDs present: a count per PID value, linear; np.unique sorts)
+        for p in present_pids(pid).tolist():
             if p == NULL_PID:
                 continue
-            idx = np.flatnonzero((pid == p) & payload)
-            if not idx.size:
+            m = (pid == p) & payload
+            cc = cc_all[m].astype(np.int16)  # (boolean selections: no index arrays)
+            if not cc.size:
                 continue
-            cc = fields.cc[idx].astype(np.int16)
-            prev = self.last.get(p)
-            seq = np.concatenate(([prev], cc)) if prev is not None else cc
-            d = (seq[1:] - seq[:-1]) & 15
-            bad = (d != 1) & (d != 0)
-            disc = discontinuity[idx] if prev is not None else discontinuity[idx[1:]]
-            bad &= ~disc
-            nbad = int(bad.sum())
+            prev = last.get(p)
+            if prev is not None:
+                d = (cc - np.concatenate(((prev,), cc[:-1]))) & 15
+                disc = discontinuity[m]
+            else:
+                d = (cc[1:] - cc[:-1]) & 15
+                disc = discontinuity[m][1:]
+            bad = (d != 1) & (d != 0) & ~disc
+            nbad = int(np.count_nonzero(bad))
             if nbad:
                 first = int(np.flatnonzero(bad)[0])
-                j = idx[first] if prev is not None else idx[first + 1]
+                j = np.flatnonzero(m)[first if prev is not None else first + 1]
                 errors.add(
                     "continuity",
                     f"continuity counter jump on PID 0x{p:04X} ({nbad} in this block)",
@@ -676,7 +708,7 @@ class ContinuityChecker:
                     n=nbad,
                 )
                 found += nbad
-            self.last[p] = int(cc[-1])
+            last[p] = int(cc[-1])
         return found
 
 
@@ -716,33 +748,29 @@ def packetize(pid: int, payload: bytes, cc: int, *, stuff_psi: bool = False) -> 
     adaptation-field stuffing (PES) or with 0xFF after the section (PSI, ``stuff_psi``).
     Returns the packets and the next continuity counter.
     """
-    out = bytearray()
-    pos = 0
     n = len(payload)
-    first = True
-    while first or pos < n:
-        rest = n - pos
-        if rest >= 184:
-            out += ts_header(pid, cc, pusi=first)
-            out += payload[pos : pos + 184]
-            pos += 184
-        elif stuff_psi:
-            out += ts_header(pid, cc, pusi=first)
-            out += payload[pos:]
-            out += b"\xff" * (184 - rest)
-            pos = n
-        else:
-            stuffing = 184 - rest  # adaptation field of this many bytes (incl. its length byte)
-            out += ts_header(pid, cc, pusi=first, afc=3)
-            if stuffing == 1:
-                out += b"\x00"
-            else:
-                out += bytes((stuffing - 1, 0x00)) + b"\xff" * (stuffing - 2)
-            out += payload[pos:]
-            pos = n
-        cc = (cc + 1) & 15
-        first = False
-    return bytes(out), cc
+    hi, lo = pid >> 8, pid & 0xFF
+    full, rest = divmod(n, 184)
+    out: list[bytes] = []
+    for k in range(full):
+        out.append(bytes((SYNC_BYTE, (0 if k else 0x40) | hi, lo, 0x10 | ((cc + k) & 15))))
+        out.append(payload[k * 184 : (k + 1) * 184])
+    if rest or not full:  # the short last packet (the only one of an empty payload)
+        pusi, c = (0 if full else 0x40) | hi, (cc + full) & 15
+        stuffing = 184 - rest
+        if stuff_psi:  # 0xFF after the section
+            out += (
+                bytes((SYNC_BYTE, pusi, lo, 0x10 | c)),
+                payload[full * 184 :],
+                b"\xff" * stuffing,
+            )
+        else:  # an adaptation field of this many bytes (incl. its length byte)
+            af = (
+                b"\x00" if stuffing == 1 else bytes((stuffing - 1, 0x00)) + b"\xff" * (stuffing - 2)
+            )
+            out += (bytes((SYNC_BYTE, pusi, lo, 0x30 | c)), af, payload[full * 184 :])
+        full += 1
+    return b"".join(out), (cc + full) & 15
 
 
 def psi_section(table_id: int, table_id_extension: int, version: int, body: bytes) -> bytes:
@@ -1358,8 +1386,9 @@ class TsDemuxer:
         offsets = block.offsets
         n = block.count
         self.packets += n
-        upid, ucount = np.unique(f.pid, return_counts=True)
-        for p, c in zip(upid.tolist(), ucount.tolist(), strict=True):
+        counts = np.bincount(f.pid)
+        upid = np.flatnonzero(counts)
+        for p, c in zip(upid.tolist(), counts[upid].tolist(), strict=True):
             self.pid_counts[p] = self.pid_counts.get(p, 0) + c
         count_transport_errors(f, offsets, self.errors)
         self._cc.check(f, offsets, self.errors)
@@ -1374,9 +1403,9 @@ class TsDemuxer:
             payload_pids = self._payload_pids()
             video = self.video_pids - payload_pids if self.read_frames else set()
             pid = f.pid[start:]
-            mask = np.isin(pid, list(psi | payload_pids))
+            mask = pid_in(pid, psi | payload_pids)
             if video:
-                mask |= np.isin(pid, list(video)) & f.pusi[start:]
+                mask |= pid_in(pid, video) & f.pusi[start:]
             idx = np.flatnonzero(mask) + start
             changed = False
             for j in idx.tolist():
@@ -1584,6 +1613,8 @@ __all__ = [
     "parse_pmt",
     "pat_section",
     "pes_packet",
+    "pid_in",
+    "present_pids",
     "psi_section",
     "pts_diff",
     "read_pcr",
