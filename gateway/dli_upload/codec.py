@@ -30,9 +30,7 @@ from __future__ import annotations
 
 import enum
 import struct
-import zlib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
@@ -40,23 +38,23 @@ from gateway.errors import DecodeError, EncodeError
 
 from .compiled import MessageCodec
 from .database import MessageDatabase, default_database
+from .wrapper import (
+    ACK_BIT,
+    CHECKSUM_CODES,
+    HEADER_SIZE,
+    IDD_VERSION_ED3,
+    MAX_DATAGRAM,
+    MAX_MESSAGE_LENGTH,
+    SEQUENCE_UNUSED,
+    WRAPPER_CODES,
+    DliMessage,
+    byte_sum,
+)
 
 # --------------------------------------------------------------------------------------------
-# constants of the wrapper
+# constants of the wrapper (the others are in .wrapper and re-exported here)
 
-HEADER = struct.Struct(">HHIIHH")
-HEADER_SIZE = 16
-#: seed L4261: the sequence number "is not used and shall contain -1".
-SEQUENCE_UNUSED = 0xFFFF
-#: Table B1-4 (seed L4321-4323): STANAG 4586 Edition 3 = 30.
-IDD_VERSION_ED3 = 30
-#: seed L4266: "The length shall be any number between 1 and 528."
-MAX_MESSAGE_LENGTH = 528
-#: seed L4268-4273: 576 - 20 (IPv4) - 8 (UDP) = 548 bytes per datagram.
-MAX_DATAGRAM = 548
-ACK_BIT = 0x8000
-#: Table B1-5: checksum length code (bits 7-6) -> bytes.
-CHECKSUM_CODES = {0: 0, 1: 2, 2: 4}
+HEADER = struct.Struct(">" + WRAPPER_CODES)
 _CHECKSUM_CODE_OF = {0: 0, 2: 1, 4: 2}
 
 BROADCAST_ID = 0xFFFFFFFF  # seed L3870-3880: FF:FF:FF:FF
@@ -87,25 +85,6 @@ def dli_time_to_datetime(seconds: float, *, epoch: datetime = DLI_EPOCH) -> date
     return epoch + timedelta(milliseconds=round(seconds * 1000.0))
 
 
-_adler32 = zlib.adler32
-#: Adler-32's ``A`` register is the byte sum modulo 65521: started at 0, it is the exact sum
-#: of up to 256 bytes (256 * 255 = 65280 < 65521).
-_ADLER_EXACT = 256
-
-
-def byte_sum(data: bytes | bytearray | memoryview) -> int:
-    """The unsigned sum of the bytes of ``data`` (the checksum before truncation).
-
-    Computed in C: ``zlib.adler32(chunk, 0) & 0xFFFF`` is the exact sum of a chunk of at most
-    256 bytes, so a wrapped message (at most 544 bytes) takes one to three calls, about four
-    times faster than ``sum(data)``.
-    """
-    n = len(data)
-    if n <= _ADLER_EXACT:
-        return _adler32(data, 0) & 0xFFFF
-    return sum(_adler32(data[i : i + _ADLER_EXACT], 0) & 0xFFFF for i in range(0, n, _ADLER_EXACT))
-
-
 def checksum(data: bytes | bytearray | memoryview, length: int) -> int:
     """The optional checksum (seed L4336-4339): unsigned byte sum truncated to 2 or 4 bytes."""
     if length == 2:
@@ -126,27 +105,6 @@ def message_properties(ack: bool, version: int = IDD_VERSION_ED3, checksum_lengt
 
 # --------------------------------------------------------------------------------------------
 # messages and datagrams
-
-
-@dataclass(slots=True)
-class DliMessage:
-    """One wrapped DLI message: its type, engineering field values and wrapper fields.
-
-    ``checksum`` is the optional checksum length (0, 2 or 4) read from / written to Message
-    Properties; ``raw`` is the payload as on the wire (set by the decoder); ``error`` says why
-    a message decoded with ``strict=False`` carries no fields.
-    """
-
-    type: int
-    fields: dict[str, Any] = field(default_factory=dict)
-    ack_requested: bool = False
-    source_id: int = 0
-    dest_id: int = 0
-    sequence: int = SEQUENCE_UNUSED
-    version: int = IDD_VERSION_ED3
-    checksum: int = 0
-    raw: bytes = b""
-    error: str | None = None
 
 
 class Fault(enum.Enum):
@@ -331,14 +289,34 @@ def decode_message(
     payload and ``error`` set, so that a caller can count and drop it and go on with the next
     message of the datagram.
     """
-    if not isinstance(data, bytes):
+    if type(data) is not bytes:
         data = bytes(data)
-    return _decode_at(data, offset, len(data), strict, (db or default_database()).codecs)
+    return _decode_at(data, offset, len(data), strict, db or default_database())
 
 
 def _decode_at(
+    data: bytes, offset: int, total: int, strict: bool, db: MessageDatabase
+) -> tuple[DliMessage, int]:
+    # The Message Type and PV bytes as they are on the wire choose the generated decoder of
+    # that message and PV, which reads wrapper and payload in one unpack, checks the Message
+    # Length, the checksum and the room left, and builds the DliMessage. Anything it does not
+    # take (a first PV, an unknown type, a fault) goes to _decode_other.
+    codec = db.wire_codecs.get(data[offset + 12 : offset + 14])
+    if codec is not None:
+        entry = codec._dec.get(data[offset + 16 : offset + 16 + codec.pv_bytes])
+        if entry is not None:
+            got = entry[0](data, offset, total)
+            if got is not None:
+                return got  # type: ignore[no-any-return]
+    return _decode_other(data, offset, total, strict, db.codecs)
+
+
+def _decode_other(
     data: bytes, offset: int, total: int, strict: bool, codecs: Mapping[int, MessageCodec]
 ) -> tuple[DliMessage, int]:
+    """A wrapped message that no compiled decoder took as it stands: the wrapper checked in
+    its order (the faults raise, or in lenient mode give a DliMessage with ``error``), then
+    the message type's codec, which compiles the decoder of a PV on first use."""
     if total - offset < HEADER_SIZE:
         raise Fault.SHORT_WRAPPER.error(
             f"{total - offset} byte(s) left, a message wrapper needs {HEADER_SIZE}", offset
@@ -371,7 +349,7 @@ def _decode_at(
             expected=n + cs,
             got=total - start,
         )
-    payload = data[start:end]
+    error = None
     if cs:
         if cs == 2:
             (want,) = _unpack_u16(data, end)
@@ -389,43 +367,28 @@ def _decode_at(
             )
             if strict:
                 raise exc
-            msg = DliMessage(
-                mtype, {}, props >= ACK_BIT, src, dst, seq, (props >> 8) & 0x7F, cs, payload
-            )
-            msg.error = str(exc)
-            return msg, end + cs
+            error = str(exc)
     codec = codecs.get(mtype)
-    error = None
-    if codec is None:
+    if error is not None:
+        pass
+    elif codec is None:
         if strict:
             raise Fault.UNKNOWN_TYPE.error(
                 f"unknown message type {mtype}", offset + 12, mtype, got=mtype
             )
-        fields: dict[str, Any] = {}
         error = f"unknown message type {mtype}"
     else:
         try:
-            fields = codec.decode_at(data, start, n)
+            return codec.decode_wrapped(data, offset, n, total)
         except DecodeError as exc:
             if strict:
                 raise
-            fields = {}
             error = str(exc)
-    return (
-        DliMessage(
-            mtype,
-            fields,
-            props >= ACK_BIT,
-            src,
-            dst,
-            seq,
-            (props >> 8) & 0x7F,
-            cs,
-            payload,
-            error,
-        ),
-        end + cs,
+    msg = DliMessage(
+        mtype, {}, props >= ACK_BIT, src, dst, seq, (props >> 8) & 0x7F, cs, data[start:end]
     )
+    msg.error = error
+    return msg, end + cs
 
 
 def decode_datagram(
@@ -438,7 +401,7 @@ def decode_datagram(
 
     In strict mode a datagram over 548 bytes (seed L4268-4275) is refused too.
     """
-    if not isinstance(data, bytes):
+    if type(data) is not bytes:
         data = bytes(data)
     total = len(data)
     if total == 0:
@@ -447,20 +410,23 @@ def decode_datagram(
         raise Fault.DATAGRAM_SIZE.error(
             f"datagram of {total} bytes", MAX_DATAGRAM, expected=f"<= {MAX_DATAGRAM}", got=total
         )
-    codecs = (db or default_database()).codecs
-    msg, off = _decode_at(data, 0, total, strict, codecs)
+    db = db or default_database()
+    msg, off = _decode_at(data, 0, total, strict, db)
     if off == total:
         return [msg]
     out = [msg]
     while off < total:
-        msg, off = _decode_at(data, off, total, strict, codecs)
+        msg, off = _decode_at(data, off, total, strict, db)
         out.append(msg)
     return out
 
 
 __all__ = [
+    "ACK_BIT",
     "BROADCAST_ID",
+    "CHECKSUM_CODES",
     "DLI_EPOCH",
+    "HEADER",
     "HEADER_SIZE",
     "IDD_VERSION_ED3",
     "MAX_DATAGRAM",

@@ -24,10 +24,12 @@ Rules (seed = ../shared/seeds/000_89ddb4f32981ddf5.txt):
 
 from __future__ import annotations
 
+import dataclasses
 import linecache
 import math
 import operator
 import struct
+import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -36,6 +38,15 @@ from typing import Any
 from gateway.errors import DecodeError, EncodeError
 
 from .table import FieldDef, FieldKind, MessageDef
+from .wrapper import (
+    ACK_BIT,
+    ADLER_EXACT,
+    HEADER_SIZE,
+    SEQUENCE_UNUSED,
+    WRAPPER_CODES,
+    DliMessage,
+    byte_sum,
+)
 
 #: compiled encoders (and key-tuple index entries) kept per message; patterns come from callers
 ENCODE_CACHE_LIMIT = 1024
@@ -229,9 +240,36 @@ def _pv_args(pv: int, n: int) -> list[str]:
     return [str(pv)]
 
 
-#: the 16-byte wrapper (Table B1-3) that every generated encoder writes ahead of the payload
-WRAPPER_CODES = "HHIIHH"
-WRAPPER_SIZE = 16
+#: the 16-byte wrapper (Table B1-3) that every generated function writes or reads with the
+#: payload
+WRAPPER_SIZE = HEADER_SIZE
+_WRAPPER = struct.Struct(">" + WRAPPER_CODES)
+
+#: entries of a dict display built at once (CPython builds a longer one entry by entry)
+_DICT_DISPLAY = 15
+
+#: a compiled decoder: the generated function, its payload size, a wrapper of that size
+Decoder = tuple[Callable[..., Any], int, bytes]
+
+
+def _message_stores(mtype: int) -> dict[str, str]:
+    """What a generated decoder stores in each field of the DliMessage it returns."""
+    stores = {
+        "type": str(mtype),
+        "fields": "fields",
+        "ack_requested": f"props >= {ACK_BIT:#x}",
+        "source_id": "src",
+        "dest_id": "dst",
+        "sequence": "seq",
+        "version": "props >> 8 & 0x7F  # IDD version (Table B1-4)",
+        "checksum": "nxt - end",
+        "raw": f"b[o + {HEADER_SIZE} : end]",
+        "error": "None",
+    }
+    names = [f.name for f in dataclasses.fields(DliMessage)]
+    # the message is built without its __init__: every field must be stored
+    assert sorted(names) == sorted(stores), (names, list(stores))
+    return {k: stores[k] for k in names}
 
 
 class MessageCodec:
@@ -260,8 +298,8 @@ class MessageCodec:
         self._enc: dict[int, Callable[..., bytes]] = {}
         #: number of keys -> the encoder last used for a mapping that long (an index)
         self._by_len: dict[int, Callable[..., bytes]] = {}
-        #: PV bytes as on the wire -> (generated decoder, payload size)
-        self._dec: dict[bytes, tuple[Callable[[bytes, int], dict[str, Any]], int]] = {}
+        #: PV bytes as on the wire -> (generated decoder, payload size, wrapper of that size)
+        self._dec: dict[bytes, Decoder] = {}
 
     # -- encoding -------------------------------------------------------------------------
     def presence_vector(self, values: Mapping[str, Any]) -> int:
@@ -471,24 +509,48 @@ class MessageCodec:
 
     # -- decoding -------------------------------------------------------------------------
     def decode(self, payload: bytes | bytearray | memoryview) -> dict[str, Any]:
-        """Engineering values of the present fields of a payload (PV first)."""
+        """Engineering values of the present fields of a payload (PV first).
+
+        The payload goes through its PV's generated decoder behind a wrapper of its own
+        (Message Length = its size, no checksum), which returns the fields alone.
+        """
         if type(payload) is not bytes:
             payload = bytes(payload)
-        return self.decode_at(payload, 0, len(payload))
+        entry = self._dec.get(payload[: self.pv_bytes])
+        if entry is not None and entry[1] == len(payload):
+            fields = entry[0](entry[2] + payload, 0, entry[1] + WRAPPER_SIZE, True)
+            if fields is not None:
+                return fields  # type: ignore[no-any-return]
+        # first payload of its PV (compiled here), or one that does not decode: say why
+        fn, size, head = self.decoder_at(payload, 0, len(payload))
+        fields = fn(head + payload, 0, size + WRAPPER_SIZE, True)
+        if fields is None:
+            raise self._text_error(payload, 0)
+        return fields  # type: ignore[no-any-return]
 
-    def decode_at(self, data: bytes, start: int, n: int) -> dict[str, Any]:
-        """Decode the ``n``-byte payload at ``start`` of ``data`` in place (offsets in errors
-        are from the start of ``data``)."""
+    def decode_wrapped(
+        self, data: bytes, offset: int, n: int, total: int
+    ) -> tuple[DliMessage, int]:
+        """The wrapped message at ``offset`` of ``data`` (``total`` bytes), whose wrapper the
+        caller has checked (``n`` = its Message Length), and the offset after it; the decoder
+        of its PV is compiled on first use. DecodeError when the payload does not decode."""
+        fn = self.decoder_at(data, offset + WRAPPER_SIZE, n)[0]
+        got = fn(data, offset, total)
+        if got is None:  # a wrapper the caller accepts: a text field holds non-ASCII bytes
+            raise self._text_error(data, offset + WRAPPER_SIZE)
+        return got  # type: ignore[no-any-return]
+
+    def decoder_at(self, data: bytes, start: int, n: int) -> Decoder:
+        """The decoder entry of the ``n``-byte payload at ``start`` of ``data``: the
+        generated function of its PV (compiled on first use), its payload size and a wrapper
+        for that size. DecodeError when the payload cannot be of this message (PV or length;
+        offsets from the start of ``data``)."""
         entry = self._dec.get(data[start : start + self.pv_bytes])
         if entry is None:
             entry = self._compile_decoder(data, start, n)
-        fn, size = entry
-        if size != n:
+        if entry[1] != n:
             self._length_error(data, start, n)
-        try:
-            return fn(data, start)
-        except UnicodeDecodeError:
-            raise self._text_error(data, start) from None
+        return entry
 
     def _pv_at(self, data: bytes, start: int, n: int) -> int:
         if n < self.pv_bytes:
@@ -502,9 +564,7 @@ class MessageCodec:
             )
         return int.from_bytes(data[start : start + self.pv_bytes], "big")
 
-    def _compile_decoder(
-        self, data: bytes, start: int, n: int
-    ) -> tuple[Callable[[bytes, int], dict[str, Any]], int]:
+    def _compile_decoder(self, data: bytes, start: int, n: int) -> Decoder:
         pv = self._pv_at(data, start, n)
         if pv & ~self.all_bits:
             extra = pv & ~self.all_bits
@@ -520,11 +580,27 @@ class MessageCodec:
         if len(self._dec) >= DECODE_CACHE_LIMIT:
             self._dec.clear()
         plans = [p for p in self._plans if pv & p.f.bit]
-        st = struct.Struct(">" + "".join(p.codes for p in plans))
-        name = f"decode_{self.type}_pv{pv:0{2 * self.pv_bytes}X}"
+        size = self.pv_bytes + sum(p.f.size for p in plans)
+        end = WRAPPER_SIZE + size
+        # the wrapper without its Message Type (known: it chose this codec), the PV skipped
+        # (known: it chose this function), then the fields
+        st = struct.Struct(">HHII2xH" + f"{self.pv_bytes}x" + "".join(p.codes for p in plans))
+        assert st.size == end
+        pv_text = f"0x{pv:0{2 * self.pv_bytes}X}"
+        name = f"decode_{self.type}_pv{pv_text[2:]}"
         lines = [
-            f"def {name}(b, o, _unpack_from=_unpack_from, _cstr=_cstr):",
-            f"    # {self.defn.title}, presence vector 0x{pv:0{2 * self.pv_bytes}X}",
+            f"def {name}(",
+            "    b, o, total, fields_only=False,",
+            "    _unpack_from=_unpack_from, _cstr=_cstr, _new=_new, _DliMessage=_DliMessage,",
+            "    _sum=_sum, _byte_sum=_byte_sum,",
+            "):",
+            f"    # {self.defn.title}, presence vector {pv_text}: the wrapped message at b[o:],",
+            f"    # its wrapper (Table B1-3) and {size}-byte payload read by one unpack. Returns the",
+            "    # DliMessage and the offset after it (the fields alone if fields_only), or None",
+            "    # when the wrapper does not frame exactly this payload: codec.py then says why.",
+            f"    end = o + {end}",
+            "    if end > total:",
+            "        return None",
         ]
         items: list[tuple[FieldPlan, str]] = []
         names: list[str] = []
@@ -532,21 +608,68 @@ class MessageCodec:
             parts = (
                 [f"f{p.f.number}"]
                 if len(p.codes) == 1 or p.f.kind is FieldKind.TEXT
-                else [
-                    f"f{p.f.number}h",
-                    f"f{p.f.number}l",
-                ]
+                else [f"f{p.f.number}h", f"f{p.f.number}l"]
             )
             names += parts
             items.append((p, p.decoded(parts)))
-        if names:
-            lines.append(f"    {', '.join(names)}, = _unpack_from(b, o + {self.pv_bytes})")
-        lines.append("    return {")
-        lines += [f"        {p.f.key!r}: {expr},  # {p.row()}" for p, expr in items]
-        lines.append("    }")
-        ns: dict[str, Any] = {"_unpack_from": st.unpack_from, "_cstr": _cstr}
+        unpacked = ", ".join(["seq", "n", "src", "dst", "props", *names])
+        lines.append(f"    {unpacked} = _unpack_from(b, o)")
+        lines += [
+            f"    if n != {size}:  # a Message Length of another payload (seed L4265, L4376)",
+            "        return None",
+            "    cs = props & 0xC0  # checksum length code (Table B1-5)",
+            "    if not cs:",
+            "        nxt = end",
+            "    else:  # byte sum of wrapper and payload (seed L4336-4339)",
+        ]
+        # zlib.adler32's A register started at 0 is the exact byte sum of up to 256 bytes;
+        # a sum of at most 544 bytes never needs the 4-byte truncation
+        total_sum = "_sum(b[o:end], 0) & 0xFFFF" if end <= ADLER_EXACT else "_byte_sum(b[o:end])"
+        sum16 = total_sum if end <= ADLER_EXACT else f"{total_sum} & 0xFFFF"
+        lines += [
+            "        if cs == 0x40:",
+            "            nxt = end + 2",
+            f"            if nxt > total or {sum16} != b[end] << 8 | b[end + 1]:",
+            "                return None",
+            "        elif cs == 0x80:",
+            "            nxt = end + 4",
+            f"            if nxt > total or {total_sum} != int.from_bytes(b[end:nxt], 'big'):",
+            "                return None",
+            "        else:  # code 11 is undefined",
+            "            return None",
+        ]
+        has_text = any(p.f.kind is FieldKind.TEXT for p in plans)
+        ind = "        " if has_text else "    "
+        if has_text:
+            lines.append("    try:")
+        # a dict display of more than 15 entries is built entry by entry, growing twice:
+        # the first 15 are one constant-key display (sized once), the rest are stored
+        head_items, tail_items = items[:_DICT_DISPLAY], items[_DICT_DISPLAY:]
+        lines.append(f"{ind}fields = {{")
+        lines += [f"{ind}    {p.f.key!r}: {expr},  # {p.row()}" for p, expr in head_items]
+        lines.append(f"{ind}}}")
+        lines += [f"{ind}fields[{p.f.key!r}] = {expr}  # {p.row()}" for p, expr in tail_items]
+        if has_text:
+            lines.append("    except UnicodeDecodeError:  # a text field holds non-ASCII bytes")
+            lines.append("        return None")
+        lines += [
+            "    if fields_only:",
+            "        return fields",
+            "    m = _new(_DliMessage)  # its __init__ would only store the same values",
+        ]
+        lines += [f"    m.{k} = {v}" for k, v in _message_stores(self.type).items()]
+        lines.append("    return m, nxt")
+        ns: dict[str, Any] = {
+            "_unpack_from": st.unpack_from,
+            "_cstr": _cstr,
+            "_new": object.__new__,
+            "_DliMessage": DliMessage,
+            "_sum": zlib.adler32,
+            "_byte_sum": byte_sum,
+        }
         fn = self._generate(name, "decode", pv, lines, ns)
-        entry = (fn, self.pv_bytes + st.size)
+        head = _WRAPPER.pack(SEQUENCE_UNUSED, size, 0, 0, self.type, 0)
+        entry = (fn, size, head)
         self._dec[pv.to_bytes(self.pv_bytes, "big")] = entry
         return entry
 
@@ -600,4 +723,11 @@ class MessageCodec:
         raise AssertionError("a UnicodeDecodeError without a non-ASCII text field")
 
 
-__all__ = ["DECODE_CACHE_LIMIT", "ENCODE_CACHE_LIMIT", "FieldPlan", "MessageCodec"]
+__all__ = [
+    "DECODE_CACHE_LIMIT",
+    "ENCODE_CACHE_LIMIT",
+    "WRAPPER_SIZE",
+    "Decoder",
+    "FieldPlan",
+    "MessageCodec",
+]

@@ -43,6 +43,11 @@ class MessageDatabase:
         }
         for t, m in self._by_type.items():
             m.codec = self.codecs[t]
+        #: the same codecs by their Message Type as on the wire (2 bytes, big-endian), for
+        #: the datagram decoder
+        self.wire_codecs: Mapping[bytes, MessageCodec] = {
+            t.to_bytes(2, "big"): c for t, c in self.codecs.items()
+        }
 
     def by_type(self, msg_type: int) -> MessageDef:
         """The definition of a message number (KeyError if the table has none)."""
