@@ -22,8 +22,14 @@ Several wrapped messages may share one datagram, which must not exceed 548 bytes
 
 Payloads are encoded and decoded by the message's compiled codec
 (:mod:`gateway.dli_upload.compiled`), which the :class:`~gateway.dli_upload.database.MessageDatabase`
-owns; the encoder writes the wrapper and the payload in one pack, the decoder reads the payload
-in place in the datagram.
+owns; the encoder writes the wrapper and the payload in one pack, and the decoder of a message
+and presence vector reads the wrapper and the payload in one unpack, checks the Message Length,
+the checksum and the room left, and builds the :class:`DliMessage`. The datagram functions here
+choose it by the Message Type and PV bytes as they are on the wire; a message that it does not
+take as it stands (the first of its PV, an unknown type, any fault) goes through the wrapper
+checks below, in the order of the wrapper, which name the faulty field and its offset.
+``DliMessage`` and the wrapper's constants live in :mod:`gateway.dli_upload.wrapper` (the
+compiled codecs need them too) and are re-exported here.
 """
 
 from __future__ import annotations

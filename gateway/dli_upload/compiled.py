@@ -11,6 +11,14 @@ function is named after the message and PV (``encode_13002_pv00E3FF``), has a ``
 so a traceback shows the generated line, whose comment names the table row (field number, key,
 uid and seed line).
 
+Both read and write the whole wrapped message: the encoder packs the 16-byte wrapper (Table
+B1-3) and the payload in one ``pack``; the decoder reads wrapper, PV and fields in one
+``unpack_from``, checks that the wrapper frames exactly its payload (Message Length, the
+optional checksum, the bytes left) and builds the :class:`~gateway.dli_upload.wrapper.DliMessage`,
+or returns None so that :mod:`gateway.dli_upload.codec` says what is wrong. A bare payload
+(:meth:`MessageCodec.decode`) goes through the same decoder, which then unpacks and returns the
+fields alone.
+
 Rules (seed = ../shared/seeds/000_89ddb4f32981ddf5.txt):
 
 * PV first, then the present fields in ascending field number (seed L4376-4383).
@@ -42,7 +50,6 @@ from .wrapper import (
     ACK_BIT,
     ADLER_EXACT,
     HEADER_SIZE,
-    SEQUENCE_UNUSED,
     WRAPPER_CODES,
     DliMessage,
     byte_sum,
@@ -243,13 +250,12 @@ def _pv_args(pv: int, n: int) -> list[str]:
 #: the 16-byte wrapper (Table B1-3) that every generated function writes or reads with the
 #: payload
 WRAPPER_SIZE = HEADER_SIZE
-_WRAPPER = struct.Struct(">" + WRAPPER_CODES)
 
 #: entries of a dict display built at once (CPython builds a longer one entry by entry)
 _DICT_DISPLAY = 15
 
-#: a compiled decoder: the generated function, its payload size, a wrapper of that size
-Decoder = tuple[Callable[..., Any], int, bytes]
+#: a compiled decoder: the generated function and its payload size
+Decoder = tuple[Callable[..., Any], int]
 
 
 def _message_stores(mtype: int) -> dict[str, str]:
@@ -298,7 +304,7 @@ class MessageCodec:
         self._enc: dict[int, Callable[..., bytes]] = {}
         #: number of keys -> the encoder last used for a mapping that long (an index)
         self._by_len: dict[int, Callable[..., bytes]] = {}
-        #: PV bytes as on the wire -> (generated decoder, payload size, wrapper of that size)
+        #: PV bytes as on the wire -> (generated decoder, payload size)
         self._dec: dict[bytes, Decoder] = {}
 
     # -- encoding -------------------------------------------------------------------------
@@ -511,19 +517,19 @@ class MessageCodec:
     def decode(self, payload: bytes | bytearray | memoryview) -> dict[str, Any]:
         """Engineering values of the present fields of a payload (PV first).
 
-        The payload goes through its PV's generated decoder behind a wrapper of its own
-        (Message Length = its size, no checksum), which returns the fields alone.
+        The payload goes through its PV's generated decoder, which reads and returns the
+        fields alone.
         """
         if type(payload) is not bytes:
             payload = bytes(payload)
         entry = self._dec.get(payload[: self.pv_bytes])
         if entry is not None and entry[1] == len(payload):
-            fields = entry[0](entry[2] + payload, 0, entry[1] + WRAPPER_SIZE, True)
+            fields = entry[0](payload, 0, entry[1], True)
             if fields is not None:
                 return fields  # type: ignore[no-any-return]
         # first payload of its PV (compiled here), or one that does not decode: say why
-        fn, size, head = self.decoder_at(payload, 0, len(payload))
-        fields = fn(head + payload, 0, size + WRAPPER_SIZE, True)
+        fn, size = self.decoder_at(payload, 0, len(payload))
+        fields = fn(payload, 0, size, True)
         if fields is None:
             raise self._text_error(payload, 0)
         return fields  # type: ignore[no-any-return]
@@ -542,8 +548,7 @@ class MessageCodec:
 
     def decoder_at(self, data: bytes, start: int, n: int) -> Decoder:
         """The decoder entry of the ``n``-byte payload at ``start`` of ``data``: the
-        generated function of its PV (compiled on first use), its payload size and a wrapper
-        for that size. DecodeError when the payload cannot be of this message (PV or length;
+        generated function of its PV (compiled on first use) and its payload size. DecodeError when the payload cannot be of this message (PV or length;
         offsets from the start of ``data``)."""
         entry = self._dec.get(data[start : start + self.pv_bytes])
         if entry is None:
@@ -583,24 +588,25 @@ class MessageCodec:
         size = self.pv_bytes + sum(p.f.size for p in plans)
         end = WRAPPER_SIZE + size
         # the wrapper without its Message Type (known: it chose this codec), the PV skipped
-        # (known: it chose this function), then the fields
-        st = struct.Struct(">HHII2xH" + f"{self.pv_bytes}x" + "".join(p.codes for p in plans))
-        assert st.size == end
+        # (known: it chose this function), then the fields; a bare payload: the fields only
+        fields_codes = "".join(p.codes for p in plans)
+        st = struct.Struct(">HHII2xH" + f"{self.pv_bytes}x" + fields_codes)
+        st_payload = struct.Struct(">" + fields_codes)
+        assert st.size == end and st_payload.size == size - self.pv_bytes
         pv_text = f"0x{pv:0{2 * self.pv_bytes}X}"
         name = f"decode_{self.type}_pv{pv_text[2:]}"
         lines = [
             f"def {name}(",
-            "    b, o, total, fields_only=False,",
-            "    _unpack_from=_unpack_from, _cstr=_cstr, _new=_new, _DliMessage=_DliMessage,",
-            "    _sum=_sum, _byte_sum=_byte_sum,",
+            "    b, o, total, payload=False,",
+            "    _unpack_from=_unpack_from, _unpack_payload=_unpack_payload, _cstr=_cstr,",
+            "    _new=_new, _DliMessage=_DliMessage, _sum=_sum, _byte_sum=_byte_sum,",
             "):",
             f"    # {self.defn.title}, presence vector {pv_text}: the wrapped message at b[o:],",
             f"    # its wrapper (Table B1-3) and {size}-byte payload read by one unpack. Returns the",
-            "    # DliMessage and the offset after it (the fields alone if fields_only), or None",
-            "    # when the wrapper does not frame exactly this payload: codec.py then says why.",
-            f"    end = o + {end}",
-            "    if end > total:",
-            "        return None",
+            "    # DliMessage and the offset after it, or None when the wrapper does not frame",
+            "    # exactly this payload (codec.py then says why). With payload=True, b[o:] is a",
+            f"    # bare payload of {size} bytes (MessageCodec.decode checked it) and the fields are",
+            "    # returned.",
         ]
         items: list[tuple[FieldPlan, str]] = []
         names: list[str] = []
@@ -612,32 +618,41 @@ class MessageCodec:
             )
             names += parts
             items.append((p, p.decoded(parts)))
-        unpacked = ", ".join(["seq", "n", "src", "dst", "props", *names])
-        lines.append(f"    {unpacked} = _unpack_from(b, o)")
-        lines += [
-            f"    if n != {size}:  # a Message Length of another payload (seed L4265, L4376)",
-            "        return None",
-            "    cs = props & 0xC0  # checksum length code (Table B1-5)",
-            "    if not cs:",
-            "        nxt = end",
-            "    else:  # byte sum of wrapper and payload (seed L4336-4339)",
+        lines.append("    if payload:")
+        if names:
+            lines.append(f"        {', '.join(names)}, = _unpack_payload(b, o + {self.pv_bytes})")
+        else:
+            lines.append("        pass  # no field present")
+        lines.append("    else:")
+        wrapped = [
+            f"end = o + {end}",
+            "if end > total:",
+            "    return None",
+            f"{', '.join(['seq', 'n', 'src', 'dst', 'props', *names])} = _unpack_from(b, o)",
+            f"if n != {size}:  # a Message Length of another payload (seed L4265, L4376)",
+            "    return None",
+            "cs = props & 0xC0  # checksum length code (Table B1-5)",
+            "if not cs:",
+            "    nxt = end",
+            "else:  # byte sum of wrapper and payload (seed L4336-4339)",
         ]
         # zlib.adler32's A register started at 0 is the exact byte sum of up to 256 bytes;
         # a sum of at most 544 bytes never needs the 4-byte truncation
         total_sum = "_sum(b[o:end], 0) & 0xFFFF" if end <= ADLER_EXACT else "_byte_sum(b[o:end])"
         sum16 = total_sum if end <= ADLER_EXACT else f"{total_sum} & 0xFFFF"
-        lines += [
-            "        if cs == 0x40:",
-            "            nxt = end + 2",
-            f"            if nxt > total or {sum16} != b[end] << 8 | b[end + 1]:",
-            "                return None",
-            "        elif cs == 0x80:",
-            "            nxt = end + 4",
-            f"            if nxt > total or {total_sum} != int.from_bytes(b[end:nxt], 'big'):",
-            "                return None",
-            "        else:  # code 11 is undefined",
+        wrapped += [
+            "    if cs == 0x40:",
+            "        nxt = end + 2",
+            f"        if nxt > total or {sum16} != b[end] << 8 | b[end + 1]:",
             "            return None",
+            "    elif cs == 0x80:",
+            "        nxt = end + 4",
+            f"        if nxt > total or {total_sum} != int.from_bytes(b[end:nxt], 'big'):",
+            "            return None",
+            "    else:  # code 11 is undefined",
+            "        return None",
         ]
+        lines += ["        " + x for x in wrapped]
         has_text = any(p.f.kind is FieldKind.TEXT for p in plans)
         ind = "        " if has_text else "    "
         if has_text:
@@ -653,7 +668,7 @@ class MessageCodec:
             lines.append("    except UnicodeDecodeError:  # a text field holds non-ASCII bytes")
             lines.append("        return None")
         lines += [
-            "    if fields_only:",
+            "    if payload:",
             "        return fields",
             "    m = _new(_DliMessage)  # its __init__ would only store the same values",
         ]
@@ -661,6 +676,7 @@ class MessageCodec:
         lines.append("    return m, nxt")
         ns: dict[str, Any] = {
             "_unpack_from": st.unpack_from,
+            "_unpack_payload": st_payload.unpack_from,
             "_cstr": _cstr,
             "_new": object.__new__,
             "_DliMessage": DliMessage,
@@ -668,8 +684,7 @@ class MessageCodec:
             "_byte_sum": byte_sum,
         }
         fn = self._generate(name, "decode", pv, lines, ns)
-        head = _WRAPPER.pack(SEQUENCE_UNUSED, size, 0, 0, self.type, 0)
-        entry = (fn, size, head)
+        entry = (fn, size)
         self._dec[pv.to_bytes(self.pv_bytes, "big")] = entry
         return entry
 
