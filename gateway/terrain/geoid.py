@@ -17,6 +17,7 @@ Bilinear interpolation of the 15' grid adds < 0.1 m next to EGM96's own ~0.5-1 m
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,8 @@ class Geoid:
         if self._grid is None:
             z = np.zeros(np.broadcast(np.asarray(lat), np.asarray(lon)).shape)
             return float(z) if z.ndim == 0 else z
+        if isinstance(lat, (float, int)) and isinstance(lon, (float, int)):
+            return self._point(float(lat), float(lon))
         g = self._grid
         # np.minimum(np.maximum()) is np.clip without its Python-level checks (a third of
         # the time of one point: TAK asks two points per update)
@@ -69,6 +72,29 @@ class Geoid:
             g[r0 + 1, c0] * (1 - fc) + g[r0 + 1, c1] * fc
         ) * fr
         return float(v) if np.ndim(v) == 0 else v
+
+    def _point(self, lat: float, lon: float) -> float:
+        """:meth:`undulation` of one point in plain floats: the same operations in the same
+        order as the array form (IEEE doubles both: the same bits), without numpy's per-call
+        cost on 0-d arrays (about 1 us here against 12 us; TAK asks two points per update)."""
+        la = min(max(lat, -90.0), 90.0)
+        step = self._step
+        r = (self._lat0 - la) / step
+        c = ((lon - self._lon0) % 360.0) / step
+        if not (math.isfinite(r) and math.isfinite(c)):
+            return math.nan  # NaN in: NaN out, as the array form gives
+        g = self._grid
+        rows, cols = g.shape
+        r0 = min(max(math.floor(r), 0), rows - 2)
+        fl = math.floor(c)
+        c0 = fl % cols
+        c1 = (c0 + 1) % cols
+        fr = min(max(r - r0, 0.0), 1.0)
+        fc = c - fl
+        at = g.item
+        return (at(r0, c0) * (1 - fc) + at(r0, c1) * fc) * (1 - fr) + (
+            at(r0 + 1, c0) * (1 - fc) + at(r0 + 1, c1) * fc
+        ) * fr
 
     def msl_to_hae(self, h_msl: Any, lat: Any, lon: Any) -> Any:
         return h_msl + self.undulation(lat, lon)

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gateway.errors import ValidationError
-from gateway.terrain import NO_GEOID, TerrainSource, default_geoid
+from gateway.terrain import NO_GEOID, Geoid, TerrainSource, default_geoid
 from gateway.terrain.synthetic import HillValley
 
 from .conftest import MODEL
@@ -59,6 +59,35 @@ def test_hae_adds_the_geoid(terrain: TerrainSource) -> None:
     if not g.approximate:
         assert 45.0 < n < 52.0  # EGM96 over the Taunus
     assert NO_GEOID.undulation(50.5, 8.5) == 0.0 and NO_GEOID.max_error_m == 107.0
+
+
+_GRID = Geoid(
+    name="random 1 deg grid",
+    _grid=np.random.default_rng(7).normal(0.0, 40.0, (181, 360)),
+    _lat0=90.0,
+    _lon0=-180.0,
+    _step=1.0,
+)
+
+
+@settings(max_examples=300)
+@given(
+    st.floats(-100.0, 100.0) | st.sampled_from([-90.0, 90.0, 0.0, -0.0, 89.5, -89.5, 1e300]),
+    st.floats(-1e6, 1e6) | st.sampled_from([-180.0, 180.0, 179.5, -1e-20, 360.0, 720.25]),
+)
+def test_a_point_is_the_same_float_as_the_array_form(lat: float, lon: float) -> None:
+    """The scalar path (plain floats) gives the array path's bits, everywhere on the grid:
+    clamped latitudes, wrapped longitudes, posts, the antimeridian."""
+    n = _GRID.undulation(lat, lon)
+    assert type(n) is float
+    assert n == float(_GRID.undulation(np.array([lat]), np.array([lon]))[0])
+    assert _GRID.undulation(np.float64(lat), lon) == n
+
+
+def test_a_point_that_is_not_a_number_has_no_undulation() -> None:
+    for lat, lon in ((math.nan, 5.0), (5.0, math.nan), (5.0, math.inf)):
+        assert math.isnan(_GRID.undulation(lat, lon))
+    assert _GRID.undulation(math.inf, 5.0) == _GRID.undulation(90.0, 5.0)
 
 
 def test_bad_folders_and_tiles_are_refused_with_the_path(tmp_path: Path) -> None:
