@@ -494,14 +494,16 @@ def run_outputs(
     duration: float | None = None,
     stop: threading.Event | None = None,
 ) -> list[TakReport]:
-    """Run TAK outputs (one per vehicle) on the calling thread: each one's listener takes its
-    telemetry on a thread of its own, and this one thread ticks every output at its rate and
-    sends its shapes when they are due, sleeping until the next thing to do (a ``stop`` ends
-    the sleep at once). One thread for N vehicles instead of N: N times fewer wake-ups, and
-    the N ticks of a period run back to back. Each report's ``cpu_s`` is the process's CPU
-    time over the run (all outputs together)."""
-    for o in outputs:
-        o.listener.start()
+    """Run TAK outputs (one per vehicle) on the calling thread: one more thread takes the
+    telemetry of all their listeners (:class:`gateway.klv.telemetry.ListenerGroup`), and this
+    one ticks every output at its rate and sends its shapes when they are due, sleeping until
+    the next thing to do (a ``stop`` ends the sleep at once). Two threads for N vehicles
+    instead of 2 N: fewer wake-ups (the datagrams that come together are taken in one), no
+    N-way contention for the interpreter, and the N ticks of a period run back to back. Each
+    report's ``cpu_s`` is the process's CPU time over the run (all outputs together)."""
+    from gateway.klv.telemetry import ListenerGroup
+
+    group = ListenerGroup([o.listener for o in outputs]).start()
     t0 = time.monotonic()
     c0 = time.process_time()
     next_tick = [t0] * len(outputs)
@@ -538,6 +540,7 @@ def run_outputs(
                 else:
                     time.sleep(wait)
     finally:
+        group.stop()
         for o in outputs:
             o.listener.stop()
             for s in o.senders:

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from gateway.dli_upload.link import LinkGuard
-from gateway.errors import ValidationError
+from gateway.errors import DecodeError, ValidationError
 
 from .dli_mapping import INERTIAL, DliPacketSource, MappingOptions
 from .publish import PACKETS_PER_DATAGRAM, open_sender, parse_udp_url
@@ -270,28 +270,26 @@ class _GuardedListener(DliUdpListener):
         super().__init__(url, clock="receipt")
         self.guard = guard
 
-    def _run(self) -> None:
+    def _take(self, data: bytes, addr: Any) -> None:
         from gateway.dli_upload.codec import decode_datagram, encode_datagram
-        from gateway.errors import DecodeError
 
         g = self.guard
-        for data, addr in self._datagrams():
-            if not g.accept_datagram(addr):
-                continue
-            if g.source_id is not None or g.local_id is not None:
-                try:
-                    msgs = decode_datagram(data, strict=False)
-                except DecodeError:
-                    msgs = []  # framing damage: add_datagram counts it
-                kept = [m for m in msgs if g.accept_message(m.source_id, m.dest_id, m.type)]
-                if len(kept) < len(msgs):
-                    kept = [m for m in kept if m.error is None]
-                    if not kept:
-                        continue
-                    data = encode_datagram(kept)
-            now = time.time()
-            self.last_arrival = now
-            self.series.add_datagram(data, now, clock=self.clock)
+        if not g.accept_datagram(addr):
+            return
+        if g.source_id is not None or g.local_id is not None:
+            try:
+                msgs = decode_datagram(data, strict=False)
+            except DecodeError:
+                msgs = []  # framing damage: add_datagram counts it
+            kept = [m for m in msgs if g.accept_message(m.source_id, m.dest_id, m.type)]
+            if len(kept) < len(msgs):
+                kept = [m for m in kept if m.error is None]
+                if not kept:
+                    return
+                data = encode_datagram(kept)
+        now = time.time()
+        self.last_arrival = now
+        self.series.add_datagram(data, now, clock=self.clock)
 
 
 def run_live(

@@ -451,7 +451,10 @@ def parse_listen_url(url: str) -> tuple[str, int, str | None]:
 class DliUdpListener:
     """Receives DLI datagrams on UDP in a background thread and adds their telemetry to
     ``series`` (a bounded one unless given). ``clock="receipt"`` (default for live use) stamps
-    each sample with its arrival time, which is what a live packet at "now" needs."""
+    each sample with its arrival time, which is what a live packet at "now" needs.
+
+    :meth:`start` gives the listener a thread of its own; several listeners can share one
+    instead (:class:`ListenerGroup`)."""
 
     def __init__(
         self,
@@ -476,20 +479,20 @@ class DliUdpListener:
         if group:
             mreq = socket.inet_aton(group) + socket.inet_aton("0.0.0.0")
             self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, mreq)
-        # the thread blocks in a selector (epoll: no descriptor limit) on the socket and on a
-        # wake-up pair that stop() writes to: no timeout to poll, an idle listener sleeps
+        # the receiving thread blocks in a selector on the socket (see ListenerGroup)
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.last_arrival: float | None = None
-        self._stop = threading.Event()
-        self._wake_r, self._wake_w = socket.socketpair()
-        self._selector = selectors.DefaultSelector()
-        self._selector.register(self.sock, selectors.EVENT_READ)
-        self._selector.register(self._wake_r, selectors.EVENT_READ)
-        self._thread = threading.Thread(target=self._run, name="dli-listener", daemon=True)
+        self._group: ListenerGroup | None = None
+        self._closed = False
+
+    @property
+    def _thread(self) -> threading.Thread | None:
+        """The thread receiving for this listener (None before it is started)."""
+        return self._group._thread if self._group is not None else None
 
     def start(self) -> DliUdpListener:
-        self._thread.start()
+        ListenerGroup([self]).start()
         return self
 
     def __enter__(self) -> DliUdpListener:
@@ -498,44 +501,95 @@ class DliUdpListener:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def _datagrams(self) -> Iterator[tuple[bytes, Any]]:
-        """``(data, sender address)`` of each datagram as it arrives, until :meth:`stop`
-        (or the socket fails): one wait in the selector per datagram, none while nothing
-        comes."""
-        sock, wake, sel = self.sock, self._wake_r, self._selector
+    def _take(self, data: bytes, addr: Any) -> None:
+        """One datagram from ``addr``, as it arrives (on the receiving thread)."""
+        now = time.time()
+        self.last_arrival = now
+        try:
+            self.series.add_datagram(data, now, clock=self.clock)
+        except DecodeError:  # pragma: no cover - add_datagram counts these itself
+            self.series.stats["bad_datagrams"] += 1
+
+    def stop(self) -> None:
+        """Stop receiving (at once: the thread's wait ends; a group's thread ends with its last
+        listener) and close the socket; a second call does nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._group is not None:
+            self._group.discard(self)
+        self.sock.close()
+
+
+class ListenerGroup:
+    """One thread receiving for several :class:`DliUdpListener` (one vehicle each): it blocks
+    in one selector (epoll: no descriptor limit) on all their sockets and on a wake-up pair,
+    so datagrams that come together are taken in one wake-up, and N vehicles need one thread
+    instead of N. An idle group sleeps; its thread ends when its last listener stops."""
+
+    def __init__(self, listeners: Iterable[DliUdpListener]) -> None:
+        self._members = list(listeners)
+        self._lock = threading.Lock()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._selector = selectors.DefaultSelector()
+        for li in self._members:
+            if li._group is not None:
+                raise ValueError("a listener is received by one group only")
+            li._group = self
+            self._selector.register(li.sock, selectors.EVENT_READ, li)
+        self._selector.register(self._wake_r, selectors.EVENT_READ, None)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="dli-listener", daemon=True)
+
+    def start(self) -> ListenerGroup:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        sel = self._selector
         while not self._stop.is_set():
             try:
                 ready = sel.select()
             except (OSError, ValueError):  # closed under us
                 return
-            if any(key.fileobj is wake for key, _ in ready):
-                return
-            try:
-                yield sock.recvfrom(65536)
-            except BlockingIOError:  # readable, then dropped (a bad checksum): wait again
-                continue
-            except OSError:
-                return
+            for key, _ in ready:
+                li = key.data
+                if li is None:  # the wake-up pair: stop
+                    return
+                try:
+                    data, addr = li.sock.recvfrom(65536)
+                except BlockingIOError:  # readable, then dropped (a bad checksum): wait again
+                    continue
+                except OSError:  # this socket failed (closed under us): the others go on
+                    if self._forget(li):
+                        return
+                    continue
+                li._take(data, addr)
 
-    def _run(self) -> None:
-        for data, _addr in self._datagrams():
-            now = time.time()
-            self.last_arrival = now
-            try:
-                self.series.add_datagram(data, now, clock=self.clock)
-            except DecodeError:  # pragma: no cover - add_datagram counts these itself
-                self.series.stats["bad_datagrams"] += 1
+    def _forget(self, li: DliUdpListener) -> bool:
+        """Take ``li`` out of the selector; True when no listener is left."""
+        with self._lock:
+            if li in self._members:
+                self._members.remove(li)
+                with contextlib.suppress(KeyError, ValueError, OSError):
+                    self._selector.unregister(li.sock)
+            return not self._members
+
+    def discard(self, li: DliUdpListener) -> None:
+        """``li`` stops being received; with the last one, the thread ends (at once)."""
+        if self._forget(li):
+            self.stop()
 
     def stop(self) -> None:
-        """End the thread (at once: the wake-up pair ends its select) and close the socket;
-        a second call does nothing."""
+        """End the thread and close the selector; a second call does nothing."""
+        if self._stop.is_set():
+            return
         self._stop.set()
-        with contextlib.suppress(OSError):  # stopped before: the pair is closed
+        with contextlib.suppress(OSError):
             self._wake_w.send(b"x")
-        if self._thread.is_alive():
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(2.0)
         self._selector.close()
-        self.sock.close()
         self._wake_r.close()
         self._wake_w.close()
 
@@ -679,6 +733,7 @@ __all__ = [
     "DLI_TOPICS",
     "TELEMETRY_TYPES",
     "DliUdpListener",
+    "ListenerGroup",
     "TelemetrySeries",
     "TelemetryState",
     "field_modes",

@@ -46,10 +46,8 @@ def cot_time(t: datetime) -> str:
     """``2026-12-24T22:10:03.123Z`` (UTC, milliseconds truncated)."""
     if t.tzinfo is not UTC:
         t = t.astimezone(UTC)
-    return (
-        f"{t.year:04d}-{t.month:02d}-{t.day:02d}T{t.hour:02d}:{t.minute:02d}:"
-        f"{t.second:02d}.{t.microsecond // 1000:03d}Z"
-    )
+    # datetime's own formatting truncates to milliseconds, as CoT wants; then "+00:00" -> "Z"
+    return t.isoformat(timespec="milliseconds")[:-6] + "Z"
 
 
 _FORMATS = {d: f"%.{d}f" for d in range(10)}

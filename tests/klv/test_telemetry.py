@@ -18,6 +18,7 @@ from gateway.klv.st0601 import decode_packet
 from gateway.klv.telemetry import (
     DLI_EPOCH_POSIX,
     DliUdpListener,
+    ListenerGroup,
     TelemetrySeries,
     iter_mcap_datagrams,
     read_mcap_telemetry,
@@ -427,3 +428,38 @@ def test_udp_listener_takes_datagrams_after_an_idle_spell():
             tx.close()
         assert li.series.stats["by_type"][4000] == 3
         assert li.last_arrival is not None
+
+
+def _wait(cond, timeout=5.0):  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return cond()
+
+
+def test_one_thread_receives_for_several_listeners_until_the_last_stops():
+    lis = [DliUdpListener("udp://127.0.0.1:0") for _ in range(3)]
+    group = ListenerGroup(lis).start()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    dgs = [d for _t, d in synthetic_datagrams(synthetic_flight(0.2, start=T0))]
+    try:
+        assert {li._thread for li in lis} == {group._thread}
+        with pytest.raises(ValueError):
+            ListenerGroup([lis[0]])  # one group per listener
+        for li in lis:  # the datagrams of all three come together: one thread takes them
+            for d in dgs:
+                tx.sendto(d, ("127.0.0.1", li.port))
+        assert _wait(lambda: all(li.series.stats["by_type"].get(4000) == 3 for li in lis))
+        lis[0].stop()  # the others go on being received
+        assert group._thread.is_alive()
+        for d in dgs:
+            tx.sendto(d, ("127.0.0.1", lis[2].port))
+        assert _wait(lambda: lis[2].series.stats["by_type"][4000] == 6)
+        t0 = time.monotonic()
+        lis[1].stop()
+        lis[2].stop()  # the last one: the thread ends at once
+        assert not group._thread.is_alive() and time.monotonic() - t0 < 0.5
+    finally:
+        tx.close()
+        for li in lis:
+            li.stop()
