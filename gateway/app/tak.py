@@ -389,16 +389,21 @@ class TakOutput:
         #: a :class:`gateway.app.events.TelemetryEvents` (vehicle.position / sensor.spi), or None
         self.telemetry_events = telemetry_events
         self._version = -1  # the telemetry series' version the events below were built at
-        self._events: tuple[datetime, dict[int, Any], list[cot.CotEvent]] | None = None
+        #: the time, items, events and their XML of that version
+        self._events: tuple[datetime, dict[int, Any], list[tuple[cot.CotEvent, bytes]]] | None = (
+            None
+        )
         self.report = TakReport(
             telemetry, [f"{s.target.scheme}://{s.target.host}:{s.target.port}" for s in senders]
         )
 
-    def send(self, ev: cot.CotEvent) -> bool:
+    def send(self, ev: cot.CotEvent, data: bytes | None = None) -> bool:
+        """Send ``ev`` (its XML ``data`` when already made) unless it is above ``max_level``."""
         if ev.level > int(self.max_level):
             self.report.withheld += 1
             return False
-        data = ev.xml()
+        if data is None:
+            data = ev.xml()
         for s in self.senders:
             try:
                 s.send(data)
@@ -419,7 +424,8 @@ class TakOutput:
             return 0
         version = series.version  # read before the state: a sample added meanwhile is new
         if version != self._version or self._events is None:
-            self._events = self._build(series.latest())
+            when, items, built = self._build(series.latest())
+            self._events = when, items, [(ev, ev.xml()) for ev in built]
             self._version = version
         when, items, evs = self._events
         if not evs:
@@ -439,8 +445,8 @@ class TakOutput:
                 at=when,
             )
         n = 0
-        for ev in evs:
-            if self.send(ev):
+        for ev, data in evs:
+            if self.send(ev, data):
                 n += 1
                 if ev.type == cot.UAV_TYPE:
                     self.report.vehicle_events += 1

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from functools import lru_cache
+from xml.sax.saxutils import escape as _escape
 from xml.sax.saxutils import quoteattr as _quoteattr
 
 UAV_TYPE = "a-f-A-M-F-Q"
@@ -125,9 +126,7 @@ def _marking(marking: str | None) -> str:
 
 
 def _remarks(text: str) -> str:
-    from xml.sax.saxutils import escape
-
-    return f"<remarks>{escape(text)}</remarks>" if text else ""
+    return f"<remarks>{_escape(text)}</remarks>" if text else ""
 
 
 def vehicle_event(
