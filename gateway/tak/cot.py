@@ -239,11 +239,11 @@ def footprint_event(
     stale_s: float = 10.0,
 ) -> CotEvent:
     """The sensor footprint on the ground (four corners, closed), linked to the vehicle."""
-    pts = [*corners, corners[0]]
     clat = sum(p[0] for p in corners) / len(corners)
     clon = sum(p[1] for p in corners) / len(corners)
     head, tail = _footprint_parts(vehicle_uid, callsign, marking)
-    d = head + _links(pts) + tail
+    links = [f'<link point="{_num(la)},{_num(lo)}"/>' for la, lo in corners]
+    d = head + "".join(links) + links[0] + tail  # closed: the first corner again
     return CotEvent(
         vehicle_uid + ".FOOTPRINT",
         SHAPE_TYPE,
