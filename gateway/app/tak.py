@@ -460,7 +460,8 @@ class TakOutput:
         """The time, the ST 0601 items (with the frame geometry) and the events of ``state``."""
         from gateway.klv.dli_mapping import complete_geometry
 
-        items = complete_geometry(cot_items(state, self.options), self.options)
+        # CoT draws no ground range (tag 57): its geodesic is left out
+        items = complete_geometry(cot_items(state, self.options), self.options, ground_range=False)
         lat, lon = items.get(13), items.get(14)
         # N (geoid undulation) at the vehicle: the mapping's constant or its geoid model
         n = (

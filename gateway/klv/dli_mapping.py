@@ -580,13 +580,13 @@ def sensor_msl(
 
 
 def complete_geometry(
-    items: dict[int, Any], options: MappingOptions | None = None
+    items: dict[int, Any], options: MappingOptions | None = None, *, ground_range: bool = True
 ) -> dict[int, Any]:
     """Add what Table B2-5.1 leaves to the UCS and ``items`` lacks: frame centre (23-25),
-    slant range (21), target width (22), ground range (57) and corners (26-33 or 82-89), from
-    the platform (13-15, 5-7 or 90/91) and sensor (16-20) items. Needs position, heading and
-    the sensor's azimuth and elevation; pitch/roll/sensor roll default to 0. In place; returns
-    ``items``."""
+    slant range (21), target width (22), ground range (57; not with ``ground_range`` False,
+    which saves its geodesic) and corners (26-33 or 82-89), from the platform (13-15, 5-7 or
+    90/91) and sensor (16-20) items. Needs position, heading and the sensor's azimuth and
+    elevation; pitch/roll/sensor roll default to 0. In place; returns ``items``."""
     opt = options or MappingOptions()
     need = (13, 14, 15, 5, 18, 19)
     if any(items.get(t) is None for t in need):
@@ -615,6 +615,7 @@ def complete_geometry(
         terrain_m=opt.terrain_m,
         geoid_offset_m=opt.undulation(float(items[13]), float(items[14])),
         terrain=opt.terrain,
+        ground_range=ground_range,
     )
     c = g.centre
     if c is None:

@@ -428,10 +428,12 @@ def frame_geometry(
     terrain_m: float = 0.0,
     geoid_offset_m: float = 0.0,
     terrain: Any = None,
+    ground_range: bool = True,
 ) -> FrameGeometry:
     """Intersect the boresight (and the corner rays when both FOVs are given) with the
     surface (``terrain``'s tiles, else the ellipsoid raised by ``terrain_m``). Angles in
-    degrees (ST 0601 conventions), heights in metres."""
+    degrees (ST 0601 conventions), heights in metres. ``ground_range`` False: no geodesic to
+    the frame centre (``ground_range_m`` None), for a caller that does not use it."""
     h = alt_msl + geoid_offset_m
     la, lo = math.radians(lat), math.radians(lon)
     sla, cla, slo, clo = math.sin(la), math.cos(la), math.sin(lo), math.cos(lo)
@@ -462,7 +464,8 @@ def frame_geometry(
     if centre is not None:
         if hfov is not None and 0.0 < hfov < 180.0:
             width = 2.0 * centre.range_m * math.tan(math.radians(hfov) / 2)
-        ground = _ground_range(lat, lon, centre.lat, centre.lon)
+        if ground_range:
+            ground = _ground_range(lat, lon, centre.lat, centre.lon)
     flags = [p.on_terrain for p in pts if p is not None]
     surface = "terrain" if flags and all(flags) else ("mixed" if any(flags) else "ellipsoid")
     return FrameGeometry(centre, corners, width, ground, surface)

@@ -172,3 +172,22 @@ def test_level_platform_matches_geodesic_forward(lat, lon, h, heading, az, el):
     # the Earth drops d^2 / 2R below the tangent plane, which moves the hit by drop / tan(dep)
     tol = 0.5 + 1.2 * d * d / (2 * 6.371e6) / math.tan(math.radians(-el))
     assert _dist(lat2, lon2, g.centre.lat, g.centre.lon) < tol
+
+
+def test_without_the_ground_range_the_rest_is_the_same() -> None:
+    """``ground_range=False`` (the TAK output: CoT draws no tag 57) leaves out the geodesic
+    and nothing else; complete_geometry then sets no tag 57 and the same other items."""
+    from gateway.klv.dli_mapping import MappingOptions, complete_geometry
+
+    a = (52.52, 5.29, 2400.0, 314.6, 1.5, -2.0, 12.35, -9.66, 0.0, 10.0, 7.5)
+    full = frame_geometry(*a, geoid_offset_m=45.0)
+    part = frame_geometry(*a, geoid_offset_m=45.0, ground_range=False)
+    assert full.ground_range_m is not None and part.ground_range_m is None
+    assert repr(part.centre) == repr(full.centre) and repr(part.corners) == repr(full.corners)
+    assert part.target_width_m == full.target_width_m and part.surface == full.surface
+    items = {13: 52.52, 14: 5.29, 15: 2400.0, 5: 314.6, 18: 12.35, 19: -9.66, 16: 10.0, 17: 7.5}
+    opt = MappingOptions(geoid_offset_m=45.0)
+    with_57 = complete_geometry(dict(items), opt)
+    without = complete_geometry(dict(items), opt, ground_range=False)
+    assert 57 in with_57 and 57 not in without
+    assert without == {k: v for k, v in with_57.items() if k != 57}

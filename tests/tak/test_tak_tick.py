@@ -32,9 +32,9 @@ def test_tick_reuses_the_events_until_telemetry_comes(monkeypatch: pytest.Monkey
     built = []
     real = dli_mapping.complete_geometry
 
-    def counting(items, options=None):  # type: ignore[no-untyped-def]
+    def counting(items, options=None, **kw):  # type: ignore[no-untyped-def]
         built.append(1)
-        return real(items, options)
+        return real(items, options, **kw)
 
     monkeypatch.setattr(dli_mapping, "complete_geometry", counting)
     flight = synthetic_flight(2.0)
