@@ -389,16 +389,21 @@ class TakOutput:
         #: a :class:`gateway.app.events.TelemetryEvents` (vehicle.position / sensor.spi), or None
         self.telemetry_events = telemetry_events
         self._version = -1  # the telemetry series' version the events below were built at
-        self._events: tuple[datetime, dict[int, Any], list[cot.CotEvent]] | None = None
+        #: the time, items, events and their XML of that version
+        self._events: tuple[datetime, dict[int, Any], list[tuple[cot.CotEvent, bytes]]] | None = (
+            None
+        )
         self.report = TakReport(
             telemetry, [f"{s.target.scheme}://{s.target.host}:{s.target.port}" for s in senders]
         )
 
-    def send(self, ev: cot.CotEvent) -> bool:
+    def send(self, ev: cot.CotEvent, data: bytes | None = None) -> bool:
+        """Send ``ev`` (its XML ``data`` when already made) unless it is above ``max_level``."""
         if ev.level > int(self.max_level):
             self.report.withheld += 1
             return False
-        data = ev.xml()
+        if data is None:
+            data = ev.xml()
         for s in self.senders:
             try:
                 s.send(data)
@@ -419,7 +424,8 @@ class TakOutput:
             return 0
         version = series.version  # read before the state: a sample added meanwhile is new
         if version != self._version or self._events is None:
-            self._events = self._build(series.latest())
+            when, items, built = self._build(series.latest())
+            self._events = when, items, [(ev, ev.xml()) for ev in built]
             self._version = version
         when, items, evs = self._events
         if not evs:
@@ -439,8 +445,8 @@ class TakOutput:
                 at=when,
             )
         n = 0
-        for ev in evs:
-            if self.send(ev):
+        for ev, data in evs:
+            if self.send(ev, data):
                 n += 1
                 if ev.type == cot.UAV_TYPE:
                     self.report.vehicle_events += 1
@@ -454,7 +460,8 @@ class TakOutput:
         """The time, the ST 0601 items (with the frame geometry) and the events of ``state``."""
         from gateway.klv.dli_mapping import complete_geometry
 
-        items = complete_geometry(cot_items(state, self.options), self.options)
+        # CoT draws no ground range (tag 57): its geodesic is left out
+        items = complete_geometry(cot_items(state, self.options), self.options, ground_range=False)
         lat, lon = items.get(13), items.get(14)
         # N (geoid undulation) at the vehicle: the mapping's constant or its geoid model
         n = (
@@ -494,14 +501,16 @@ def run_outputs(
     duration: float | None = None,
     stop: threading.Event | None = None,
 ) -> list[TakReport]:
-    """Run TAK outputs (one per vehicle) on the calling thread: each one's listener takes its
-    telemetry on a thread of its own, and this one thread ticks every output at its rate and
-    sends its shapes when they are due, sleeping until the next thing to do (a ``stop`` ends
-    the sleep at once). One thread for N vehicles instead of N: N times fewer wake-ups, and
-    the N ticks of a period run back to back. Each report's ``cpu_s`` is the process's CPU
-    time over the run (all outputs together)."""
-    for o in outputs:
-        o.listener.start()
+    """Run TAK outputs (one per vehicle) on the calling thread: one more thread takes the
+    telemetry of all their listeners (:class:`gateway.klv.telemetry.ListenerGroup`), and this
+    one ticks every output at its rate and sends its shapes when they are due, sleeping until
+    the next thing to do (a ``stop`` ends the sleep at once). Two threads for N vehicles
+    instead of 2 N: fewer wake-ups (the datagrams that come together are taken in one), no
+    N-way contention for the interpreter, and the N ticks of a period run back to back. Each
+    report's ``cpu_s`` is the process's CPU time over the run (all outputs together)."""
+    from gateway.klv.telemetry import ListenerGroup
+
+    group = ListenerGroup([o.listener for o in outputs]).start()
     t0 = time.monotonic()
     c0 = time.process_time()
     next_tick = [t0] * len(outputs)
@@ -538,6 +547,7 @@ def run_outputs(
                 else:
                     time.sleep(wait)
     finally:
+        group.stop()
         for o in outputs:
             o.listener.stop()
             for s in o.senders:

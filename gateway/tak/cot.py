@@ -24,6 +24,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from functools import lru_cache
+from xml.sax.saxutils import escape as _escape
 from xml.sax.saxutils import quoteattr as _quoteattr
 
 UAV_TYPE = "a-f-A-M-F-Q"
@@ -46,10 +47,8 @@ def cot_time(t: datetime) -> str:
     """``2026-12-24T22:10:03.123Z`` (UTC, milliseconds truncated)."""
     if t.tzinfo is not UTC:
         t = t.astimezone(UTC)
-    return (
-        f"{t.year:04d}-{t.month:02d}-{t.day:02d}T{t.hour:02d}:{t.minute:02d}:"
-        f"{t.second:02d}.{t.microsecond // 1000:03d}Z"
-    )
+    # datetime's own formatting truncates to milliseconds, as CoT wants; then "+00:00" -> "Z"
+    return t.isoformat(timespec="milliseconds")[:-6] + "Z"
 
 
 _FORMATS = {d: f"%.{d}f" for d in range(10)}
@@ -127,9 +126,7 @@ def _marking(marking: str | None) -> str:
 
 
 def _remarks(text: str) -> str:
-    from xml.sax.saxutils import escape
-
-    return f"<remarks>{escape(text)}</remarks>" if text else ""
+    return f"<remarks>{_escape(text)}</remarks>" if text else ""
 
 
 def vehicle_event(
@@ -242,11 +239,11 @@ def footprint_event(
     stale_s: float = 10.0,
 ) -> CotEvent:
     """The sensor footprint on the ground (four corners, closed), linked to the vehicle."""
-    pts = [*corners, corners[0]]
     clat = sum(p[0] for p in corners) / len(corners)
     clon = sum(p[1] for p in corners) / len(corners)
     head, tail = _footprint_parts(vehicle_uid, callsign, marking)
-    d = head + _links(pts) + tail
+    links = [f'<link point="{_num(la)},{_num(lo)}"/>' for la, lo in corners]
+    d = head + "".join(links) + links[0] + tail  # closed: the first corner again
     return CotEvent(
         vehicle_uid + ".FOOTPRINT",
         SHAPE_TYPE,
