@@ -165,11 +165,15 @@ def vehicle_events(
     marking: str | None = None,
     level: int = 0,
     geoid_offset_m: float = 0.0,
+    spi_geoid_offset_m: float | None = None,
     stale_s: float = 10.0,
 ) -> list[cot.CotEvent]:
     """The vehicle, SPI and footprint events of one set of ST 0601 items (13-15 position,
     5 heading, 56 ground speed, 18-19 sensor angles, 16-17 FOV, 21 slant range, 23-25 frame
-    centre, 26-33 / 82-89 corners). Empty when the items hold no position."""
+    centre, 26-33 / 82-89 corners). Empty when the items hold no position.
+
+    ``geoid_offset_m`` is N at the vehicle, ``spi_geoid_offset_m`` N at the frame centre (the
+    SPI's MSL height 25 becomes HAE there; the vehicle's N when not given)."""
     if items.get(13) is None or items.get(14) is None:
         return []
     name = callsign or items.get(59) or items.get(4) or uid
@@ -211,7 +215,11 @@ def vehicle_events(
                 callsign=str(name),
                 lat=float(items[23]),
                 lon=float(items[24]),
-                hae=ch + geoid_offset_m if ch is not None else None,
+                hae=(
+                    ch + (geoid_offset_m if spi_geoid_offset_m is None else spi_geoid_offset_m)
+                    if ch is not None
+                    else None
+                ),
                 time=when,
                 marking=marking,
                 level=level,
@@ -469,6 +477,13 @@ class TakOutput:
             if lat is not None and lon is not None
             else 0.0
         )
+        # and at the frame centre, where the SPI's MSL height (tag 25) is
+        clat, clon = items.get(23), items.get(24)
+        n_spi = (
+            self.options.undulation(float(clat), float(clon))
+            if clat is not None and clon is not None
+            else n
+        )
         when = datetime.fromtimestamp(state.time, UTC)
         evs = vehicle_events(
             items,
@@ -479,6 +494,7 @@ class TakOutput:
             marking=self._marking,
             level=self._level,
             geoid_offset_m=n,
+            spi_geoid_offset_m=n_spi,
             stale_s=self.stale_s,
         )
         return when, items, evs

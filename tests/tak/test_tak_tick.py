@@ -61,3 +61,51 @@ def test_tick_reuses_the_events_until_telemetry_comes(monkeypatch: pytest.Monkey
     finally:
         out.listener.stop()
         rx.close()
+
+
+class _SlopedGeoid:
+    """A geoid whose N changes with the position (m): N at the vehicle and N at the frame
+    centre differ, as they do over the kilometres between them."""
+
+    approximate = False
+
+    def __init__(self, base: float, per_deg: float) -> None:
+        self.base, self.per_deg = base, per_deg
+
+    def undulation(self, lat: float, lon: float) -> float:
+        return self.base + self.per_deg * ((lat - 50.8) + 2.0 * (lon - 4.3))
+
+
+def _spi_hae(geoid: _SlopedGeoid) -> tuple[float, float, float]:
+    import xml.etree.ElementTree as ET
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(5)
+    out = TakOutput(
+        "udp://127.0.0.1:0",
+        [CotSender(parse_target(f"udp://127.0.0.1:{rx.getsockname()[1]}"))],
+        callsign="HAWK11",
+        options=MappingOptions(geoid=geoid, terrain_m=120.0),
+    )
+    try:
+        for t, msgs in synthetic_flight(2.0)[:5]:
+            for m in msgs:
+                out.listener.series.add(m.type, t, m.fields)
+        assert out.tick() == 3
+        spi = [ET.fromstring(b) for b in _received(rx, 3)][1]
+        assert spi.get("type", "").startswith("b-m-p-s-p-i")
+        pt = spi.find("point")
+        assert pt is not None
+        return float(pt.get("lat", "nan")), float(pt.get("lon", "nan")), float(pt.get("hae", "nan"))
+    finally:
+        out.listener.stop()
+        rx.close()
+
+
+def test_spi_height_above_ellipsoid_takes_the_geoid_at_the_frame_centre() -> None:
+    """The SPI's HAE is its MSL height (tag 25) plus N where the SPI is, not where the vehicle
+    is. The ground here is 120 m above the ellipsoid (``terrain_m``), so tag 25 is 120 - N at
+    the frame centre and the SPI's HAE must be 120 again (with the vehicle's N it was 121.98)."""
+    _, _, hae = _spi_hae(_SlopedGeoid(30.0, 50.0))
+    assert hae == pytest.approx(120.0, abs=0.006)
