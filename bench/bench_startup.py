@@ -43,6 +43,7 @@ COMMANDS = (
     "jobs list",
     "audit list",
     "events list",
+    "vehicles list",
 )
 
 _ORM_PROBE = (

@@ -23,6 +23,8 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from gateway.app.service_lists import list_records as list_records  # without the ORM
+from gateway.app.service_lists import record_json as record_json
 from gateway.store.base import StoreSession
 from gateway.store.plans import PlanStatus
 from gateway.store.repository import bulk_insert
@@ -404,55 +406,3 @@ def check_anchors(engine: Engine, anchors: Iterable[dict[str, Any]]) -> list[dic
                     }
                 )
     return problems
-
-
-def record_json(r: AuditRow) -> dict[str, Any]:
-    return {
-        "seq": r.seq,
-        "at": r.at,
-        "actor": r.actor,
-        "action": r.action,
-        "target": r.target,
-        "outcome": r.outcome,
-        "details": r.details,
-        "prev_hash": r.prev_hash,
-        "hash": r.hash,
-    }
-
-
-def list_records(
-    engine: Engine,
-    *,
-    actor: str | None = None,
-    action: str | None = None,
-    target: str | None = None,
-    outcome: str | None = None,
-    since: datetime | None = None,
-    until: datetime | None = None,
-    limit: int | None = None,
-    after_seq: int | None = None,
-) -> list[dict[str, Any]]:
-    """Records in sequence order; ``action`` ending in ``*`` is a prefix (``plan.*``)."""
-    q = select(AuditRow)
-    if actor:
-        q = q.where(AuditRow.actor == actor)
-    if action:
-        if action.endswith("*"):
-            q = q.where(AuditRow.action.startswith(action[:-1], autoescape=True))
-        else:
-            q = q.where(AuditRow.action == action)
-    if target:
-        q = q.where(AuditRow.target == target)
-    if outcome:
-        q = q.where(AuditRow.outcome == outcome)
-    if since:
-        q = q.where(AuditRow.at >= since)
-    if until:
-        q = q.where(AuditRow.at <= until)
-    if after_seq is not None:
-        q = q.where(AuditRow.seq > after_seq)
-    q = q.order_by(AuditRow.seq)
-    if limit:
-        q = q.limit(limit)
-    with StoreSession(engine) as s:
-        return [record_json(r) for r in s.scalars(q)]

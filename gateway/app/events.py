@@ -23,21 +23,25 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import event as sa_event
 from sqlalchemy.orm import Session
 
+from gateway.app.event_types import TYPE_PREFIX as TYPE_PREFIX
+from gateway.app.event_types import TYPES as TYPES
+from gateway.app.event_types import EventType as EventType
+from gateway.app.event_types import short_type as short_type
 from gateway.app.outcomes import IngestStatus
+from gateway.app.service_lists import FeedRow as FeedRow  # the feed's reading, without the ORM
+from gateway.app.service_lists import read_feed as read_feed
 from gateway.errors import GatewayError
 from gateway.model.classification import Classification, Level
 from gateway.store.base import StoreSession, require_store_session
 
 SPECVERSION = "1.0"
 SOURCE = "/stanag4586-gateway"
-TYPE_PREFIX = "gateway."
 SUBJECT_PREFIX = "gateway"
 SCHEMA_BASE = "https://stanag4586-gateway.invalid/schemas/events/"
 
@@ -48,108 +52,6 @@ LEVEL_TOKENS: dict[Level, str] = {
     Level.CONFIDENTIAL: "nato-confidential",
     Level.SECRET: "nato-secret",
     Level.TOP_SECRET: "cosmic-top-secret",
-}
-
-_INT = {"type": "integer"}
-_STR = {"type": "string"}
-_OSTR = {"type": ["string", "null"]}
-_OINT = {"type": ["integer", "null"]}
-_NUM = {"type": "number"}
-_ONUM = {"type": ["number", "null"]}
-
-
-def _obj(required: dict[str, Any], optional: dict[str, Any] | None = None) -> dict[str, Any]:
-    props = {**required, **(optional or {})}
-    return {
-        "type": "object",
-        "properties": props,
-        "required": sorted(required),
-        "additionalProperties": False,
-    }
-
-
-_MESSAGE = _obj(
-    {"message_id": _INT, "identifier": _OSTR, "originator": _OSTR, "serial": _OSTR},
-    {
-        "qualifier": _OSTR,
-        "affected_message_id": _OINT,
-        "missions": _INT,
-        "airspaces": _INT,
-        "source": _OSTR,
-        "sha256": _OSTR,
-    },
-)
-_REJECTED = _obj(
-    {"rejection_id": _INT, "identifier": _OSTR, "originator": _OSTR, "errors": _INT},
-    {"first_error": _OSTR, "source": _OSTR, "sha256": _OSTR},
-)
-_AIRSPACE = _obj(
-    {"name": _STR, "acm_type": _STR, "message_id": _INT},
-    {"usages": {"type": "array", "items": _STR}, "lower": _OSTR, "upper": _OSTR},
-)
-_PLAN = _obj(
-    {"plan_id": _INT, "version": _INT, "status": _STR, "content_sha256": _STR},
-    {"by": _OSTR, "reason": _OSTR, "source_format": _OSTR, "name": _OSTR},
-)
-_JOB = _obj(
-    {"job_id": _INT, "kind": _STR, "state": _STR},
-    {
-        "progress": _ONUM,
-        "note": _OSTR,
-        "plan_id": _OINT,
-        "owner": _OSTR,
-        "error": _OSTR,
-    },
-)
-_POSITION = _obj(
-    {"vehicle": _STR, "lat": _NUM, "lon": _NUM},
-    {
-        "alt_m": _ONUM,
-        "alt_ref": _OSTR,
-        "course_deg": _ONUM,
-        "speed_mps": _ONUM,
-        "at": _OSTR,
-    },
-)
-_SPI = _obj(
-    {"vehicle": _STR, "lat": _NUM, "lon": _NUM},
-    {"alt_m": _ONUM, "range_m": _ONUM, "at": _OSTR},
-)
-
-
-@dataclass(frozen=True, slots=True)
-class EventType:
-    name: str  # plan.approved
-    schema: dict[str, Any]
-    description: str
-
-    @property
-    def ce_type(self) -> str:
-        return TYPE_PREFIX + self.name
-
-
-TYPES: dict[str, EventType] = {
-    t.name: t
-    for t in (
-        EventType("message.stored", _MESSAGE, "an ADatP-3 message was stored"),
-        EventType("message.amended", _MESSAGE, "a message amended or corrected an earlier one"),
-        EventType("message.cancelled", _MESSAGE, "a message cancelled an earlier one"),
-        EventType("message.rejected", _REJECTED, "a received message was not taken"),
-        EventType("airspace.added", _AIRSPACE, "an ACO added an airspace"),
-        EventType("airspace.changed", _AIRSPACE, "an ACO changed an airspace"),
-        EventType("airspace.deleted", _AIRSPACE, "an ACO deleted an airspace"),
-        EventType("plan.version.created", _PLAN, "a draft plan version was stored"),
-        EventType("plan.submitted", _PLAN, "a plan version was submitted for approval"),
-        EventType("plan.approved", _PLAN, "a plan version was approved"),
-        EventType("plan.rejected", _PLAN, "a plan version was rejected"),
-        EventType("upload.started", _JOB, "a DLI mission upload was queued"),
-        EventType("upload.progress", _JOB, "a DLI mission upload progressed (rate-limited)"),
-        EventType("upload.verified", _JOB, "a DLI mission upload finished and was read back"),
-        EventType("upload.failed", _JOB, "a DLI mission upload failed or was cancelled"),
-        EventType("video.job", _JOB, "a video job (klv-insert, publish) changed state"),
-        EventType("vehicle.position", _POSITION, "the vehicle's position from DLI telemetry"),
-        EventType("sensor.spi", _SPI, "the sensor point of interest from DLI telemetry"),
-    )
 }
 
 
@@ -168,11 +70,6 @@ def level_of(c: Classification | Level | int | str | None) -> Level:
 def nats_subject(level: Level, type_name: str, prefix: str = SUBJECT_PREFIX) -> str:
     """``gateway.nato-secret.plan.approved``."""
     return f"{prefix}.{LEVEL_TOKENS[level]}.{type_name}"
-
-
-def short_type(t: str) -> str:
-    """``plan.approved`` for ``gateway.plan.approved`` or ``plan.approved``."""
-    return t[len(TYPE_PREFIX) :] if t.startswith(TYPE_PREFIX) else t
 
 
 def cloudevent(
@@ -631,59 +528,13 @@ def emit_message(session: Session, result: Any, header: Any, decoded: Any = None
 # --------------------------------------------------------------------------- reading the feed
 
 
-@dataclass(frozen=True, slots=True)
-class FeedRow:
-    seq: int
-    type: str
-    level: int
-    at: datetime
-    published: bool
-    event: dict[str, Any]
-
-
-def read_feed(
-    engine: Any,
-    *,
-    after: int = 0,
-    limit: int = 500,
-    types: list[str] | None = None,
-    max_level: Level | None = None,
-    pending_only: bool = False,
-    seqs: list[int] | None = None,
-) -> list[FeedRow]:
-    """Outbox rows after ``seq``, oldest first (what ``GET /events`` and ``gateway events tail``
-    read without NATS)."""
-    from sqlalchemy import select
-
-    from gateway.store.outbox import OutboxRow
-
-    q = select(
-        OutboxRow.seq,
-        OutboxRow.type,
-        OutboxRow.level,
-        OutboxRow.at,
-        OutboxRow.published_at,
-        OutboxRow.event,
-    )
-    q = q.where(OutboxRow.seq.in_(seqs)) if seqs is not None else q.where(OutboxRow.seq > after)
-    if types:
-        q = q.where(OutboxRow.type.in_([short_type(t) for t in types]))
-    if max_level is not None:
-        q = q.where(OutboxRow.level <= int(max_level))
-    if pending_only:
-        q = q.where(OutboxRow.published_at.is_(None))
-    q = q.order_by(OutboxRow.seq).limit(limit)
-    with engine.connect() as conn:
-        return [FeedRow(r[0], r[1], r[2], r[3], r[4] is not None, r[5]) for r in conn.execute(q)]
-
-
 def last_seq(engine: Any) -> int:
     from sqlalchemy import func, select
 
-    from gateway.store.outbox import OutboxRow
+    from gateway.store.outbox_tables import outbox_table
 
     with engine.connect() as conn:
-        return int(conn.execute(select(func.max(OutboxRow.seq))).scalar() or 0)
+        return int(conn.execute(select(func.max(outbox_table.c.seq))).scalar() or 0)
 
 
 def visible(ev: dict[str, Any], clearance: Classification) -> bool:

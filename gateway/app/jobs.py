@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import logging
 import os
-import re
 import socket
 import threading
 import time
@@ -34,9 +33,15 @@ from sqlalchemy import select, text, update
 from sqlalchemy.engine import Engine
 
 from gateway.app import audit, events
+from gateway.app.service_lists import (  # the listing, without the ORM
+    job_json,
+    public_error,
+)
+from gateway.app.service_lists import list_jobs as list_jobs
+from gateway.app.service_lists import scrub_paths as scrub_paths
 from gateway.errors import GatewayError, StoreError, ValidationError
 from gateway.store.base import StoreSession
-from gateway.store.service import ACTIVE_JOB_STATES, JOB_STATES, JobRow, JobState
+from gateway.store.service import ACTIVE_JOB_STATES, JobRow, JobState
 
 
 class JobCancelled(Exception):
@@ -105,71 +110,6 @@ def instance_name() -> str:
 
 
 log = logging.getLogger("gateway.jobs")
-
-#: the keys a job error shown through the API may carry (a ``trace`` of old rows is not one)
-_ERROR_KEYS = (
-    "error",
-    "code",
-    "message",
-    "source",
-    "line",
-    "column",
-    "offset",
-    "set_id",
-    "field",
-    "rule",
-    "expected",
-    "got",
-)
-#: an absolute POSIX path (``/srv/gw/jobs/3/in.csv``) or a ``file:`` URL of one
-_ABS_PATH = re.compile(r"(?:file://)?(?<![\w.~-])/(?:[^\s'\"/:,;()<>]+/)+([^\s'\"/:,;()<>]*)")
-
-
-def _code(name: str) -> str:
-    """``ValidationError`` -> ``validation-error``."""
-    return re.sub(r"(?<!^)(?=[A-Z])", "-", name).lower()
-
-
-def scrub_paths(text: str) -> str:
-    """``text`` with every absolute path replaced by its last part (the file name)."""
-    return _ABS_PATH.sub(lambda m: m.group(1) or "(path)", text)
-
-
-def public_error(error: dict[str, Any] | None) -> dict[str, Any] | None:
-    """A job error as the API shows it: a message and an error ``code`` (plus the project's
-    usual fields: rule, line, ...), never a traceback or a path of the server (issue 10
-    section 7). Tracebacks go to the server log (logger ``gateway.jobs``)."""
-    if error is None:
-        return None
-    out: dict[str, Any] = {}
-    for k in _ERROR_KEYS:
-        v = error.get(k)
-        if v is None:
-            continue
-        out[k] = scrub_paths(v)[:2000] if isinstance(v, str) else v
-    out.setdefault("message", "the job failed")
-    out.setdefault("code", _code(str(out.get("error") or "JobError")))
-    return out
-
-
-def job_json(r: JobRow) -> dict[str, Any]:
-    return {
-        "id": r.id,
-        "kind": r.kind,
-        "state": r.state,
-        "progress": r.progress,
-        "message": r.message,
-        "params": r.params,
-        "result": r.result,
-        "error": public_error(r.error),
-        "cancel_requested": r.cancel_requested,
-        "owner": r.owner,
-        "instance": r.instance,
-        "exclusive_key": r.exclusive_key,
-        "created_at": r.created_at,
-        "started_at": r.started_at,
-        "finished_at": r.finished_at,
-    }
 
 
 def _lock_key(key: str) -> int:
@@ -271,22 +211,6 @@ def get_job(engine: Engine, job_id: int) -> dict[str, Any]:
         if r is None:
             raise StoreError(f"no job {job_id}", field="job_id", rule="job exists", got=job_id)
         return job_json(r)
-
-
-def list_jobs(
-    engine: Engine, *, state: str | None = None, kind: str | None = None, limit: int = 200
-) -> list[dict[str, Any]]:
-    if state is not None and state not in JOB_STATES:
-        raise ValidationError(
-            f"unknown job state {state!r}", field="state", expected="|".join(JOB_STATES), got=state
-        )
-    q = select(JobRow)
-    if state:
-        q = q.where(JobRow.state == state)
-    if kind:
-        q = q.where(JobRow.kind == kind)
-    with StoreSession(engine) as s:
-        return [job_json(r) for r in s.scalars(q.order_by(JobRow.id.desc()).limit(limit))]
 
 
 def request_cancel(engine: Engine, job_id: int, *, by: str) -> dict[str, Any]:

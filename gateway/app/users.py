@@ -22,6 +22,12 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from gateway.app import audit
+from gateway.app.service_lists import (  # the listings, without the ORM
+    consumer_endpoints,
+    consumer_json,
+)
+from gateway.app.service_lists import list_consumers as list_consumers
+from gateway.app.service_lists import list_users as list_users
 from gateway.errors import StoreError, ValidationError
 from gateway.model.classification import Classification, Level
 from gateway.store.base import StoreSession
@@ -219,25 +225,6 @@ def authenticate(engine: Engine, token: str | None) -> Principal | None:
     return Principal(user_id=uid, name=name, role=role, token_id=tid, issued_by=issued_by)
 
 
-def list_users(engine: Engine) -> list[dict[str, Any]]:
-    with StoreSession(engine) as s:
-        out = []
-        for u in s.scalars(select(UserRow).order_by(UserRow.id)):
-            tokens = s.scalars(select(TokenRow).where(TokenRow.user_id == u.id)).all()
-            out.append(
-                {
-                    "name": u.name,
-                    "role": u.role,
-                    "active": u.active,
-                    "created_at": u.created_at,
-                    "created_by": u.created_by,
-                    "tokens": len([t for t in tokens if t.revoked_at is None]),
-                    "revoked_tokens": len([t for t in tokens if t.revoked_at is not None]),
-                }
-            )
-        return out
-
-
 # --------------------------------------------------------------------------- consumers
 
 
@@ -320,36 +307,6 @@ def add_consumer(
         ) from None
 
 
-def _endpoints(s: Session, consumer_id: int) -> list[str]:
-    return list(
-        s.scalars(
-            select(ConsumerEndpointRow.url)
-            .where(ConsumerEndpointRow.consumer_id == consumer_id)
-            .order_by(ConsumerEndpointRow.id)
-        )
-    )
-
-
-def consumer_json(c: ConsumerRow, endpoints: list[str] | None = None) -> dict[str, Any]:
-    urls = list(endpoints or [])
-    return {
-        "name": c.name,
-        "clearance": c.clearance,
-        "releasability": list(c.releasability or []),
-        "endpoints": urls,
-        "endpoint": urls[0] if urls else None,
-        "created_at": c.created_at,
-    }
-
-
-def list_consumers(engine: Engine) -> list[dict[str, Any]]:
-    with StoreSession(engine) as s:
-        return [
-            consumer_json(c, _endpoints(s, c.id))
-            for c in s.scalars(select(ConsumerRow).order_by(ConsumerRow.id))
-        ]
-
-
 def get_consumer(engine: Engine, name: str) -> tuple[dict[str, Any], Classification]:
     """The consumer and its clearance as a :class:`Classification` (what it may receive)."""
     with StoreSession(engine) as s:
@@ -358,7 +315,7 @@ def get_consumer(engine: Engine, name: str) -> tuple[dict[str, Any], Classificat
             raise StoreError(
                 f"no consumer {name!r}", field="consumer", rule="consumer registered", got=name
             )
-        d = consumer_json(c, _endpoints(s, c.id))
+        d = consumer_json(c, consumer_endpoints(s.connection(), [c.id])[c.id])
     return d, Classification(
         level=Level[d["clearance"]], marking=d["clearance"], releasable_to=d["releasability"]
     )

@@ -27,6 +27,8 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from gateway.app import audit
+from gateway.app.service_lists import link_json
+from gateway.app.service_lists import list_links as list_links  # the listing, without the ORM
 from gateway.app.users import _check_name, normalise_endpoint
 from gateway.errors import StoreError, ValidationError
 from gateway.store.base import StoreSession
@@ -88,27 +90,6 @@ def parse_dli_id(value: Any, *, field: str) -> int | None:
             got=value,
         )
     return n
-
-
-def _hex(n: int | None) -> str | None:
-    return None if n is None else f"0x{n:08X}"
-
-
-def link_json(r: VehicleLinkRow) -> dict[str, Any]:
-    return {
-        "name": r.name,
-        "vsm": r.vsm,
-        "vsm_id": r.vsm_id,
-        "vsm_id_hex": _hex(r.vsm_id),
-        "cucs_id": r.cucs_id,
-        "cucs_id_hex": _hex(r.cucs_id),
-        "description": r.description,
-        "enabled": r.enabled,
-        "created_at": r.created_at,
-        "created_by": r.created_by,
-        "disabled_at": r.disabled_at,
-        "disabled_by": r.disabled_by,
-    }
 
 
 def _check_description(text: str | None) -> str | None:
@@ -183,15 +164,6 @@ def _require(s: Session, name: str) -> VehicleLinkRow:
             got=name,
         )
     return r
-
-
-def list_links(engine: Engine, *, include_disabled: bool = True) -> list[dict[str, Any]]:
-    """Every link by name (the disabled ones too unless ``include_disabled`` is false)."""
-    q = select(VehicleLinkRow).order_by(VehicleLinkRow.name)
-    if not include_disabled:
-        q = q.where(VehicleLinkRow.enabled.is_(True))
-    with StoreSession(engine) as s:
-        return [link_json(r) for r in s.scalars(q)]
 
 
 def get_link(engine: Engine, name: str) -> dict[str, Any]:

@@ -54,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from gateway.app.audit import list_records
+    from gateway.app.service_lists import list_records  # not gateway.app.audit: no ORM
     from gateway.commands._table import print_table
     from gateway.store import open_database
     from gateway.values import parse_time

@@ -63,7 +63,7 @@ def run_add(args: argparse.Namespace) -> int:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from gateway.app.users import list_consumers
+    from gateway.app.service_lists import list_consumers  # no ORM (start-up)
     from gateway.commands._table import print_table
     from gateway.store import open_database
 

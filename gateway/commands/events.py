@@ -112,16 +112,16 @@ def _prefix(args: argparse.Namespace) -> str:
 
 
 def _check_types(types: list[str]) -> list[str]:
-    from gateway.app import events
+    from gateway.app.event_types import TYPES, short_type
     from gateway.errors import ValidationError
 
-    out = [events.short_type(t) for t in types]
+    out = [short_type(t) for t in types]
     for t in out:
-        if t not in events.TYPES:
+        if t not in TYPES:
             raise ValidationError(
                 f"unknown event type {t!r}",
                 field="--type",
-                expected="|".join(events.TYPES),
+                expected="|".join(TYPES),
                 got=t,
             )
     return out
@@ -243,11 +243,11 @@ async def _tail_nats(args: argparse.Namespace, url: str, types: list[str]) -> in
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from gateway.app import events
+    from gateway.app.service_lists import read_feed  # not gateway.app.events: no ORM
     from gateway.commands._table import print_table
     from gateway.store import open_database
 
-    rows = events.read_feed(
+    rows = read_feed(
         open_database(db_url(args)),
         after=args.after,
         limit=args.limit,

@@ -36,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from gateway.app.jobs import list_jobs
+    from gateway.app.service_lists import list_jobs  # not gateway.app.jobs: no ORM (start-up)
     from gateway.commands._table import print_table
     from gateway.store import open_database
 

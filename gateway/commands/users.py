@@ -89,7 +89,7 @@ def run_add(args: argparse.Namespace) -> int:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from gateway.app.users import list_users
+    from gateway.app.service_lists import list_users  # not gateway.app.users: no ORM (start-up)
     from gateway.commands._table import print_table
 
     items = list_users(_engine(args))

@@ -108,7 +108,7 @@ def run_add(args: argparse.Namespace) -> int:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from gateway.app.vehicles import list_links
+    from gateway.app.service_lists import list_links  # not gateway.app.vehicles: no ORM
     from gateway.commands._table import print_table
 
     items = list_links(_engine(args), include_disabled=not args.enabled)
