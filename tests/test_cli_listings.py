@@ -1,0 +1,329 @@
+"""The listing commands that read the database without the ORM (issue 12 §6): their ``--json``
+output on a populated database, and what they import.
+
+The database is filled by the project's own workflows (ingest of the corpus ATO and ACO, a
+plan import, users, consumers, vehicle links, jobs; audit records and events follow from them).
+Each command's output is compared with the listing as the store's ORM classes give it (the
+formulation these commands had before they read Core tables): a change of a value, a key, an
+order or a filter shows. Each command runs in a subprocess that then reports whether
+``sqlalchemy.orm`` was imported.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pytest
+from conftest import corpus_file
+from sqlalchemy import select
+
+from gateway.cli import main
+from gateway.store import open_database
+from gateway.values import to_jsonable
+
+FIX = Path(__file__).parent / "crd" / "fixtures"
+
+_PROBE = """
+import json, sys
+from gateway.cli import main
+rc = main(sys.argv[1:])
+sys.stdout.flush()
+print(json.dumps({"rc": rc, "orm": "sqlalchemy.orm" in sys.modules}), file=sys.stderr)
+"""
+
+
+def _cli(url: str, *argv: str) -> tuple[Any, bool]:
+    """``gateway --db URL ARGV --json`` in a subprocess: its JSON output, and whether it
+    imported ``sqlalchemy.orm``."""
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, "--db", url, *argv, "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    status = json.loads(out.stderr.strip().splitlines()[-1])
+    assert status["rc"] == 0, out.stderr
+    return json.loads(out.stdout), status["orm"]
+
+
+def _plain(obj: Any) -> Any:
+    """``obj`` as ``print_json`` writes it, read back."""
+    return json.loads(json.dumps(to_jsonable(obj), ensure_ascii=False))
+
+
+@pytest.fixture(scope="module")
+def populated(tmp_path_factory: pytest.TempPathFactory) -> str:
+    pytest.importorskip("gateway.adatp3.decode")
+    tmp = tmp_path_factory.mktemp("listings")
+    url = f"sqlite:///{tmp / 'g.db'}"
+    aco = corpus_file("adatp3", "esri_monterey_strike_aco.txt")
+    ato = corpus_file("adatp3", "esri_monterey_strike_ato.txt")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("GATEWAY_APPROVAL_KEY_FILE", str(tmp / "approval.key"))
+    mp.setenv("GATEWAY_HOME", str(tmp))
+    try:
+        db = ["--db", url]
+        assert main([*db, "ingest", str(aco), str(ato)]) == 0
+        assert main([*db, "plan", "import", str(FIX / "arducopter.waypoints")]) == 0
+        assert main([*db, "users", "add", "alice", "--role", "planner", "--by", "root"]) == 0
+        assert main([*db, "users", "add", "bob", "--role", "admin", "--by", "root"]) == 0
+        assert main([*db, "users", "token", "alice", "--by", "root"]) == 0
+        assert main([*db, "users", "revoke", "bob", "--by", "root"]) == 0
+        for name, level, rel, eps in (
+            ("c2", "SECRET", "GBR,USA", ["udp://10.0.0.1:5000", "udp://10.0.0.2:5001"]),
+            ("viewer", "UNCLASSIFIED", "", []),
+        ):
+            args = ["consumers", "add", name, "--clearance", level, "--rel", rel, "--by", "root"]
+            assert main([*db, *args, *(x for e in eps for x in ("--endpoint", e))]) == 0
+        assert main([*db, "vehicles", "add", "uav-2", "--vsm", "udp://10.1.0.2:4586"]) == 0
+        assert (
+            main([*db, "vehicles", "add", "uav-1", "--vsm", "udp://10.1.0.1:4586", "--vsm-id", "7"])
+            == 0
+        )
+        assert main([*db, "vehicles", "remove", "uav-2", "--by", "root"]) == 0
+        _jobs(url)
+    finally:
+        mp.undo()
+    return url
+
+
+def _jobs(url: str) -> None:
+    """Three jobs: queued, running, failed with an error holding a server path."""
+    from sqlalchemy import update
+
+    from gateway.app import jobs
+    from gateway.store.service_tables import job_table
+
+    eng = open_database(url)
+    ids = [jobs.create_job(eng, "sleep", {"seconds": i}, owner="alice") for i in (1, 2, 3)]
+    with eng.begin() as c:
+        c.execute(
+            update(job_table)
+            .where(job_table.c.id == ids[1])
+            .values(state="running", progress=0.5, started_at=datetime.now(UTC))
+        )
+        c.execute(
+            update(job_table)
+            .where(job_table.c.id == ids[2])
+            .values(
+                state="failed",
+                error={"error": "StoreError", "message": "no /srv/gw/jobs/3/in.csv", "trace": "x"},
+                finished_at=datetime.now(UTC),
+            )
+        )
+    eng.dispose()
+
+
+# --------------------------------------------------------------------------- the ORM listings
+
+
+def _orm(url: str, read: Any) -> Any:
+    from gateway.store.base import StoreSession
+
+    eng = open_database(url)
+    try:
+        with StoreSession(eng) as s:
+            return _plain(read(s))
+    finally:
+        eng.dispose()
+
+
+def _orm_users(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.service import TokenRow, UserRow
+
+    out = []
+    for u in s.scalars(select(UserRow).order_by(UserRow.id)):
+        tokens = s.scalars(select(TokenRow).where(TokenRow.user_id == u.id)).all()
+        out.append(
+            {
+                "name": u.name,
+                "role": u.role,
+                "active": u.active,
+                "created_at": u.created_at,
+                "created_by": u.created_by,
+                "tokens": len([t for t in tokens if t.revoked_at is None]),
+                "revoked_tokens": len([t for t in tokens if t.revoked_at is not None]),
+            }
+        )
+    return out
+
+
+def _orm_consumers(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.service import ConsumerEndpointRow, ConsumerRow
+
+    out = []
+    for c in s.scalars(select(ConsumerRow).order_by(ConsumerRow.id)):
+        urls = list(
+            s.scalars(
+                select(ConsumerEndpointRow.url)
+                .where(ConsumerEndpointRow.consumer_id == c.id)
+                .order_by(ConsumerEndpointRow.id)
+            )
+        )
+        out.append(
+            {
+                "name": c.name,
+                "clearance": c.clearance,
+                "releasability": list(c.releasability or []),
+                "endpoints": urls,
+                "endpoint": urls[0] if urls else None,
+                "created_at": c.created_at,
+            }
+        )
+    return out
+
+
+def _orm_jobs(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.service import JobRow
+
+    rows = s.scalars(select(JobRow).order_by(JobRow.id.desc()).limit(100))
+    return [
+        {
+            "id": r.id,
+            "kind": r.kind,
+            "state": r.state,
+            "progress": r.progress,
+            "message": r.message,
+            "params": r.params,
+            "result": r.result,
+            "error": None
+            if r.error is None
+            else {"error": r.error["error"], "message": "no in.csv", "code": "store-error"},
+            "cancel_requested": r.cancel_requested,
+            "owner": r.owner,
+            "instance": r.instance,
+            "exclusive_key": r.exclusive_key,
+            "created_at": r.created_at,
+            "started_at": r.started_at,
+            "finished_at": r.finished_at,
+        }
+        for r in rows
+    ]
+
+
+def _orm_audit(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.service import AuditRow
+
+    return [
+        {
+            "seq": r.seq,
+            "at": r.at,
+            "actor": r.actor,
+            "action": r.action,
+            "target": r.target,
+            "outcome": r.outcome,
+            "details": r.details,
+            "prev_hash": r.prev_hash,
+            "hash": r.hash,
+        }
+        for r in s.scalars(select(AuditRow).order_by(AuditRow.seq).limit(100))
+    ]
+
+
+def _orm_vehicles(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.service import VehicleLinkRow
+
+    def hexa(n: int | None) -> str | None:
+        return None if n is None else f"0x{n:08X}"
+
+    return [
+        {
+            "name": r.name,
+            "vsm": r.vsm,
+            "vsm_id": r.vsm_id,
+            "vsm_id_hex": hexa(r.vsm_id),
+            "cucs_id": r.cucs_id,
+            "cucs_id_hex": hexa(r.cucs_id),
+            "description": r.description,
+            "enabled": r.enabled,
+            "created_at": r.created_at,
+            "created_by": r.created_by,
+            "disabled_at": r.disabled_at,
+            "disabled_by": r.disabled_by,
+        }
+        for r in s.scalars(select(VehicleLinkRow).order_by(VehicleLinkRow.name))
+    ]
+
+
+def _orm_events(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.outbox import OutboxRow
+
+    rows = s.scalars(select(OutboxRow).order_by(OutboxRow.seq).limit(100))
+    return [{"seq": r.seq, "published": r.published_at is not None, "event": r.event} for r in rows]
+
+
+def _orm_plans(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.plans import PlanRow
+
+    out = []
+    for p in s.scalars(select(PlanRow).order_by(PlanRow.id)):
+        vs = list(p.versions)
+        approved = [v.version for v in vs if v.status == "approved"]
+        out.append(
+            {
+                "plan_id": p.id,
+                "plan_key": p.plan_key,
+                "name": p.name,
+                "mission_number": p.mission_number,
+                "created_at": p.created_at,
+                "created_by": p.created_by,
+                "latest_version": vs[-1].version if vs else None,
+                "latest_status": vs[-1].status if vs else None,
+                "approved_version": approved[-1] if approved else None,
+            }
+        )
+    return out
+
+
+ORM_LISTINGS = {
+    "plan list": _orm_plans,
+    "users list": _orm_users,
+    "consumers list": _orm_consumers,
+    "jobs list": _orm_jobs,
+    "audit list": _orm_audit,
+    "vehicles list": _orm_vehicles,
+    "events list": _orm_events,
+}
+
+
+@pytest.mark.parametrize("command", sorted(ORM_LISTINGS))
+def test_listing_json_is_the_orm_listing_and_imports_no_orm(populated: str, command: str) -> None:
+    listed, orm = _cli(populated, *command.split())
+    assert listed == _orm(populated, ORM_LISTINGS[command])
+    assert len(listed) >= (1 if command == "plan list" else 2)  # what the listing shows
+    assert orm is False, f"`gateway {command}` imported sqlalchemy.orm"
+
+
+def test_the_populated_listings_hold_every_case(populated: str) -> None:
+    """The fixture covers what the listings convert: revoked and live tokens, several
+    endpoints and none, a disabled link and a DLI ID, a failed job's scrubbed error,
+    audit records and events of ingest and plans."""
+    users, _ = _cli(populated, "users", "list")
+    assert [(u["name"], u["tokens"], u["revoked_tokens"], u["active"]) for u in users] == [
+        ("alice", 2, 0, True),
+        ("bob", 0, 1, False),
+    ]
+    consumers, _ = _cli(populated, "consumers", "list")
+    assert [len(c["endpoints"]) for c in consumers] == [2, 0]
+    links, _ = _cli(populated, "vehicles", "list")
+    assert [(v["name"], v["enabled"], v["vsm_id_hex"]) for v in links] == [
+        ("uav-1", True, "0x00000007"),
+        ("uav-2", False, None),
+    ]
+    enabled, _ = _cli(populated, "vehicles", "list", "--enabled")
+    assert [v["name"] for v in enabled] == ["uav-1"]
+    jobs, _ = _cli(populated, "jobs", "list")
+    assert [j["state"] for j in jobs] == ["failed", "running", "queued"]
+    assert jobs[0]["error"]["message"] == "no in.csv" and "trace" not in jobs[0]["error"]
+    failed, _ = _cli(populated, "jobs", "list", "--state", "failed")
+    assert [j["id"] for j in failed] == [jobs[0]["id"]]
+    audit, _ = _cli(populated, "audit", "list", "--action", "vehicle.*")
+    assert [r["action"] for r in audit] == ["vehicle.added", "vehicle.added", "vehicle.disabled"]
+    events, _ = _cli(populated, "events", "list", "--type", "message.stored")
+    assert len(events) == 2 and all(e["event"]["type"] == "gateway.message.stored" for e in events)
+    assert all(e["published"] is False for e in events)
