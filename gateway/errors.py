@@ -150,6 +150,7 @@ __all__ = [
     "RemoteProtocolError",
     "StoreError",
     "ValidationError",
+    "format_error",
 ]
 
 
@@ -159,3 +160,22 @@ __all__ = [
 FILE_RULES = frozenset(
     {"input file", "output file", "file exists", "file", "file kind", "file-type"}
 )
+
+
+def format_error(d: dict[str, Any]) -> str:
+    """``file:line:col: [set/field] message (rule R)`` for one error or warning object."""
+    loc = [str(d[k]) for k in ("source", "line", "column") if d.get(k) is not None]
+    if not loc and d.get("offset") is not None:
+        loc = [f"byte {d['offset']}"]
+    where = "/".join(str(d[k]) for k in ("set_id", "field") if d.get(k) is not None)
+    text = str(d.get("message", ""))
+    if where:
+        text = f"[{where}] {text}"
+    extra = []
+    if d.get("rule"):
+        extra.append(f"rule {d['rule']}")
+    if d.get("expected") is not None or d.get("got") is not None:
+        extra.append(f"expected {d.get('expected')}, got {d.get('got')}")
+    if extra:
+        text = f"{text} ({'; '.join(extra)})"
+    return f"{':'.join(loc)}: {text}" if loc else text

@@ -69,6 +69,14 @@ def populated(tmp_path_factory: pytest.TempPathFactory) -> str:
     try:
         db = ["--db", url]
         assert main([*db, "ingest", str(aco), str(ato)]) == 0
+        broken = tmp / "broken.txt"  # a rejection, with its errors
+        broken.write_text(
+            "MSGID/ATO/CAOC7/13/AUG/INI//\nAMSNDAT/N/UAV201/-/-/-/-/ISR/-/-/-/DEPLOC:ETNS/029900ZAUG//\n"
+        )
+        main([*db, "ingest", str(broken)])
+        garbage = tmp / "garbage.txt"
+        garbage.write_text("not a message at all\n")
+        main([*db, "ingest", str(garbage)])
         assert main([*db, "plan", "import", str(FIX / "arducopter.waypoints")]) == 0
         assert main([*db, "users", "add", "alice", "--role", "planner", "--by", "root"]) == 0
         assert main([*db, "users", "add", "bob", "--role", "admin", "--by", "root"]) == 0
@@ -280,7 +288,71 @@ def _orm_plans(s: Any) -> list[dict[str, Any]]:
     return out
 
 
+def _orm_messages(s: Any) -> list[dict[str, Any]]:
+    from sqlalchemy import func
+
+    from gateway.store.airspaces import AirspaceRow
+    from gateway.store.convert import header_from_row
+    from gateway.store.messages import MessageRow
+    from gateway.store.tasking import MissionRow
+
+    out = []
+    for r in s.scalars(select(MessageRow).order_by(MessageRow.id)):
+        h = header_from_row(r)
+        n_m = s.scalar(
+            select(func.count()).select_from(MissionRow).where(MissionRow.message_id == r.id)
+        )
+        n_a = s.scalar(
+            select(func.count()).select_from(AirspaceRow).where(AirspaceRow.message_id == r.id)
+        )
+        out.append(
+            {
+                "message_id": r.id,
+                "identifier": h.identifier,
+                "originator": h.originator,
+                "serial": h.serial,
+                "qualifier": h.qualifier.value if h.qualifier else None,
+                "qualifier_serial": h.qualifier_serial,
+                "status": r.status,
+                "kind": r.kind,
+                "missions": n_m,
+                "airspaces": n_a,
+                "supersedes_id": r.supersedes_id,
+                "superseded_by_id": r.superseded_by_id,
+                "corrects_id": r.corrects_id,
+                "references": [x.referenced_message_id for x in r.references],
+                "source": r.source,
+                "line": r.start_line,
+                "received_at": r.received_at,
+                "sha256": r.sha256,
+                "warnings": list(r.warnings or []),
+            }
+        )
+    return out
+
+
+def _orm_rejections(s: Any) -> list[dict[str, Any]]:
+    from gateway.store.messages import RejectionRow
+
+    return [
+        {
+            "rejection_id": r.id,
+            "received_at": r.received_at,
+            "source": r.source,
+            "line": r.start_line,
+            "identifier": r.identifier,
+            "size_bytes": r.size_bytes,
+            "truncated": r.truncated,
+            "sha256": r.sha256,
+            "errors": r.errors,
+        }
+        for r in s.scalars(select(RejectionRow).order_by(RejectionRow.id))
+    ]
+
+
 ORM_LISTINGS = {
+    "db messages": _orm_messages,
+    "db rejections": _orm_rejections,
     "plan list": _orm_plans,
     "users list": _orm_users,
     "consumers list": _orm_consumers,
@@ -324,6 +396,18 @@ def test_the_populated_listings_hold_every_case(populated: str) -> None:
     assert [j["id"] for j in failed] == [jobs[0]["id"]]
     audit, _ = _cli(populated, "audit", "list", "--action", "vehicle.*")
     assert [r["action"] for r in audit] == ["vehicle.added", "vehicle.added", "vehicle.disabled"]
+    messages, _ = _cli(populated, "db", "messages")
+    assert [
+        (m["identifier"], m["qualifier"], m["missions"] > 0 or m["airspaces"] > 0) for m in messages
+    ] == [
+        ("ACO", "INI", True),
+        ("ATO", "INI", True),
+    ]
+    assert messages[1]["references"] and messages[0]["warnings"]
+    atos, _ = _cli(populated, "db", "messages", "--identifier", "ato")
+    assert [m["message_id"] for m in atos] == [messages[1]["message_id"]]
+    rejections, _ = _cli(populated, "db", "rejections")
+    assert len(rejections) == 2 and all(r["errors"] for r in rejections)
     events, _ = _cli(populated, "events", "list", "--type", "message.stored")
     assert len(events) == 2 and all(e["event"]["type"] == "gateway.message.stored" for e in events)
     assert all(e["published"] is False for e in events)

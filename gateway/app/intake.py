@@ -41,6 +41,7 @@ from sqlalchemy.orm import Session
 from gateway.app import events
 from gateway.app.outcomes import IngestStatus
 from gateway.errors import GatewayError, LimitError, ParseError, StoreError
+from gateway.errors import format_error as format_error  # where it was first defined
 from gateway.model import AirspaceControlOrder, MessageHeader, Qualifier
 from gateway.store import repository as repo
 from gateway.store.base import StoreSession
@@ -195,25 +196,6 @@ def _error_dicts(exc: BaseException, source: str | None, start_line: int) -> lis
             "rule": "the gateway failed on this message; it is kept as a rejection",
         }
     ]
-
-
-def format_error(d: dict[str, Any]) -> str:
-    """``file:line:col: [set/field] message (rule R)`` for one error or warning object."""
-    loc = [str(d[k]) for k in ("source", "line", "column") if d.get(k) is not None]
-    if not loc and d.get("offset") is not None:
-        loc = [f"byte {d['offset']}"]
-    where = "/".join(str(d[k]) for k in ("set_id", "field") if d.get(k) is not None)
-    text = str(d.get("message", ""))
-    if where:
-        text = f"[{where}] {text}"
-    extra = []
-    if d.get("rule"):
-        extra.append(f"rule {d['rule']}")
-    if d.get("expected") is not None or d.get("got") is not None:
-        extra.append(f"expected {d.get('expected')}, got {d.get('got')}")
-    if extra:
-        text = f"{text} ({'; '.join(extra)})"
-    return f"{':'.join(loc)}: {text}" if loc else text
 
 
 def _reject_in(

@@ -18,7 +18,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import select
 from sqlalchemy.engine import Connection, Engine
@@ -36,6 +36,9 @@ from gateway.store.service_tables import (
     user_table,
     vehicle_link_table,
 )
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session
 
 # --------------------------------------------------------------------------- users
 
@@ -70,8 +73,11 @@ def list_users(engine: Engine) -> list[dict[str, Any]]:
 # --------------------------------------------------------------------------- consumers
 
 
-def consumer_endpoints(conn: Connection, consumer_ids: Sequence[int]) -> dict[int, list[str]]:
-    """The registered endpoints of each of ``consumer_ids``, in the order they were added."""
+def consumer_endpoints(
+    conn: Connection | Session, consumer_ids: Sequence[int]
+) -> dict[int, list[str]]:
+    """The registered endpoints of each of ``consumer_ids``, in the order they were added
+    (``conn`` a connection or an ORM session)."""
     e = consumer_endpoint_table
     out: dict[int, list[str]] = {i: [] for i in consumer_ids}
     if not out:

@@ -315,7 +315,7 @@ def get_consumer(engine: Engine, name: str) -> tuple[dict[str, Any], Classificat
             raise StoreError(
                 f"no consumer {name!r}", field="consumer", rule="consumer registered", got=name
             )
-        d = consumer_json(c, consumer_endpoints(s.connection(), [c.id])[c.id])
+        d = consumer_json(c, consumer_endpoints(s, [c.id])[c.id])
     return d, Classification(
         level=Level[d["clearance"]], marking=d["clearance"], releasable_to=d["releasability"]
     )

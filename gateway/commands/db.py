@@ -150,41 +150,42 @@ def run_restore(args: argparse.Namespace) -> int:
 
 
 def run_messages(args: argparse.Namespace) -> int:
-
     from gateway.commands._table import print_table
-    from gateway.store import list_messages, open_database
-    from gateway.store.views import iso
+    from gateway.store import open_database
+    from gateway.store.message_tables import message_listing  # Core: no ORM, no model
 
     engine = open_database(db_url(args))
-    from gateway.store.base import StoreSession
-
-    with StoreSession(engine) as s:
-        recs = list_messages(s, identifier=args.identifier, status=args.status)
-    engine.dispose()
-    rows = [
-        {
-            "message_id": r.id,
-            "identifier": r.header.identifier,
-            "originator": r.header.originator,
-            "serial": r.header.serial,
-            "qualifier": r.header.qualifier.value if r.header.qualifier else None,
-            "qualifier_serial": r.header.qualifier_serial,
-            "status": r.status,
-            "kind": r.kind,
-            "missions": r.mission_count,
-            "airspaces": r.airspace_count,
-            "supersedes_id": r.supersedes_id,
-            "superseded_by_id": r.superseded_by_id,
-            "corrects_id": r.corrects_id,
-            "references": r.referenced_message_ids,
-            "source": r.source,
-            "line": r.start_line,
-            "received_at": iso(r.received_at),
-            "sha256": r.sha256,
-            "warnings": r.warnings,
-        }
-        for r in recs
-    ]
+    try:
+        with engine.connect() as conn:
+            listed = message_listing(conn, identifier=args.identifier, status=args.status)
+    finally:
+        engine.dispose()
+    rows = []
+    for m in listed:
+        r = m.row
+        rows.append(
+            {
+                "message_id": r.id,
+                "identifier": r.identifier,
+                "originator": r.originator,
+                "serial": r.serial,
+                "qualifier": r.qualifier,
+                "qualifier_serial": r.qualifier_serial,
+                "status": r.status,
+                "kind": r.kind,
+                "missions": m.mission_count,
+                "airspaces": m.airspace_count,
+                "supersedes_id": r.supersedes_id,
+                "superseded_by_id": r.superseded_by_id,
+                "corrects_id": r.corrects_id,
+                "references": [x.referenced_message_id for x in m.references],
+                "source": r.source,
+                "line": r.start_line,
+                "received_at": r.received_at,
+                "sha256": r.sha256,
+                "warnings": list(r.warnings or []),
+            }
+        )
     if args.json:
         print_json(rows)
     else:
@@ -194,30 +195,29 @@ def run_messages(args: argparse.Namespace) -> int:
 
 
 def run_rejections(args: argparse.Namespace) -> int:
-
-    from gateway.app.intake import format_error
-    from gateway.store import list_rejections, open_database
-    from gateway.store.views import iso
+    from gateway.errors import format_error
+    from gateway.store import open_database
+    from gateway.store.message_tables import rejection_listing  # Core: no ORM
 
     engine = open_database(db_url(args))
-    from gateway.store.base import StoreSession
-
-    with StoreSession(engine) as s:
-        rows: list[dict[str, Any]] = [
-            {
-                "rejection_id": r.id,
-                "received_at": iso(r.received_at),
-                "source": r.source,
-                "line": r.start_line,
-                "identifier": r.identifier,
-                "size_bytes": r.size_bytes,
-                "truncated": r.truncated,
-                "sha256": r.sha256,
-                "errors": r.errors,
-            }
-            for r in list_rejections(s)
-        ]
-    engine.dispose()
+    try:
+        with engine.connect() as conn:
+            rows: list[dict[str, Any]] = [
+                {
+                    "rejection_id": r.id,
+                    "received_at": r.received_at,
+                    "source": r.source,
+                    "line": r.start_line,
+                    "identifier": r.identifier,
+                    "size_bytes": r.size_bytes,
+                    "truncated": r.truncated,
+                    "sha256": r.sha256,
+                    "errors": r.errors,
+                }
+                for r in rejection_listing(conn)
+            ]
+    finally:
+        engine.dispose()
     if args.json:
         print_json(rows)
     else:

@@ -8,6 +8,7 @@ Writing goes model -> plain ``dict`` rows (so that the repository can bulk-inser
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from gateway.model import (
@@ -47,7 +48,7 @@ from .airspaces import AirspaceRow
 
 if TYPE_CHECKING:
     import numpy as np
-from .messages import MessageReferenceRow, MessageRow, RawSetRow
+from .messages import MessageReferenceRow, RawSetRow
 from .tasking import MissionRow
 
 # --------------------------------------------------------------------------- classification
@@ -122,7 +123,10 @@ def reference_rows(message_id: int, refs: list[MessageReference]) -> list[dict[s
     ]
 
 
-def header_from_row(row: MessageRow) -> MessageHeader:
+def header_from_row(row: Any, references: Sequence[Any] | None = None) -> MessageHeader:
+    """The header of a ``message`` row (an ORM ``MessageRow`` or a Core row), with its REF rows
+    ``references`` (default: the ORM row's ``references``)."""
+    refs = row.references if references is None else references
     qualifier: Qualifier | None = None
     if row.qualifier:
         try:
@@ -140,7 +144,7 @@ def header_from_row(row: MessageRow) -> MessageHeader:
         operation=row.operation,
         classification=classification_from_json(row.classification),
         acknowledge=row.acknowledge,
-        references=[reference_from_row(r) for r in row.references],
+        references=[reference_from_row(r) for r in refs],
         period_start=row.period_start,
         period_end=row.period_end,
         as_of=row.as_of,

@@ -14,7 +14,9 @@ loading the ORM (start-up time, issue 12 §6).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import (
     JSON,
@@ -29,9 +31,17 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
     func,
+    select,
 )
+from sqlalchemy.engine import Connection, Row
 
 from .schema import METADATA, UtcDateTime
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session
+
+#: ids per query of the rows under a list of messages
+_CHUNK = 500
 
 
 class MessageStatus(StrEnum):
@@ -269,16 +279,74 @@ raw_set_table = Table(
 )
 
 
-# The dangling REFs a new message may resolve (see lifecycle.resolve_references): looked up by
-# the referenced type (any case), originator and serial among the REFs not yet resolved. A
-# partial expression index keeps the look-up independent of how many REFs stay dangling
-# (REFs to messages never received accumulate).
-_ref = message_reference_table.c
-Index(
-    "ix_message_reference_dangling",
-    func.upper(_ref.message_type),
-    _ref.originator,
-    _ref.serial,
-    sqlite_where=_ref.referenced_message_id.is_(None),
-    postgresql_where=_ref.referenced_message_id.is_(None),
-)
+# --------------------------------------------------------------------------- listings
+
+
+@dataclass(frozen=True, slots=True)
+class MessageListed:
+    """A stored message as :func:`message_listing` reads it: its ``message`` row (every column
+    but ``raw_text``), its REF rows in order, and how many missions and airspaces it holds."""
+
+    row: Row[Any]
+    references: list[Row[Any]]
+    mission_count: int
+    airspace_count: int
+
+
+def message_listing(
+    conn: Connection | Session,
+    *,
+    message_id: int | None = None,
+    identifier: str | None = None,
+    status: str | None = None,
+    limit: int | None = None,
+) -> list[MessageListed]:
+    """The stored messages in order of id (message ``message_id``, of MSGID ``identifier``, any
+    case, and ``status`` when given; the first ``limit``), each with its references and its mission and airspace
+    counts, in two queries (not one per message). ``conn`` a connection, or an ORM session
+    (whose pending changes are then flushed first, as its own queries do)."""
+    from .airspace_tables import airspace_table
+    from .tasking_tables import mission_table
+
+    m, ref = message_table, message_reference_table
+    n_missions = (
+        select(func.count())
+        .where(mission_table.c.message_id == m.c.id)
+        .scalar_subquery()
+        .label("mission_count")
+    )
+    n_airspaces = (
+        select(func.count())
+        .where(airspace_table.c.message_id == m.c.id)
+        .scalar_subquery()
+        .label("airspace_count")
+    )
+    cols = [c for c in m.c if c.name != "raw_text"]
+    stmt = select(*cols, n_missions, n_airspaces)
+    if message_id is not None:
+        stmt = stmt.where(m.c.id == message_id)
+    if identifier:
+        stmt = stmt.where(m.c.identifier == identifier.upper())
+    if status:
+        stmt = stmt.where(m.c.status == status)
+    stmt = stmt.order_by(m.c.id)
+    if limit:
+        stmt = stmt.limit(limit)
+    rows = conn.execute(stmt).all()
+    refs: dict[int, list[Row[Any]]] = {r.id: [] for r in rows}
+    ids = list(refs)
+    for i in range(0, len(ids), _CHUNK):
+        chunk = ids[i : i + _CHUNK]
+        q = select(ref).where(ref.c.message_id.in_(chunk)).order_by(ref.c.message_id, ref.c.seq)
+        for r in conn.execute(q):
+            refs[r.message_id].append(r)
+    return [MessageListed(r, refs[r.id], int(r.mission_count), int(r.airspace_count)) for r in rows]
+
+
+def rejection_listing(conn: Connection | Session, *, limit: int | None = None) -> list[Row[Any]]:
+    """The rejected inputs in order of id (the first ``limit``), every column."""
+    t = message_rejection_table
+    stmt = select(t).order_by(t.c.id)
+    if limit:
+        stmt = stmt.limit(limit)
+    return list(conn.execute(stmt).all())

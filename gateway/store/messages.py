@@ -14,6 +14,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import TYPE_CHECKING, Any
 
+from sqlalchemy import Index, func
 from sqlalchemy.orm import Mapped, relationship
 
 from .base import Base
@@ -159,6 +160,22 @@ class RawSetRow(Base):
     text: Mapped[str]
     line: Mapped[int | None]
 
+
+# The dangling REFs a new message may resolve (see lifecycle.resolve_references): looked up by
+# the referenced type (any case), originator and serial among the REFs not yet resolved. A
+# partial expression index keeps the look-up independent of how many REFs stay dangling
+# (REFs to messages never received accumulate). Declared here, with the ORM classes, not
+# in gateway.store.message_tables: its PostgreSQL option loads SQLAlchemy's PostgreSQL dialect
+# (about 0.05 s), which a read-only command on SQLite does not need (issue 12 §6).
+_ref = message_reference_table.c
+Index(
+    "ix_message_reference_dangling",
+    func.upper(_ref.message_type),
+    _ref.originator,
+    _ref.serial,
+    sqlite_where=_ref.referenced_message_id.is_(None),
+    postgresql_where=_ref.referenced_message_id.is_(None),
+)
 
 # The tables MessageRow's relationships name by string: importing this module (or either of
 # them, which import it) loads all three, so that the mappers configure without the package

@@ -25,7 +25,8 @@ from gateway.model.airspace import Airspace
 
 from . import convert
 from .airspaces import AirspacePeriodRow, AirspaceRow
-from .messages import CURRENT_STATUSES, MessageRow, RejectionRow
+from .message_tables import MessageListed, message_listing, rejection_listing
+from .messages import CURRENT_STATUSES, MessageRow
 from .tasking import MissionLocationRow, MissionRow, RoutePointRow, TargetRow
 
 # Slack on the lower bound of the least-longitude range, in degrees: the widest extent is
@@ -88,18 +89,15 @@ class AirspaceRecord:
 # --------------------------------------------------------------------------- messages
 
 
-def _message_record(session: Session, row: MessageRow, *, with_text: bool) -> MessageRecord:
-    n_missions = session.execute(
-        select(func.count()).select_from(MissionRow).where(MissionRow.message_id == row.id)
-    ).scalar_one()
-    n_spaces = session.execute(
-        select(func.count()).select_from(AirspaceRow).where(AirspaceRow.message_id == row.id)
-    ).scalar_one()
+def _message_record(
+    listed: MessageListed, *, raw_text: str | None = None, raw_sets: list[RawSet] | None = None
+) -> MessageRecord:
+    row = listed.row
     return MessageRecord(
         id=row.id,
         kind=row.kind,
         status=row.status,
-        header=convert.header_from_row(row),
+        header=convert.header_from_row(row, listed.references),
         sha256=row.sha256,
         source=row.source,
         start_line=row.start_line,
@@ -108,15 +106,15 @@ def _message_record(session: Session, row: MessageRow, *, with_text: bool) -> Me
         supersedes_id=row.supersedes_id,
         superseded_by_id=row.superseded_by_id,
         corrects_id=row.corrects_id,
-        referenced_message_ids=[r.referenced_message_id for r in row.references],
-        mission_count=int(n_missions),
-        airspace_count=int(n_spaces),
-        raw_text=row.raw_text if with_text else None,
+        referenced_message_ids=[r.referenced_message_id for r in listed.references],
+        mission_count=listed.mission_count,
+        airspace_count=listed.airspace_count,
+        raw_text=raw_text,
         area=row.area,
         area_serial=row.area_serial,
         datum=row.datum,
         general_text=[(str(a), str(b)) for a, b in (row.general_text or [])],
-        raw_sets=[convert.raw_set_from_row(r) for r in row.raw_sets] if with_text else [],
+        raw_sets=raw_sets or [],
     )
 
 
@@ -124,10 +122,19 @@ def get_message(
     session: Session, message_id: int, *, with_text: bool = True
 ) -> MessageRecord | None:
     """One stored message by database id (raw text and raw sets included by default)."""
-    row = session.get(MessageRow, message_id)
-    if row is None:
+    found = message_listing(session, message_id=message_id)
+    if not found:
         return None
-    return _message_record(session, row, with_text=with_text)
+    if not with_text:
+        return _message_record(found[0])
+    row = session.get(MessageRow, message_id)
+    if row is None:  # pragma: no cover - deleted between the two reads
+        return None
+    return _message_record(
+        found[0],
+        raw_text=row.raw_text,
+        raw_sets=[convert.raw_set_from_row(r) for r in row.raw_sets],
+    )
 
 
 def list_messages(
@@ -137,23 +144,16 @@ def list_messages(
     status: str | None = None,
     limit: int | None = None,
 ) -> list[MessageRecord]:
-    stmt = select(MessageRow).options(selectinload(MessageRow.references))
-    if identifier:
-        stmt = stmt.where(MessageRow.identifier == identifier.upper())
-    if status:
-        stmt = stmt.where(MessageRow.status == status)
-    stmt = stmt.order_by(MessageRow.id)
-    if limit:
-        stmt = stmt.limit(limit)
-    rows = session.execute(stmt).scalars().all()
-    return [_message_record(session, r, with_text=False) for r in rows]
+    """:func:`~gateway.store.message_tables.message_listing` as records (headers in model
+    form)."""
+    listed = message_listing(session, identifier=identifier, status=status, limit=limit)
+    return [_message_record(m) for m in listed]
 
 
-def list_rejections(session: Session, *, limit: int | None = None) -> list[RejectionRow]:
-    stmt = select(RejectionRow).order_by(RejectionRow.id)
-    if limit:
-        stmt = stmt.limit(limit)
-    return list(session.execute(stmt).scalars())
+def list_rejections(session: Session, *, limit: int | None = None) -> list[Any]:
+    """:func:`~gateway.store.message_tables.rejection_listing` (rows with the columns of
+    ``message_rejection`` as attributes)."""
+    return rejection_listing(session, limit=limit)
 
 
 def _records_by_id(
