@@ -117,6 +117,46 @@ def test_plan_list_reads_plans_without_the_orm(migrated: str) -> None:
     assert all(p["created_at"].endswith("Z") for p in listed)  # UTC-aware: UtcDateTime on Core
 
 
+#: The listing commands that read SQLAlchemy Core tables (the others: missions, airspaces).
+CORE_LISTINGS = (
+    "plan list",
+    "db messages",
+    "db rejections",
+    "users list",
+    "consumers list",
+    "jobs list",
+    "audit list",
+    "events list",
+    "vehicles list",
+)
+
+
+@pytest.mark.parametrize("command", CORE_LISTINGS)
+def test_core_listings_import_neither_the_orm_nor_the_model(migrated: str, command: str) -> None:
+    """Each reads Core tables: no ``sqlalchemy.orm``, no model package, no ORM table module,
+    no PostgreSQL dialect on SQLite, only its own verb module."""
+    rc, mods, out = _run(migrated, *command.split(), "--json")
+    assert rc == 0 and "[]" in out
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    gateway = {m for m in mods if m.split(".")[0] == "gateway"}
+    orm_side = {
+        "gateway.model",
+        "gateway.store.base",
+        "gateway.store.messages",
+        "gateway.store.tasking",
+        "gateway.store.airspaces",
+        "gateway.store.plans",
+        "gateway.store.service",
+        "gateway.store.outbox",
+        "gateway.store.queries",
+        "gateway.app.events",
+    }
+    assert gateway & orm_side == set()
+    verbs = {m for m in gateway if m.startswith("gateway.commands.") and m[17] != "_"}
+    assert verbs == {f"gateway.commands.{command.split()[0]}"}
+
+
 @pytest.mark.parametrize("verb", ["missions", "airspaces"])
 def test_tasking_listings_import_the_read_queries_only(migrated: str, verb: str) -> None:
     """`missions list` and `airspaces list` read through gateway.store.queries: not the
