@@ -287,7 +287,7 @@ class MessageListed:
     """A stored message as :func:`message_listing` reads it: its ``message`` row (every column
     but ``raw_text``), its REF rows in order, and how many missions and airspaces it holds."""
 
-    row: Row[Any]
+    row: Any  # a Row of the message columns and the two counts
     references: list[Row[Any]]
     mission_count: int
     airspace_count: int
