@@ -283,12 +283,13 @@ def link_json(r: Any) -> dict[str, Any]:
     }
 
 
-def list_links(engine: Engine, *, include_disabled: bool = True) -> list[dict[str, Any]]:
-    """Every link by name (the disabled ones too unless ``include_disabled`` is false)."""
+def list_links(engine: Engine, *, enabled: bool | None = None) -> list[dict[str, Any]]:
+    """The links by name: every one (``enabled`` None), the enabled ones (True: those an
+    upload may use) or the disabled ones (False)."""
     v = vehicle_link_table
     q = select(v).order_by(v.c.name)
-    if not include_disabled:
-        q = q.where(v.c.enabled.is_(True))
+    if enabled is not None:
+        q = q.where(v.c.enabled.is_(enabled))
     with engine.connect() as conn:
         return [link_json(r) for r in conn.execute(q)]
 

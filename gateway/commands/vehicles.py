@@ -50,8 +50,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_json_flag(a)
     a.set_defaults(func=run_add)
     ls = sub.add_parser("list", help="registered vehicle links")
-    ls.add_argument(
-        "--enabled", action="store_true", help="only the enabled links (those an upload may use)"
+    which = ls.add_mutually_exclusive_group()
+    which.add_argument(
+        "--enabled",
+        dest="enabled",
+        action="store_const",
+        const=True,
+        default=None,
+        help="only the enabled links (those an upload may use)",
+    )
+    which.add_argument(
+        "--disabled",
+        dest="enabled",
+        action="store_const",
+        const=False,
+        help="only the disabled links",
     )
     add_json_flag(ls)
     ls.set_defaults(func=run_list)
@@ -111,7 +124,7 @@ def run_list(args: argparse.Namespace) -> int:
     from gateway.app.service_lists import list_links  # not gateway.app.vehicles: no ORM
     from gateway.commands._table import print_table
 
-    items = list_links(_engine(args), include_disabled=not args.enabled)
+    items = list_links(_engine(args), enabled=args.enabled)
     if args.json:
         print_json(items)
         return 0

@@ -135,9 +135,13 @@ class NewVehicleLink(BaseModel):
 @router.get("/vehicles", summary="Registered vehicle links (where an upload may go)")
 def list_vehicles(
     request: Request,
-    enabled: bool | None = Query(None, description="true: only the links an upload may use"),
+    enabled: bool | None = Query(
+        None,
+        description="true: only the enabled links (those an upload may use); false: only the "
+        "disabled ones; absent: all",
+    ),
 ) -> list[dict[str, Any]]:
-    return vehicles.list_links(engine(request), include_disabled=not enabled)
+    return vehicles.list_links(engine(request), enabled=enabled)
 
 
 @router.get("/vehicles/{name}", summary="One vehicle link")

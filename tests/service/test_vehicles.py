@@ -48,7 +48,8 @@ def test_add_list_show_disable_delete_audited(svc) -> None:  # type: ignore[no-u
 
     off = vehicles.disable_link(eng, "sim", by="bob")
     assert not off["enabled"] and off["disabled_by"] == "bob"
-    assert [x["name"] for x in vehicles.list_links(eng, include_disabled=False)] == ["reaper-01"]
+    assert [x["name"] for x in vehicles.list_links(eng, enabled=True)] == ["reaper-01"]
+    assert [x["name"] for x in vehicles.list_links(eng, enabled=False)] == ["sim"]
     vehicles.disable_link(eng, "sim", by="bob")  # again: nothing changes, nothing recorded
     assert len(_records(eng, "vehicle.disabled")) == 1
     with pytest.raises(StoreError, match="is disabled"):
@@ -140,6 +141,9 @@ def test_http_registry_roles_and_statuses(svc) -> None:  # type: ignore[no-untyp
     off = c.delete("/vehicles/sim", headers=svc.h("admin"))
     assert off.status_code == 200 and off.json()["enabled"] is False
     assert c.get("/vehicles?enabled=true", headers=svc.h("viewer")).json() == []
+    # enabled=false: the disabled links only (it listed every link)
+    off_only = c.get("/vehicles?enabled=false", headers=svc.h("viewer")).json()
+    assert [x["name"] for x in off_only] == ["sim"] and off_only[0]["enabled"] is False
     assert len(c.get("/vehicles", headers=svc.h("viewer")).json()) == 1
     purged = c.delete("/vehicles/sim?purge=true", headers=svc.h("admin"))
     assert purged.status_code == 200 and purged.json()["deleted"] is True
@@ -307,6 +311,8 @@ def test_cli_add_list_show_remove(db_url: str, capsys: pytest.CaptureFixture[str
     assert "sim: disabled" in capsys.readouterr().out
     assert _cli(db_url, "vehicles", "list", "--enabled", "--json") == 0
     assert json.loads(capsys.readouterr().out) == []
+    assert _cli(db_url, "vehicles", "list", "--disabled", "--json") == 0
+    assert [x["name"] for x in json.loads(capsys.readouterr().out)] == ["sim"]
     assert _cli(db_url, "vehicles", "remove", "sim", "--delete", "--json") == 0
     assert json.loads(capsys.readouterr().out)["deleted"] is True
     assert _cli(db_url, "vehicles", "list", "--json") == 0
