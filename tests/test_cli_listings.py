@@ -350,6 +350,113 @@ def _orm_rejections(s: Any) -> list[dict[str, Any]]:
     ]
 
 
+class _Cols:
+    """An ORM row's columns as a Core row gives them (attributes and ``_mapping``)."""
+
+    def __init__(self, obj: Any) -> None:
+        self._mapping = {c.key: getattr(obj, c.key) for c in obj.__table__.columns}
+        self.__dict__.update(self._mapping)
+
+
+def _orm_mission_records(s: Any, *, raw_sets: bool = False) -> list[Any]:
+    """Every mission (any status) from the ORM classes and their relationships, converted."""
+    from gateway.store.convert import mission_from_row
+    from gateway.store.messages import MessageRow
+    from gateway.store.queries import MissionRecord
+    from gateway.store.tasking import MissionRow
+
+    stmt = (
+        select(MissionRow, MessageRow.status)
+        .join(MessageRow, MessageRow.id == MissionRow.message_id)
+        .order_by(MissionRow.message_id, MissionRow.seq)
+    )
+    return [
+        MissionRecord(
+            message_id=m.message_id,
+            mission_id=m.id,
+            status=status,
+            mission=mission_from_row(
+                m,
+                unit=m.unit_row,
+                aircraft=[_Cols(a) for a in m.aircraft],
+                locations=m.locations,
+                targets=m.targets,
+                route=m.route,
+                raw_sets=m.raw_sets if raw_sets else (),
+            ),
+        )
+        for m, status in s.execute(stmt).all()
+    ]
+
+
+def _orm_airspace_records(s: Any) -> list[Any]:
+    """Every airspace (any status) from the ORM classes and their relationships, converted."""
+    from gateway.store.airspaces import AirspaceRow
+    from gateway.store.convert import airspace_from_row
+    from gateway.store.messages import MessageRow
+    from gateway.store.queries import AirspaceRecord
+
+    stmt = (
+        select(AirspaceRow, MessageRow.status, MessageRow.period_start, MessageRow.period_end)
+        .join(MessageRow, MessageRow.id == AirspaceRow.message_id)
+        .order_by(AirspaceRow.message_id, AirspaceRow.seq)
+    )
+    out = []
+    for a, status, start, end in s.execute(stmt).all():
+        rec = AirspaceRecord(
+            message_id=a.message_id,
+            airspace_id=a.id,
+            status=status,
+            airspace=airspace_from_row(a, periods=a.periods, control_points=a.control_points),
+        )
+        out.append((rec, start, end))
+    return out
+
+
+_IN_FORCE = ("stored", "amended")
+
+
+def _orm_missions(
+    s: Any, *, message: int | None = None, mission: str | None = None, all: bool = False
+) -> list[dict[str, Any]]:
+    from gateway.store.views import mission_json
+
+    return [
+        mission_json(r, raw_sets=False)
+        for r in _orm_mission_records(s)
+        if (all or r.status in _IN_FORCE)
+        and (message is None or r.message_id == message)
+        and (mission is None or r.mission.mission_number == mission)
+    ]
+
+
+def _active(rec: Any, start: datetime | None, end: datetime | None, t: datetime) -> bool:
+    periods = rec.airspace.periods
+    if periods:
+        return any(p.start <= t and (p.end is None or p.end >= t) for p in periods)
+    return (start is None or start <= t) and (end is None or end >= t)
+
+
+def _orm_airspaces(
+    s: Any,
+    *,
+    message: int | None = None,
+    usage: str | None = None,
+    all: bool = False,
+    active_at: datetime | None = None,
+) -> list[dict[str, Any]]:
+    from gateway.store.views import airspace_json
+
+    return [
+        airspace_json(r)
+        for r, start, end in _orm_airspace_records(s)
+        if (all or r.status in _IN_FORCE)
+        and (message is None or r.message_id == message)
+        and (usage is None or r.airspace.admits(usage))
+        and (active_at is None or _active(r, start, end, active_at))
+    ]
+
+
 ORM_LISTINGS = {
     "db messages": _orm_messages,
     "db rejections": _orm_rejections,
@@ -360,6 +467,8 @@ ORM_LISTINGS = {
     "audit list": _orm_audit,
     "vehicles list": _orm_vehicles,
     "events list": _orm_events,
+    "missions list": _orm_missions,
+    "airspaces list": _orm_airspaces,
 }
 
 
@@ -411,3 +520,60 @@ def test_the_populated_listings_hold_every_case(populated: str) -> None:
     events, _ = _cli(populated, "events", "list", "--type", "message.stored")
     assert len(events) == 2 and all(e["event"]["type"] == "gateway.message.stored" for e in events)
     assert all(e["published"] is False for e in events)
+
+
+_T = datetime(2016, 7, 28, 10, 0, tzinfo=UTC)
+
+#: (command line, ORM listing with the same filters, how many it must show at least)
+TASKING_FILTERS = [
+    (["missions", "list", "--all"], lambda s: _orm_missions(s, all=True), 10),
+    (["missions", "list", "--message", "2"], lambda s: _orm_missions(s, message=2), 10),
+    (["missions", "list", "--message", "1"], lambda s: _orm_missions(s, message=1), 0),
+    (
+        ["missions", "list", "--mission", "Mission 03"],
+        lambda s: _orm_missions(s, mission="Mission 03"),
+        1,
+    ),
+    (["airspaces", "list", "--all"], lambda s: _orm_airspaces(s, all=True), 10),
+    (["airspaces", "list", "--message", "1"], lambda s: _orm_airspaces(s, message=1), 10),
+    (["airspaces", "list", "--usage", "UAV"], lambda s: _orm_airspaces(s, usage="UAV"), 1),
+    (
+        ["airspaces", "list", "--active-at", "2016-07-28T10:00Z"],
+        lambda s: _orm_airspaces(s, active_at=_T),
+        1,
+    ),
+    (
+        ["airspaces", "list", "--active-at", "2016-07-28T10:00", "--usage", "UAV", "--all"],
+        lambda s: _orm_airspaces(s, active_at=_T, usage="UAV", all=True),
+        0,
+    ),
+]
+
+
+@pytest.mark.parametrize(("argv", "read", "least"), TASKING_FILTERS, ids=lambda x: str(x))
+def test_tasking_listing_filters_are_the_orm_listing(
+    populated: str, argv: list[str], read: Any, least: int
+) -> None:
+    listed, orm = _cli(populated, *argv)
+    expected = _orm(populated, read)
+    assert listed == expected
+    assert len(listed) >= least
+    assert orm is False
+
+
+def test_tasking_listings_text_output_is_the_json_shown(populated: str) -> None:
+    """The table lines: one per listed object, after the header, with its message id and
+    name/mission number first."""
+    import contextlib
+    import io
+
+    for verb, key in (("missions", "mission_number"), ("airspaces", "name")):
+        listed, _ = _cli(populated, verb, "list")
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            assert main(["--db", populated, verb, "list"]) == 0
+        lines = buf.getvalue().splitlines()
+        assert len(lines) == 1 + len(listed)
+        for line, item in zip(lines[1:], listed, strict=True):
+            assert line.startswith(str(item["message_id"]))
+            assert str(item[key]) in line

@@ -117,7 +117,8 @@ def test_plan_list_reads_plans_without_the_orm(migrated: str) -> None:
     assert all(p["created_at"].endswith("Z") for p in listed)  # UTC-aware: UtcDateTime on Core
 
 
-#: The listing commands that read SQLAlchemy Core tables (the others: missions, airspaces).
+#: The listing commands that read SQLAlchemy Core tables without the model package (missions
+#: and airspaces read Core tables too, into the model: test_tasking_listings_read_core_tables).
 CORE_LISTINGS = (
     "plan list",
     "db messages",
@@ -158,16 +159,31 @@ def test_core_listings_import_neither_the_orm_nor_the_model(migrated: str, comma
 
 
 @pytest.mark.parametrize("verb", ["missions", "airspaces"])
-def test_tasking_listings_import_the_read_queries_only(migrated: str, verb: str) -> None:
-    """`missions list` and `airspaces list` read through gateway.store.queries: not the
-    repository facade with the message lifecycle and the fast write path. (They still map
-    their rows with the ORM: the conversions to the model work on ORM objects.)"""
+def test_tasking_listings_read_core_tables(migrated: str, verb: str) -> None:
+    """`missions list` and `airspaces list` read the Core tables through
+    gateway.store.queries (rows converted to the model, then to JSON): no ``sqlalchemy.orm``,
+    no ORM table module, no PostgreSQL dialect on SQLite, not the repository facade with the
+    message lifecycle and the fast write path, only their own verb module."""
     rc, mods, out = _run(migrated, verb, "list", "--json")
     assert rc == 0 and "[]" in out
     assert "gateway.store.queries" in mods
-    write_path = {"gateway.store.repository", "gateway.store.lifecycle", "gateway.store.fastpath"}
-    assert mods & write_path == set()
-    assert [m for m in HEAVY if m in mods and m != "sqlalchemy.orm"] == []
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    orm_side = {
+        "gateway.store.base",
+        "gateway.store.messages",
+        "gateway.store.tasking",
+        "gateway.store.airspaces",
+        "gateway.store.plans",
+        "gateway.store.service",
+        "gateway.store.outbox",
+        "gateway.store.repository",
+        "gateway.store.lifecycle",
+        "gateway.store.fastpath",
+    }
+    assert mods & orm_side == set()
+    verbs = {m for m in mods if m.startswith("gateway.commands.") and m[17] != "_"}
+    assert verbs == {f"gateway.commands.{verb}"}
 
 
 def test_open_at_head_does_not_import_alembic(migrated: str) -> None:

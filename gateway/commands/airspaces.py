@@ -72,11 +72,9 @@ def run_list(args: argparse.Namespace) -> int:
 
     active = parse_instant(args.active_at) if args.active_at else None
     engine = open_database(db_url(args))
-    from gateway.store.base import StoreSession
-
-    with StoreSession(engine) as s:
+    with engine.connect() as conn:  # Core: no ORM session (start-up time)
         recs = list_airspace_records(
-            s,
+            conn,
             active_at=active,
             message_id=args.message,
             usage=args.usage,

@@ -38,11 +38,9 @@ def run_list(args: argparse.Namespace) -> int:
     from gateway.store.views import dump_json_array, mission_json
 
     engine = open_database(db_url(args))
-    from gateway.store.base import StoreSession
-
-    with StoreSession(engine) as s:
+    with engine.connect() as conn:  # Core: no ORM session (start-up time)
         recs = list_mission_records(
-            s,
+            conn,
             message_id=args.message,
             mission_number=args.mission,
             include_superseded=args.all,

@@ -1,7 +1,8 @@
 """Model <-> database conversions, all in one place.
 
 Writing goes model -> plain ``dict`` rows (so that the repository can bulk-insert them with one
-``executemany`` per table); reading goes ORM row -> model. Geometry is written as GeoJSON
+``executemany`` per table); reading goes row -> model (Core rows of the
+tables of ``*_tables.py``, or ORM rows: attributes named as the columns). Geometry is written as GeoJSON
 (lon/lat degrees) for consumers plus exact parameters (``geometry_params``) for the way back.
 """
 
@@ -44,12 +45,8 @@ from gateway.model import (
     VerticalLimit,
 )
 
-from .airspaces import AirspaceRow
-
 if TYPE_CHECKING:
     import numpy as np
-from .messages import MessageReferenceRow, RawSetRow
-from .tasking import MissionRow
 
 # --------------------------------------------------------------------------- classification
 
@@ -151,7 +148,7 @@ def header_from_row(row: Any, references: Sequence[Any] | None = None) -> Messag
     )
 
 
-def reference_from_row(r: MessageReferenceRow) -> MessageReference:
+def reference_from_row(r: Any) -> MessageReference:
     return MessageReference(
         serial_letter=r.serial_letter,
         message_type=r.message_type,
@@ -188,7 +185,7 @@ def raw_set_rows(
     ]
 
 
-def raw_set_from_row(r: RawSetRow) -> RawSet:
+def raw_set_from_row(r: Any) -> RawSet:
     return RawSet(set_id=r.set_id, fields=list(r.fields or []), text=r.text, line=r.line)
 
 
@@ -372,10 +369,20 @@ def route_rows(mission_id: int, items: list[RoutePointRef]) -> list[dict[str, An
     ]
 
 
-def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
-    """The model of a stored mission; ``raw_sets=False`` leaves the verbatim sets out (and
-    does not load them)."""
-    u = row.unit_row
+def mission_from_row(
+    row: Any,
+    *,
+    unit: Any,
+    aircraft: Sequence[Any],
+    locations: Sequence[Any],
+    targets: Sequence[Any],
+    route: Sequence[Any],
+    raw_sets: Sequence[Any] = (),
+) -> Mission:
+    """The model of a stored mission from its row (``mission``), its tasked unit's row (or
+    None) and the rows under it, each in order (``raw_sets``: none, for listings that do not
+    show the verbatim sets)."""
+    u = unit
     tg: tuple[str, str] | None = None
     if u is not None and (u.task_grouping_category or u.task_grouping_value):
         tg = (u.task_grouping_category or "", u.task_grouping_value or "")
@@ -409,7 +416,7 @@ def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
         ),
         aircraft=[
             Aircraft(
-                count=a.count,
+                count=a._mapping["count"],  # (a Row's .count is tuple.count)
                 type=a.type,
                 type_descriptor=a.type_descriptor,
                 callsign=a.callsign,
@@ -424,7 +431,7 @@ def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
                 ),
                 datalink=list(a.datalink or []),
             )
-            for a in row.aircraft
+            for a in aircraft
         ],
         locations=[
             MissionLocation(
@@ -438,7 +445,7 @@ def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
                 points=points_from_geojson(loc.points),
                 radius_m=loc.radius_m,
             )
-            for loc in row.locations
+            for loc in locations
         ],
         targets=[
             Target(
@@ -457,7 +464,7 @@ def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
                 priority=t.priority,
                 objective=t.objective,
             )
-            for t in row.targets
+            for t in targets
         ],
         route=[
             RoutePointRef(
@@ -467,10 +474,10 @@ def mission_from_row(row: MissionRow, *, raw_sets: bool = True) -> Mission:
                 time=p.time,
                 altitude_ft=p.altitude_ft,
             )
-            for p in row.route
+            for p in route
         ],
         remarks=list(row.remarks or []),
-        raw_sets=[raw_set_from_row(r) for r in row.raw_sets] if raw_sets else [],
+        raw_sets=[raw_set_from_row(r) for r in raw_sets],
         classification=classification_from_json(row.classification),
     )
 
@@ -748,7 +755,15 @@ def control_point_rows(airspace_id: int, points: list[ControlPoint]) -> list[dic
     ]
 
 
-def airspace_from_row(row: AirspaceRow, *, raw_sets: bool = True) -> Airspace:
+def airspace_from_row(
+    row: Any,
+    *,
+    periods: Sequence[Any],
+    control_points: Sequence[Any],
+    raw_sets: Sequence[Any] = (),
+) -> Airspace:
+    """The model of a stored airspace from its row (``airspace``) and the rows under it, each
+    in order (``raw_sets``: none, for listings that do not show the verbatim sets)."""
     try:
         shape = Shape(row.shape)
     except ValueError:
@@ -773,14 +788,14 @@ def airspace_from_row(row: AirspaceRow, *, raw_sets: bool = True) -> Airspace:
                 stop_qualifier=p.stop_qualifier,
                 extra=dict(p.extra or {}),
             )
-            for p in row.periods
+            for p in periods
         ],
         control_points=[
             ControlPoint(type=c.type, name=c.name, position=_gp(c.lat, c.lon), altitude=c.altitude)
-            for c in row.control_points
+            for c in control_points
         ],
         remarks=list(row.remarks or []),
         status=row.acm_status,
         datum=row.datum,
-        raw_sets=[raw_set_from_row(r) for r in row.raw_sets] if raw_sets else [],
+        raw_sets=[raw_set_from_row(r) for r in raw_sets],
     )

@@ -1,4 +1,6 @@
-"""The store's read queries. Every listing is keys first (one indexed query, no ORM objects),
+"""The store's read queries, in SQLAlchemy Core (on a Core connection or an ORM session alike;
+this module imports no ``sqlalchemy.orm``, so ``gateway missions list`` and ``airspaces list``
+start without it). Every listing is keys first (one indexed query),
 then the rows of those keys converted to model objects: :func:`mission_keys` and
 :func:`list_airspace_keys` hold the filters (one implementation each, the service's cached
 listings use them directly), :func:`mission_records_by_id` and :func:`airspace_records_by_id`
@@ -12,22 +14,40 @@ the caller's exact geometry test completes.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sqlalchemy import and_, exists, func, or_, select
-from sqlalchemy.orm import Session, selectinload
+from sqlalchemy import Table, and_, exists, func, or_, select
 
 from gateway.model import MessageHeader, Mission, RawSet
 from gateway.model.airspace import Airspace
 
 from . import convert
-from .airspaces import AirspacePeriodRow, AirspaceRow
-from .message_tables import MessageListed, message_listing, rejection_listing
-from .messages import CURRENT_STATUSES, MessageRow
-from .tasking import MissionLocationRow, MissionRow, RoutePointRow, TargetRow
+from .airspace_tables import airspace_control_point_table, airspace_period_table, airspace_table
+from .message_tables import (
+    CURRENT_STATUSES,
+    MessageListed,
+    message_listing,
+    message_table,
+    raw_set_table,
+    rejection_listing,
+)
+from .tasking_tables import (
+    mission_aircraft_table,
+    mission_location_table,
+    mission_route_point_table,
+    mission_table,
+    mission_target_table,
+    tasking_unit_table,
+)
+
+if TYPE_CHECKING:  # the reads run on a Core connection or an ORM session alike
+    from sqlalchemy.engine import Connection
+    from sqlalchemy.orm import Session
+
+    Reader = Connection | Session
 
 # Slack on the lower bound of the least-longitude range, in degrees: the widest extent is
 # computed in floating point (max_lon - min_lon may round below the true difference by an
@@ -127,6 +147,8 @@ def get_message(
         return None
     if not with_text:
         return _message_record(found[0])
+    from .messages import MessageRow
+
     row = session.get(MessageRow, message_id)
     if row is None:  # pragma: no cover - deleted between the two reads
         return None
@@ -138,7 +160,7 @@ def get_message(
 
 
 def list_messages(
-    session: Session,
+    session: Reader,
     *,
     identifier: str | None = None,
     status: str | None = None,
@@ -150,53 +172,50 @@ def list_messages(
     return [_message_record(m) for m in listed]
 
 
-def list_rejections(session: Session, *, limit: int | None = None) -> list[Any]:
+def list_rejections(session: Reader, *, limit: int | None = None) -> list[Any]:
     """:func:`~gateway.store.message_tables.rejection_listing` (rows with the columns of
     ``message_rejection`` as attributes)."""
     return rejection_listing(session, limit=limit)
 
 
-def _records_by_id(
-    session: Session,
-    row_cls: Any,
-    ids: Sequence[int],
-    load: tuple[Any, ...],
-    record: Callable[[Any, str], Any],
-) -> list[Any]:
-    """The rows of ``row_cls`` with these ids (any status) with their message's status, as
-    ``record(row, status)``, in order of message then row; ``ids`` in chunks."""
+def _rows_by_id(session: Reader, table: Table, ids: Sequence[int]) -> list[Any]:
+    """The rows of ``table`` with these ids (any status), each with its message's status as
+    ``message_status``, in order of message then row; ``ids`` in chunks."""
     out: list[Any] = []
     for i in range(0, len(ids), _CHUNK):
         stmt = (
-            select(row_cls, MessageRow.status)
-            .join(MessageRow, MessageRow.id == row_cls.message_id)
-            .options(*load)
-            .where(row_cls.id.in_(list(ids[i : i + _CHUNK])))
-            .order_by(row_cls.message_id, row_cls.seq)
+            select(table, message_table.c.status.label("message_status"))
+            .join(message_table, message_table.c.id == table.c.message_id)
+            .where(table.c.id.in_(list(ids[i : i + _CHUNK])))
+            .order_by(table.c.message_id, table.c.seq)
         )
-        out += [record(r, status) for r, status in session.execute(stmt).all()]
+        out += session.execute(stmt).all()
+    return out
+
+
+def _children(
+    session: Reader, table: Table, parent: str, ids: Sequence[int]
+) -> dict[int, list[Any]]:
+    """The rows of ``table`` whose column ``parent`` is one of ``ids``, by parent, each list in
+    order of ``seq``; ``ids`` in chunks."""
+    out: dict[int, list[Any]] = {}
+    col = table.c[parent]
+    for i in range(0, len(ids), _CHUNK):
+        stmt = (
+            select(table)
+            .where(col.in_(list(ids[i : i + _CHUNK])))
+            .order_by(col, table.c.seq, table.c.id)
+        )
+        for r in session.execute(stmt):
+            out.setdefault(r._mapping[parent], []).append(r)
     return out
 
 
 # --------------------------------------------------------------------------- missions
 
-_MISSION_LOAD = (
-    selectinload(MissionRow.unit_row),
-    selectinload(MissionRow.aircraft),
-    selectinload(MissionRow.locations),
-    selectinload(MissionRow.targets),
-    selectinload(MissionRow.route),
-)
-
-
-def _mission_load(raw_sets: bool) -> tuple[Any, ...]:
-    if raw_sets:
-        return (*_MISSION_LOAD, selectinload(MissionRow.raw_sets))
-    return _MISSION_LOAD  # and the conversion does not touch MissionRow.raw_sets
-
 
 def mission_keys(
-    session: Session,
+    session: Reader,
     *,
     mission_number: str | None = None,
     message_id: int | None = None,
@@ -211,10 +230,10 @@ def mission_keys(
     ``bbox`` ``(min_lon, min_lat, max_lon, max_lat)``: only missions with at least one point
     (departure or recovery position, AMSNLOC point, target DMPI, route point) inside it, edges
     included."""
-    M = MissionRow
+    M, G = mission_table.c, message_table.c
     conds: list[Any] = []
     if not include_superseded:
-        conds.append(MessageRow.status.in_(CURRENT_STATUSES))
+        conds.append(G.status.in_(CURRENT_STATUSES))
     if mission_number is not None:
         conds.append(M.mission_number == mission_number)
     if message_id is not None:
@@ -229,8 +248,8 @@ def mission_keys(
             return []
         conds.append(pre)
     stmt = (
-        select(M.id, M.message_id, MessageRow.status)
-        .join(MessageRow, MessageRow.id == M.message_id)
+        select(M.id, M.message_id, G.status)
+        .join(message_table, G.id == M.message_id)
         .where(*conds)
         .order_by(M.message_id, M.seq)
     )
@@ -241,13 +260,13 @@ def mission_keys(
     return keys
 
 
-def extent_prefilter(session: Session, bbox: BBox) -> Any:
-    """A condition on MissionRow that every mission with a point in ``bbox`` meets (its
+def extent_prefilter(session: Reader, bbox: BBox) -> Any:
+    """A condition on the mission table that every mission with a point in ``bbox`` meets (its
     extent meets the box), as index ranges: ``points_min_lon`` lies between the box's west
     edge less the widest longitude extent of any mission, and its east edge. None when no
     mission has a point."""
     lo_lon, lo_lat, hi_lon, hi_lat = bbox
-    M = MissionRow
+    M = mission_table.c
     widest = session.execute(select(func.max(M.points_max_lon - M.points_min_lon))).scalar()
     if widest is None:
         return None
@@ -260,7 +279,7 @@ def extent_prefilter(session: Session, bbox: BBox) -> Any:
     )
 
 
-def missions_with_point_in(session: Session, ids: Sequence[int], bbox: BBox) -> set[int]:
+def missions_with_point_in(session: Reader, ids: Sequence[int], bbox: BBox) -> set[int]:
     """The missions among ``ids`` with at least one point (departure or recovery position,
     AMSNLOC point, target DMPI, route point) inside ``bbox``, edges included."""
     lo_lon, lo_lat, hi_lon, hi_lat = bbox
@@ -268,7 +287,8 @@ def missions_with_point_in(session: Session, ids: Sequence[int], bbox: BBox) -> 
     def inside(lat: Any, lon: Any) -> Any:
         return and_(lon >= lo_lon, lon <= hi_lon, lat >= lo_lat, lat <= hi_lat)
 
-    M, T, R, L = MissionRow, TargetRow, RoutePointRow, MissionLocationRow
+    M, T = mission_table.c, mission_target_table.c
+    R, L = mission_route_point_table.c, mission_location_table.c
     hits: set[int] = set()
     for i in range(0, len(ids), _CHUNK):
         chunk = list(ids[i : i + _CHUNK])
@@ -298,25 +318,44 @@ def missions_with_point_in(session: Session, ids: Sequence[int], bbox: BBox) -> 
 
 
 def mission_records_by_id(
-    session: Session, ids: Sequence[int], *, raw_sets: bool = False
+    session: Reader, ids: Sequence[int], *, raw_sets: bool = False
 ) -> list[MissionRecord]:
-    """The missions with these ids (any status), in order of message then mission."""
-    return _records_by_id(
-        session,
-        MissionRow,
-        ids,
-        _mission_load(raw_sets),
-        lambda m, status: MissionRecord(
+    """The missions with these ids (any status), in order of message then mission: the
+    mission rows, then each table under them in one query per chunk of ids, converted."""
+    rows = _rows_by_id(session, mission_table, ids)
+    got = [r.id for r in rows]
+    unit_ids = sorted({r.unit_id for r in rows if r.unit_id is not None})
+    units: dict[int, Any] = {}
+    T = tasking_unit_table
+    for i in range(0, len(unit_ids), _CHUNK):
+        stmt = select(T).where(T.c.id.in_(unit_ids[i : i + _CHUNK]))
+        units.update((u.id, u) for u in session.execute(stmt))
+    aircraft = _children(session, mission_aircraft_table, "mission_id", got)
+    locations = _children(session, mission_location_table, "mission_id", got)
+    targets = _children(session, mission_target_table, "mission_id", got)
+    route = _children(session, mission_route_point_table, "mission_id", got)
+    sets = _children(session, raw_set_table, "mission_id", got) if raw_sets else {}
+    return [
+        MissionRecord(
             message_id=m.message_id,
             mission_id=m.id,
-            status=status,
-            mission=convert.mission_from_row(m, raw_sets=raw_sets),
-        ),
-    )
+            status=m.message_status,
+            mission=convert.mission_from_row(
+                m,
+                unit=units.get(m.unit_id) if m.unit_id is not None else None,
+                aircraft=aircraft.get(m.id, ()),
+                locations=locations.get(m.id, ()),
+                targets=targets.get(m.id, ()),
+                route=route.get(m.id, ()),
+                raw_sets=sets.get(m.id, ()),
+            ),
+        )
+        for m in rows
+    ]
 
 
 def list_mission_records(
-    session: Session,
+    session: Reader,
     *,
     limit: int | None = None,
     raw_sets: bool = True,
@@ -331,13 +370,13 @@ def list_mission_records(
     return mission_records_by_id(session, [k[0] for k in keys], raw_sets=raw_sets)
 
 
-def list_missions(session: Session, **filters: Any) -> list[Mission]:
+def list_missions(session: Reader, **filters: Any) -> list[Mission]:
     """Missions as model objects (filters as :func:`list_mission_records`)."""
     return [r.mission for r in list_mission_records(session, **filters)]
 
 
 def get_mission_record(
-    session: Session, mission_number: str, *, message_id: int | None = None
+    session: Reader, mission_number: str, *, message_id: int | None = None
 ) -> MissionRecord | None:
     """The current version of a mission: from the newest message in force that holds it (or
     from message ``message_id``, when it is in force), its first mission of that number."""
@@ -350,7 +389,7 @@ def get_mission_record(
     return rec
 
 
-def get_mission(session: Session, mission_number: str) -> Mission | None:
+def get_mission(session: Reader, mission_number: str) -> Mission | None:
     """The current (non-superseded, non-cancelled) version of a mission, or None."""
     rec = get_mission_record(session, mission_number)
     return rec.mission if rec is not None else None
@@ -359,16 +398,8 @@ def get_mission(session: Session, mission_number: str) -> Mission | None:
 # --------------------------------------------------------------------------- airspaces
 
 
-def _airspace_load(raw_sets: bool) -> tuple[Any, ...]:
-    return (
-        selectinload(AirspaceRow.periods),
-        selectinload(AirspaceRow.control_points),
-        *((selectinload(AirspaceRow.raw_sets),) if raw_sets else ()),
-    )
-
-
 def list_airspace_keys(
-    session: Session,
+    session: Reader,
     *,
     active_at: datetime | None = None,
     message_id: int | None = None,
@@ -391,10 +422,10 @@ def list_airspace_keys(
     GeoJSON the listing shows (``convert.airspace_row``), compared without arithmetic: a
     vertex inside the box implies the overlap, so no airspace the exact test keeps is
     dropped."""
-    A = AirspaceRow
+    A, G = airspace_table.c, message_table.c
     conds: list[Any] = []
     if not include_superseded:
-        conds.append(MessageRow.status.in_(CURRENT_STATUSES))
+        conds.append(G.status.in_(CURRENT_STATUSES))
     if message_id is not None:
         conds.append(A.message_id == message_id)
     if name is not None:
@@ -403,13 +434,13 @@ def list_airspace_keys(
         from gateway.model import utc
 
         t = utc(active_at)
-        P = AirspacePeriodRow
+        P = airspace_period_table.c
         own = P.airspace_id == A.id
         in_period = exists(select(P.id).where(own, P.start <= t, or_(P.end.is_(None), P.end >= t)))
         no_period = ~exists(select(P.id).where(own))
         msg_covers = and_(
-            or_(MessageRow.period_start.is_(None), MessageRow.period_start <= t),
-            or_(MessageRow.period_end.is_(None), MessageRow.period_end >= t),
+            or_(G.period_start.is_(None), G.period_start <= t),
+            or_(G.period_end.is_(None), G.period_end >= t),
         )
         conds.append(or_(in_period, and_(no_period, msg_covers)))
     if bbox is not None:
@@ -429,8 +460,8 @@ def list_airspace_keys(
             )
         )
     stmt = (
-        select(A.id, A.message_id, MessageRow.status)
-        .join(MessageRow, MessageRow.id == A.message_id)
+        select(A.id, A.message_id, G.status)
+        .join(message_table, G.id == A.message_id)
         .where(*conds)
         .order_by(A.message_id, A.seq)
     )
@@ -438,25 +469,33 @@ def list_airspace_keys(
 
 
 def airspace_records_by_id(
-    session: Session, ids: Sequence[int], *, raw_sets: bool = True
+    session: Reader, ids: Sequence[int], *, raw_sets: bool = True
 ) -> list[AirspaceRecord]:
-    """The airspaces with these ids (any status), in order of message then airspace."""
-    return _records_by_id(
-        session,
-        AirspaceRow,
-        ids,
-        _airspace_load(raw_sets),
-        lambda a, status: AirspaceRecord(
+    """The airspaces with these ids (any status), in order of message then airspace: the
+    airspace rows, then each table under them in one query per chunk of ids, converted."""
+    rows = _rows_by_id(session, airspace_table, ids)
+    got = [r.id for r in rows]
+    periods = _children(session, airspace_period_table, "airspace_id", got)
+    points = _children(session, airspace_control_point_table, "airspace_id", got)
+    sets = _children(session, raw_set_table, "airspace_id", got) if raw_sets else {}
+    return [
+        AirspaceRecord(
             message_id=a.message_id,
             airspace_id=a.id,
-            status=status,
-            airspace=convert.airspace_from_row(a, raw_sets=raw_sets),
-        ),
-    )
+            status=a.message_status,
+            airspace=convert.airspace_from_row(
+                a,
+                periods=periods.get(a.id, ()),
+                control_points=points.get(a.id, ()),
+                raw_sets=sets.get(a.id, ()),
+            ),
+        )
+        for a in rows
+    ]
 
 
 def list_airspace_records(
-    session: Session,
+    session: Reader,
     *,
     usage: str | None = None,
     raw_sets: bool = True,
@@ -474,7 +513,7 @@ def list_airspace_records(
     return out
 
 
-def list_airspaces(session: Session, **filters: Any) -> list[Airspace]:
+def list_airspaces(session: Reader, **filters: Any) -> list[Airspace]:
     """Airspaces (of the messages in force unless ``include_superseded``) as model objects;
     filters as :func:`list_airspace_records`."""
     return [r.airspace for r in list_airspace_records(session, **filters)]
