@@ -309,7 +309,7 @@ def _decode_at(
     # take (a first PV, an unknown type, a fault) goes to _decode_other.
     codec = db.wire_codecs.get(data[offset + 12 : offset + 14])
     if codec is not None:
-        entry = codec._dec.get(data[offset + 16 : offset + 16 + codec.pv_bytes])
+        entry = codec.decoders.get(data[offset + 16 : offset + 16 + codec.pv_bytes])
         if entry is not None:
             got = entry[0](data, offset, total)
             if got is not None:

@@ -283,11 +283,11 @@ class MessageCodec:
 
     __slots__ = (
         "_by_len",
-        "_dec",
         "_enc",
         "_key_bits",
         "_plans",
         "all_bits",
+        "decoders",
         "defn",
         "pv_bytes",
         "type",
@@ -304,8 +304,10 @@ class MessageCodec:
         self._enc: dict[int, Callable[..., bytes]] = {}
         #: number of keys -> the encoder last used for a mapping that long (an index)
         self._by_len: dict[int, Callable[..., bytes]] = {}
-        #: PV bytes as on the wire -> (generated decoder, payload size)
-        self._dec: dict[bytes, Decoder] = {}
+        #: PV bytes as on the wire -> (generated decoder, payload size): the decoders compiled
+        #: so far, public so that the datagram decoder (codec.py) picks one by the bytes it
+        #: sees; filled only by :meth:`decoder_at` (bounded by DECODE_CACHE_LIMIT)
+        self.decoders: dict[bytes, Decoder] = {}
 
     # -- encoding -------------------------------------------------------------------------
     def presence_vector(self, values: Mapping[str, Any]) -> int:
@@ -522,7 +524,7 @@ class MessageCodec:
         """
         if type(payload) is not bytes:
             payload = bytes(payload)
-        entry = self._dec.get(payload[: self.pv_bytes])
+        entry = self.decoders.get(payload[: self.pv_bytes])
         if entry is not None and entry[1] == len(payload):
             fields = entry[0](payload, 0, entry[1], True)
             if fields is not None:
@@ -548,9 +550,10 @@ class MessageCodec:
 
     def decoder_at(self, data: bytes, start: int, n: int) -> Decoder:
         """The decoder entry of the ``n``-byte payload at ``start`` of ``data``: the
-        generated function of its PV (compiled on first use) and its payload size. DecodeError when the payload cannot be of this message (PV or length;
-        offsets from the start of ``data``)."""
-        entry = self._dec.get(data[start : start + self.pv_bytes])
+        generated function of its PV (compiled on first use) and its payload size.
+        DecodeError when the payload cannot be of this message (PV or length; offsets from
+        the start of ``data``)."""
+        entry = self.decoders.get(data[start : start + self.pv_bytes])
         if entry is None:
             entry = self._compile_decoder(data, start, n)
         if entry[1] != n:
@@ -582,8 +585,8 @@ class MessageCodec:
                 field="presence_vector",
                 rule="seed L4376-4383",
             )
-        if len(self._dec) >= DECODE_CACHE_LIMIT:
-            self._dec.clear()
+        if len(self.decoders) >= DECODE_CACHE_LIMIT:
+            self.decoders.clear()
         plans = [p for p in self._plans if pv & p.f.bit]
         size = self.pv_bytes + sum(p.f.size for p in plans)
         end = WRAPPER_SIZE + size
@@ -685,7 +688,7 @@ class MessageCodec:
         }
         fn = self._generate(name, "decode", pv, lines, ns)
         entry = (fn, size)
-        self._dec[pv.to_bytes(self.pv_bytes, "big")] = entry
+        self.decoders[pv.to_bytes(self.pv_bytes, "big")] = entry
         return entry
 
     def _length_error(self, data: bytes, start: int, got: int) -> None:

@@ -276,7 +276,7 @@ def test_many_presence_vectors_keep_the_decoder_cache_bounded() -> None:
         assert got.keys() == want.keys()
         for k, v in want.items():
             assert got[k] == pytest.approx(v, abs=m.by_key[k].lsb or 0)
-    assert len(db.codec(21101)._dec) <= DECODE_CACHE_LIMIT
+    assert len(db.codec(21101).decoders) <= DECODE_CACHE_LIMIT
     with pytest.raises(DecodeError, match=r"ends inside|after the last"):
         m.decode(cases[-1][0] + b"\x00")
 
