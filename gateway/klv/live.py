@@ -287,9 +287,7 @@ class _GuardedListener(DliUdpListener):
                 if not kept:
                     return
                 data = encode_datagram(kept)
-        now = time.time()
-        self.last_arrival = now
-        self.series.add_datagram(data, now, clock=self.clock)
+        super()._take(data, addr)
 
 
 def run_live(
