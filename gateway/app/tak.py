@@ -348,6 +348,130 @@ def _outline(gj: dict[str, Any] | None) -> list[tuple[float, float]] | None:
     return None
 
 
+@dataclass
+class TakSettings:
+    """What one TAK output is: where its telemetry comes from and its CoT goes, what it adds
+    (video link, plan route, airspaces) and the highest marking it may carry. The command line
+    (``gateway tak``) and the service's ``tak`` job both build their output from one of these
+    with :func:`build_output`."""
+
+    telemetry: str
+    to: list[str]
+    uid: str = "gateway.uav.1"
+    callsign: str | None = None
+    video_url: str | None = None
+    plan_id: int | None = None
+    airspaces: bool = False
+    classification: Classification | None = None
+    max_level: Level = Level.UNCLASSIFIED
+    rate_hz: float = 1.0
+    shapes_every_s: float = 30.0
+    events_every_s: float = 0.0
+    geoid_offset_m: float = 0.0
+    terrain_m: float = 0.0
+    certfile: str | None = None
+    keyfile: str | None = None
+    cafile: str | None = None
+
+
+def shape_events(
+    engine: Any, plan_id: int | None, airspaces: bool, when: datetime
+) -> list[cot.CotEvent]:
+    """The route of plan ``plan_id`` (its newest approved version; StoreError when there is
+    none) and, with ``airspaces``, the active airspaces of the ACO in force, as CoT shapes."""
+    shapes: list[cot.CotEvent] = []
+    if plan_id is not None:
+        from gateway.app import plans
+        from gateway.app.events import classification_of_plan
+        from gateway.store.base import StoreSession
+
+        with StoreSession(engine) as s:
+            plan = plans.get_approved_plan(s, plan_id)
+            pc = classification_of_plan(s, plan)
+        ev = plan_route_event(plan, plan_id, pc, when)
+        if ev is not None:
+            shapes.append(ev)
+    if airspaces:
+        shapes += airspace_events(*aco_in_force(engine), when)
+    return shapes
+
+
+def aco_in_force(engine: Any) -> tuple[list[Any], Classification]:
+    """The airspaces in force and the highest marking of the ACO messages in force."""
+    from sqlalchemy import select
+
+    from gateway.model.classification import highest
+    from gateway.store import CURRENT_STATUSES, list_airspaces
+    from gateway.store.base import StoreSession
+    from gateway.store.convert import classification_from_json
+    from gateway.store.messages import MessageRow
+
+    with StoreSession(engine) as s:
+        spaces = list_airspaces(s)
+        marks = []
+        for cj, lv in s.execute(
+            select(MessageRow.classification, MessageRow.classification_level).where(
+                MessageRow.identifier == "ACO", MessageRow.status.in_(CURRENT_STATUSES)
+            )
+        ):
+            c = classification_from_json(cj)
+            if c is None and lv in Level.__members__:
+                c = Classification(level=Level[lv])
+            marks.append(c)
+    return spaces, highest(*marks)
+
+
+def build_output(settings: TakSettings, engine: Any = None) -> TakOutput:
+    """The TAK output ``settings`` describe (``engine``: the mission database, needed for a
+    plan, the airspaces or feed events)."""
+    from gateway.errors import ValidationError
+    from gateway.klv.dli_mapping import MappingOptions
+    from gateway.tak.transport import parse_target
+
+    if not settings.rate_hz > 0:
+        raise ValidationError("the rate must be positive", field="rate", got=settings.rate_hz)
+    shapes: list[cot.CotEvent] = []
+    if settings.plan_id is not None or settings.airspaces:
+        shapes = shape_events(engine, settings.plan_id, settings.airspaces, datetime.now(UTC))
+    tevents = None
+    if settings.events_every_s > 0:
+        from gateway.app.events import TelemetryEvents
+
+        tevents = TelemetryEvents(
+            engine,
+            vehicle=settings.callsign or settings.uid,
+            min_interval_s=settings.events_every_s,
+            classification=settings.classification,
+        )
+    senders = [
+        CotSender(
+            parse_target(u),
+            certfile=settings.certfile,
+            keyfile=settings.keyfile,
+            cafile=settings.cafile,
+        )
+        for u in settings.to
+    ]
+    return TakOutput(
+        settings.telemetry,
+        senders,
+        uid=settings.uid,
+        callsign=settings.callsign,
+        video_url=settings.video_url,
+        classification=settings.classification,
+        max_level=settings.max_level,
+        rate_hz=settings.rate_hz,
+        shapes=shapes,
+        shapes_every_s=settings.shapes_every_s,
+        telemetry_events=tevents,
+        options=MappingOptions(
+            terrain_m=settings.terrain_m,
+            geoid_offset_m=settings.geoid_offset_m,
+            classification=settings.classification,
+        ),
+    )
+
+
 class TakOutput:
     """Reads live DLI telemetry and sends CoT to one or more senders (see the module
     docstring). ``run()`` works until ``duration`` or ``stop``."""

@@ -88,13 +88,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from datetime import UTC, datetime
-
     from gateway.app import tak
     from gateway.errors import ValidationError
-    from gateway.klv.dli_mapping import MappingOptions, parse_classification
+    from gateway.klv.dli_mapping import parse_classification
     from gateway.model.classification import Level
-    from gateway.tak.transport import CotSender, parse_target
 
     if not args.rate > 0:
         raise ValidationError("--rate must be positive", field="--rate", got=args.rate)
@@ -118,57 +115,30 @@ def run(args: argparse.Namespace) -> int:
                 expected="UNCLASSIFIED .. TOP SECRET",
                 got=args.max_marking,
             ) from None
-    shapes = []
-    now = datetime.now(UTC)
-    if args.plan is not None or args.airspaces:
+    if engine is None and (args.plan is not None or args.airspaces or (args.events_every or 0) > 0):
         from gateway.store import open_database
 
-        engine = engine or open_database(db_url(args))
-        if args.plan is not None:
-            from gateway.app import plans
-            from gateway.app.events import classification_of_plan
-            from gateway.store.base import StoreSession
-
-            with StoreSession(engine) as s:
-                plan = plans.get_approved_plan(s, args.plan)
-                pc = classification_of_plan(s, plan)
-            ev = tak.plan_route_event(plan, args.plan, pc, now)
-            if ev is not None:
-                shapes.append(ev)
-        if args.airspaces:
-            shapes += tak.airspace_events(*_aco(engine), now)
-    tevents = None
-    if args.events_every and args.events_every > 0:
-        from gateway.app.events import TelemetryEvents
-        from gateway.store import open_database
-
-        engine = engine or open_database(db_url(args))
-        tevents = TelemetryEvents(
-            engine,
-            vehicle=args.callsign or args.uid,
-            min_interval_s=args.events_every,
-            classification=telemetry_c,
-        )
-    senders = [
-        CotSender(parse_target(u), certfile=args.cert, keyfile=args.key, cafile=args.ca)
-        for u in args.to
-    ]
-    out = tak.TakOutput(
-        args.telemetry,
-        senders,
+        engine = open_database(db_url(args))
+    settings = tak.TakSettings(
+        telemetry=args.telemetry,
+        to=list(args.to),
         uid=args.uid,
         callsign=args.callsign,
         video_url=args.video,
+        plan_id=args.plan,
+        airspaces=args.airspaces,
         classification=telemetry_c,
         max_level=max_level,
         rate_hz=args.rate,
-        shapes=shapes,
         shapes_every_s=args.shapes_every,
-        telemetry_events=tevents,
-        options=MappingOptions(
-            terrain_m=args.terrain, geoid_offset_m=args.geoid_offset, classification=telemetry_c
-        ),
+        events_every_s=args.events_every or 0.0,
+        geoid_offset_m=args.geoid_offset,
+        terrain_m=args.terrain,
+        certfile=args.cert,
+        keyfile=args.key,
+        cafile=args.ca,
     )
+    out = tak.build_output(settings, engine)
     print(
         f"tak: DLI on udp port {out.telemetry_port}, CoT to {', '.join(args.to)}, "
         f"up to {max_level.name}",
@@ -188,28 +158,3 @@ def run(args: argparse.Namespace) -> int:
             f"withheld {rep.withheld} above {max_level.name}"
         )
     return 0 if not rep.errors else 1
-
-
-def _aco(engine):  # type: ignore[no-untyped-def]
-    """The airspaces in force and the highest marking of the ACO messages in force."""
-    from sqlalchemy import select
-
-    from gateway.model.classification import Classification, Level, highest
-    from gateway.store import CURRENT_STATUSES, list_airspaces
-    from gateway.store.base import StoreSession
-    from gateway.store.convert import classification_from_json
-    from gateway.store.messages import MessageRow
-
-    with StoreSession(engine) as s:
-        spaces = list_airspaces(s)
-        marks = []
-        for cj, lv in s.execute(
-            select(MessageRow.classification, MessageRow.classification_level).where(
-                MessageRow.identifier == "ACO", MessageRow.status.in_(CURRENT_STATUSES)
-            )
-        ):
-            c = classification_from_json(cj)
-            if c is None and lv in Level.__members__:
-                c = Classification(level=Level[lv])
-            marks.append(c)
-    return spaces, highest(*marks)

@@ -450,15 +450,62 @@ def output_marking(request: Request, job_id: int, name: str) -> Any:
     return None
 
 
+def _consumer_endpoint(
+    request: Request,
+    info: dict[str, Any],
+    consumer: str,
+    to: str | None,
+    *,
+    actor: str,
+    action: str,
+    target: str,
+) -> str:
+    """The endpoint a product goes to: ``to`` (normalised) when it is one of the consumer's
+    registered endpoints, or its only one when ``to`` is not given; anything else is refused
+    (403, audited; 400 when there is no single default)."""
+    from gateway.app.dissemination import DisseminationRefused
+    from gateway.app.users import normalise_endpoint
+
+    registered: list[str] = list(info.get("endpoints") or [])
+    if to is None:
+        if len(registered) != 1:
+            raise ValidationError(
+                f"consumer {consumer} has {len(registered)} registered endpoints: name one in 'to'",
+                field="to",
+                rule="a product goes to one of the consumer's registered endpoints",
+                expected="|".join(registered) or "(register one: consumers add --endpoint)",
+            )
+        return registered[0]
+    norm = normalise_endpoint(to, field="to")
+    if norm not in registered:
+        reason = (
+            f"{norm} is not a registered endpoint of consumer {consumer} "
+            f"({', '.join(registered) or 'none registered'})"
+        )
+        audit.append(
+            engine(request),
+            actor,
+            action,
+            target=target,
+            outcome="refused",
+            details={"consumer": consumer, "to": to, "reason": reason},
+        )
+        raise DisseminationRefused(
+            f"{target} may not go to {to}: {reason}",
+            field="to",
+            rule="a product goes to one of the consumer's registered endpoints only",
+            expected="|".join(registered) or None,
+            got=to,
+        )
+    return norm
+
+
 @router.post("/video/publish", status_code=202, summary="Publish a video to a consumer (job)")
 def publish(request: Request, body: PublishBody) -> dict[str, Any]:
     """Refused (403, audited) when the consumer may not receive the video (its level or REL TO
     list: the marking of the job output as registered, or of the stored file; an undeclared
     file is never published), or when ``to`` is not one of the consumer's registered
     endpoints. The job sends exactly the bytes checked (their SHA-256 is checked again)."""
-    from gateway.app.dissemination import DisseminationRefused
-    from gateway.app.users import normalise_endpoint
-
     p = principal(request)
     eng = engine(request)
     c, sha = _video_marking(
@@ -467,39 +514,15 @@ def publish(request: Request, body: PublishBody) -> dict[str, Any]:
     info = check_release(
         eng, c, body.consumer, actor=p.name, action="video.published", target=body.video
     )
-    registered: list[str] = list(info.get("endpoints") or [])
-    if body.to is None:
-        if len(registered) != 1:
-            raise ValidationError(
-                f"consumer {body.consumer} has {len(registered)} registered endpoints: name "
-                "one in 'to'",
-                field="to",
-                rule="a publish goes to one of the consumer's registered endpoints",
-                expected="|".join(registered) or "(register one: consumers add --endpoint)",
-            )
-        to = registered[0]
-    else:
-        to = normalise_endpoint(body.to, field="to")
-    if to not in registered:
-        reason = (
-            f"{to} is not a registered endpoint of consumer {body.consumer} "
-            f"({', '.join(registered) or 'none registered'})"
-        )
-        audit.append(
-            eng,
-            p.name,
-            "video.published",
-            target=body.video,
-            outcome="refused",
-            details={"consumer": body.consumer, "to": body.to, "reason": reason},
-        )
-        raise DisseminationRefused(
-            f"{body.video} may not go to {body.to}: {reason}",
-            field="to",
-            rule="a publish goes to one of the consumer's registered endpoints only",
-            expected="|".join(registered) or None,
-            got=body.to,
-        )
+    to = _consumer_endpoint(
+        request,
+        info,
+        body.consumer,
+        body.to,
+        actor=p.name,
+        action="video.published",
+        target=body.video,
+    )
     target = body.to if body.to is not None else to
     params = body.model_dump() | {
         "to": target,
@@ -655,3 +678,100 @@ def recordings(request: Request) -> JSONResponse:
     return JSONResponse(
         jsonable_encoder(out), headers={"X-Classification": banner(highest(*marks))}
     )
+
+
+class TakBody(BaseModel):
+    consumer: str = Field(min_length=1, max_length=128, description="registered consumer (TAK)")
+    to: str | None = Field(
+        None,
+        min_length=8,
+        max_length=200,
+        description="udp://HOST:PORT: one of the consumer's registered endpoints (default: its "
+        "only one)",
+    )
+    telemetry: str = Field(
+        min_length=8,
+        max_length=200,
+        description="udp://HOST:PORT the service receives DLI telemetry on (port 1024..65535)",
+    )
+    classification: str | None = Field(
+        None, max_length=64, description="marking of the telemetry (else UNCLASSIFIED)"
+    )
+    uid: str = Field("gateway.uav.1", min_length=1, max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")
+    callsign: str | None = Field(None, min_length=1, max_length=64)
+    video: str | None = Field(
+        None,
+        max_length=200,
+        pattern=r"^[a-z][a-z0-9+.-]*://[^\s<>\"'&]+$",
+        description="the published KLV stream TAK opens (a __video link)",
+    )
+    plan: int | None = Field(None, ge=1, le=2**62, description="an approved plan: its route")
+    airspaces: bool = Field(False, description="the airspaces of the ACO in force, as shapes")
+    rate: float = Field(1.0, gt=0, le=50, description="vehicle events per second")
+    shapes_every: float = Field(30.0, ge=1, le=3600, description="resend shapes every S s")
+    events_every: float = Field(
+        0.0, ge=0, le=3600, description="also write vehicle.position events to the feed (s)"
+    )
+    duration: float | None = Field(
+        None, gt=0, le=7 * 86400, description="stop after S s (default: until cancelled)"
+    )
+    geoid_offset: float = Field(0.0, ge=-200, le=200, description="HAE - MSL, m")
+    terrain: float = Field(0.0, ge=-500, le=9000, description="terrain height, m MSL")
+
+
+@router.post("/tak", status_code=202, summary="Cursor-on-Target to a TAK consumer (job)")
+def start_tak(request: Request, body: TakBody) -> dict[str, Any]:
+    """A TAK output run by the service: CoT from live DLI telemetry (and the route of an
+    approved plan, the airspaces of the ACO in force) to one of a registered consumer's
+    endpoints. Refused (403, audited) when the consumer may not receive the telemetry's
+    marking, the plan's or the ACO's, or when ``to`` is not one of its endpoints; once running,
+    no event above the consumer's clearance is sent. Cancel it with ``POST /jobs/ID/cancel``."""
+    from gateway.app.tak import aco_in_force
+    from gateway.app.users import normalise_endpoint
+    from gateway.model.classification import Classification, Level
+
+    p = principal(request)
+    eng = engine(request)
+    telemetry = normalise_endpoint(body.telemetry, field="telemetry")
+    port = int(telemetry.rsplit(":", 1)[1])
+    if port < 1024:
+        raise ValidationError(
+            "the telemetry port must be an unprivileged one",
+            field="telemetry",
+            rule="port 1024..65535",
+            got=body.telemetry,
+        )
+    tel_c = _marking(body.classification) or Classification(level=Level.UNCLASSIFIED)
+    target = f"tak:{body.uid}"
+    shown: list[tuple[str, Any]] = [("telemetry", tel_c)]
+    pinned: dict[str, Any] = {}
+    if body.plan is not None:
+        pinned, plan_c = _approved_plan_marking(request, body.plan)
+        shown.append((f"plan {body.plan}", plan_c))
+    if body.airspaces:
+        shown.append(("ACO", aco_in_force(eng)[1]))
+    info: dict[str, Any] = {}
+    for what, c in shown:
+        info = check_release(
+            eng, c, body.consumer, actor=p.name, action="tak.started", target=f"{target} {what}"
+        )
+    to = _consumer_endpoint(
+        request, info, body.consumer, body.to, actor=p.name, action="tak.started", target=target
+    )
+    params = (
+        body.model_dump()
+        | pinned
+        | {
+            "to": to,
+            "telemetry": telemetry,
+            "classification": banner(tel_c),
+            "_classification": classification_json(tel_c),
+            "_max_level": info["clearance"],
+        }
+    )
+    job_id = request.app.state.runner.submit("tak", params, owner=p.name)
+    _counted(request, "tak")
+    audit.append(
+        eng, p.name, "tak.started", target=target, details={"consumer": body.consumer, "to": to}
+    )
+    return jobs.get_job(eng, job_id)

@@ -93,6 +93,7 @@ ROLE_RULES: dict[tuple[str, str], Rule] = {
     ("POST", "/video/klv-insert"): OPERATIONS,
     ("POST", "/video/still"): OPERATIONS,
     ("POST", "/video/publish"): OPERATIONS,
+    ("POST", "/tak"): OPERATIONS,
     ("GET", "/jobs"): ALL,
     ("POST", "/jobs"): ADMIN,
     ("GET", "/jobs/{job_id}"): ALL,

@@ -266,8 +266,67 @@ def publish_job(ctx: JobContext, params: dict[str, Any]) -> dict[str, Any]:
     return to_dict() if callable(to_dict) else {"target": str(params["to"])}
 
 
+def tak_job(ctx: JobContext, params: dict[str, Any]) -> dict[str, Any]:
+    """A TAK output inside the service (:func:`gateway.app.tak.build_output`): CoT to one of
+    a registered consumer's endpoints, nothing above that consumer's clearance. It runs until
+    ``duration`` s have passed (none: until cancelled); its progress says the telemetry port
+    and how many events went out."""
+    import threading
+    import time
+
+    from gateway.app import tak
+    from gateway.model.classification import Level
+    from gateway.store.convert import classification_from_json
+
+    settings = tak.TakSettings(
+        telemetry=str(params["telemetry"]),
+        to=[str(params["to"])],
+        uid=str(params.get("uid") or "gateway.uav.1"),
+        callsign=params.get("callsign"),
+        video_url=params.get("video"),
+        plan_id=int(params["plan"]) if params.get("plan") is not None else None,
+        airspaces=bool(params.get("airspaces")),
+        classification=classification_from_json(params.get("_classification")),
+        max_level=Level[str(params["_max_level"])],
+        rate_hz=float(params.get("rate") or 1.0),
+        shapes_every_s=float(params.get("shapes_every") or 30.0),
+        events_every_s=float(params.get("events_every") or 0.0),
+        geoid_offset_m=float(params.get("geoid_offset") or 0.0),
+        terrain_m=float(params.get("terrain") or 0.0),
+    )
+    out = tak.build_output(settings, ctx.engine)
+    duration = float(params["duration"]) if params.get("duration") else None
+    stop = threading.Event()
+    t0 = time.monotonic()
+
+    def note() -> str:
+        return f"DLI on udp port {out.telemetry_port}, {out.report.sent} CoT events sent"
+
+    def watch() -> None:
+        while not stop.wait(0.5):
+            frac = (time.monotonic() - t0) / duration if duration else 0.0
+            try:
+                ctx.progress(frac, note())
+            except JobCancelled:
+                stop.set()
+
+    ctx.progress(0.0, note(), force=True)
+    watcher = threading.Thread(target=watch, name=f"tak-job-{ctx.job_id}", daemon=True)
+    watcher.start()
+    try:
+        rep = out.run(duration=duration, stop=stop)
+    finally:
+        cancelled = ctx.cancelled.is_set()
+        stop.set()
+        watcher.join()
+    if cancelled:
+        raise JobCancelled()
+    return rep.to_dict() | {"telemetry_port": out.telemetry_port}
+
+
 def register_all() -> None:
     register_kind("upload", upload_job, "DLI mission upload of an approved plan to a VSM")
     register_kind("klv-insert", klv_insert_job, "KLV insertion (ST 1402) from telemetry")
     register_kind("publish", publish_job, "publish an MPEG-TS over UDP")
     register_kind("klv-still", still_job, "NSIF 2.1 stills of a video with KLV")
+    register_kind("tak", tak_job, "Cursor-on-Target to a TAK consumer from live DLI telemetry")
