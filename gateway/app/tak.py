@@ -348,6 +348,87 @@ def _outline(gj: dict[str, Any] | None) -> list[tuple[float, float]] | None:
     return None
 
 
+def observe_items(tevents: Any, items: dict[int, Any], when: datetime) -> int:
+    """Hand the vehicle's position (ST 0601 items 13-15, course 5, speed 56) and the SPI
+    (23-25) to a :class:`gateway.app.events.TelemetryEvents`, which writes what is due."""
+    if items.get(13) is None or items.get(14) is None:
+        return 0
+    spi = None
+    if items.get(23) is not None and items.get(24) is not None:
+        spi = (float(items[23]), float(items[24]), _f(items.get(25)))
+    return int(
+        tevents.observe(
+            lat=float(items[13]),
+            lon=float(items[14]),
+            alt_m=_f(items.get(15)),
+            alt_ref="MSL",
+            course_deg=_f(items.get(5)),
+            speed_mps=_f(items.get(56)),
+            spi=spi,
+            at=when,
+        )
+    )
+
+
+class TelemetryEventPump:
+    """``vehicle.position`` / ``sensor.spi`` feed events from a live telemetry series that
+    something else reads (``gateway klv live``): a thread of its own looks at the newest state
+    every ``tevents.min_interval_s`` and, when it is new, maps it as the TAK output does
+    (:func:`cot_items` and the KLV path's frame geometry) and hands it to ``tevents``. The
+    reader's own work is not touched."""
+
+    def __init__(self, series: Any, tevents: Any, options: Any = None) -> None:
+        from gateway.klv.dli_mapping import MappingOptions
+
+        self.series = series
+        self.tevents = tevents
+        self.options = options or MappingOptions()
+        self._stop = threading.Event()
+        self._version = -1
+        self.errors: list[str] = []
+        self._thread = threading.Thread(target=self._run, name="telemetry-events", daemon=True)
+
+    def start(self) -> TelemetryEventPump:
+        self._thread.start()
+        return self
+
+    def poll(self) -> int:
+        """Map and hand over the newest state if it is new; the number of events written."""
+        from gateway.klv.dli_mapping import complete_geometry
+
+        if not len(self.series):
+            return 0
+        version = self.series.version
+        if version == self._version:
+            return 0
+        self._version = version
+        state = self.series.latest()
+        items = complete_geometry(cot_items(state, self.options), self.options, ground_range=False)
+        return observe_items(self.tevents, items, datetime.fromtimestamp(state.time, UTC))
+
+    def _poll_kept(self) -> None:
+        """:meth:`poll`, with a database failure recorded in ``errors`` (the video goes on)."""
+        from sqlalchemy.exc import SQLAlchemyError
+
+        try:
+            self.poll()
+        except SQLAlchemyError as exc:
+            msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            if msg not in self.errors:
+                self.errors.append(msg)
+
+    def _run(self) -> None:
+        period = max(0.05, float(self.tevents.min_interval_s))
+        while not self._stop.wait(period):
+            self._poll_kept()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        self._poll_kept()  # the last state
+
+
 @dataclass
 class TakSettings:
     """What one TAK output is: where its telemetry comes from and its CoT goes, what it adds
@@ -563,19 +644,7 @@ class TakOutput:
         if not evs:
             self.report.no_telemetry_ticks += 1
         elif self.telemetry_events is not None:
-            spi = None
-            if items.get(23) is not None and items.get(24) is not None:
-                spi = (float(items[23]), float(items[24]), _f(items.get(25)))
-            self.telemetry_events.observe(
-                lat=float(items[13]),
-                lon=float(items[14]),
-                alt_m=_f(items.get(15)),
-                alt_ref="MSL",
-                course_deg=_f(items.get(5)),
-                speed_mps=_f(items.get(56)),
-                spi=spi,
-                at=when,
-            )
+            observe_items(self.telemetry_events, items, when)
         n = 0
         for ev, data in evs:
             if self.send(ev, data):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._util import add_json_flag, print_json
+from ._util import add_json_flag, db_url, print_json
 
 
 def register_subcommand(sub: argparse._SubParsersAction) -> None:
@@ -72,6 +72,20 @@ def register_subcommand(sub: argparse._SubParsersAction) -> None:
     )
     lv.add_argument("--terrain", type=float, default=0.0, metavar="M", help="terrain height (m)")
     lv.add_argument("--classification", default=None, metavar="MARKING", help="tag 48 marking")
+    lv.add_argument(
+        "--events-every",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="also write vehicle.position / sensor.spi events to the event feed of the "
+        "database, at most every S s (default 0: none; docs/events.md)",
+    )
+    lv.add_argument(
+        "--events-vehicle",
+        default="gateway.uav.1",
+        metavar="NAME",
+        help="the vehicle those events name (default gateway.uav.1, the TAK output's uid)",
+    )
     add_json_flag(lv)
     lv.set_defaults(func=run_live_command)
 
@@ -94,6 +108,19 @@ def run_live_command(args: argparse.Namespace) -> int:
         vsm_id=args.vsm_id,
         cucs_id=args.cucs_id,
     )
+    pump = None
+    if args.events_every and args.events_every > 0:
+        from gateway.app.events import TelemetryEvents
+        from gateway.app.tak import TelemetryEventPump
+        from gateway.store import open_database
+
+        tevents = TelemetryEvents(
+            open_database(db_url(args)),
+            vehicle=args.events_vehicle,
+            min_interval_s=args.events_every,
+            classification=opts.classification,
+        )
+        pump = TelemetryEventPump(live.listener.series, tevents, opts).start()
     print(
         f"klv live: video on udp port {live.video_port}, DLI on udp port {live.telemetry_port}, "
         f"output to {args.to}",
@@ -103,8 +130,14 @@ def run_live_command(args: argparse.Namespace) -> int:
         rep = live.run(duration=args.duration, idle=args.idle or None)
     except KeyboardInterrupt:  # pragma: no cover - interactive
         return 130
+    finally:
+        if pump is not None:
+            pump.stop()
+    events_out = {}
+    if pump is not None:
+        events_out = {"written": pump.tevents.sent, "errors": pump.errors}
     if args.json:
-        print_json(rep.to_dict())
+        print_json(rep.to_dict() | ({"feed_events": events_out} if pump is not None else {}))
     else:
         lat = rep.latency_ms
         age = rep.telemetry_age_ms
@@ -127,6 +160,10 @@ def run_live_command(args: argparse.Namespace) -> int:
         )
         for d in rep.link.get("dropped", []):
             print(f"dropped: {d}")
+        if pump is not None:
+            print(f"feed: {pump.tevents.sent} vehicle.position / sensor.spi events written")
+            for e in pump.errors:
+                print(f"feed error: {e}")
     if rep.datagrams_in == 0:
         print("error: no video received", file=sys.stderr)
         return 1
