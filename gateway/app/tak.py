@@ -74,6 +74,15 @@ class _MemoGeoid:
         return n
 
 
+#: keys of :func:`cot_items` beside the ST 0601 tags (ST 0601 has no ground track): the
+#: course over ground (degrees true) and, when #3009 gives no ground speed (tag 56), the speed
+#: of #4000's inertial velocity (m/s)
+COG = 10_001
+SOG = 10_002
+#: below this ground speed (m/s) the course is undefined (a hover): the heading stands for it
+MIN_COURSE_SPEED = 0.5
+
+
 def cot_items(state: Any, options: Any) -> dict[int, Any]:
     """The ST 0601 items a CoT event needs, and only those, from DLI telemetry ``state``:
     position 13-15, heading 5, pitch / roll 6-7 (or 90-91), ground speed 56, call sign 59 /
@@ -133,6 +142,14 @@ def cot_items(state: Any, options: Any) -> dict[int, Any]:
     ug, vg = air.get("u_ground"), air.get("v_ground")
     if ug is not None and vg is not None:
         out[56] = math.hypot(ug, vg)
+    else:  # the inertial velocity (#4000 U/V_Speed: along true north / east, seed L7759-7763)
+        ug, vg = ins.get("u_speed"), ins.get("v_speed")
+        if ug is not None and vg is not None:
+            out[SOG] = math.hypot(ug, vg)
+    if ug is not None and vg is not None and math.hypot(ug, vg) >= MIN_COURSE_SPEED:
+        # the course over ground: the direction of the ground velocity (#3009 U/V_Ground,
+        # seed L7687-7706), not the heading (they differ by the drift in a cross wind)
+        out[COG] = deg(math.atan2(vg, ug)) % 360.0
     for tag, key, wrap in (
         (16, "actual_horizontal_field_of_view", False),
         (17, "actual_vertical_field_of_view", False),
@@ -181,7 +198,8 @@ def vehicle_events(
     msl = items.get(15)
     hae = float(msl) + geoid_offset_m if isinstance(msl, (int, float)) else None
     heading = items.get(5)
-    course = heading  # the course over ground is taken as the heading (no wind model)
+    course = items.get(COG, heading)
+    speed = items.get(56, items.get(SOG))
     az_rel = items.get(18)
     az = (float(heading or 0.0) + float(az_rel)) % 360.0 if az_rel is not None else None
     out = [
@@ -193,7 +211,7 @@ def vehicle_events(
             hae=hae,
             time=when,
             course_deg=float(course) if course is not None else None,
-            speed_mps=float(items[56]) if items.get(56) is not None else None,
+            speed_mps=float(speed) if speed is not None else None,
             alt_msl_m=float(msl) if isinstance(msl, (int, float)) else None,
             sensor_azimuth_deg=az,
             sensor_elevation_deg=_f(items.get(19)),
@@ -362,8 +380,8 @@ def observe_items(tevents: Any, items: dict[int, Any], when: datetime) -> int:
             lon=float(items[14]),
             alt_m=_f(items.get(15)),
             alt_ref="MSL",
-            course_deg=_f(items.get(5)),
-            speed_mps=_f(items.get(56)),
+            course_deg=_f(items.get(COG, items.get(5))),
+            speed_mps=_f(items.get(56, items.get(SOG))),
             spi=spi,
             at=when,
         )
