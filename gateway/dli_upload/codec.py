@@ -112,6 +112,15 @@ def message_properties(ack: bool, version: int = IDD_VERSION_ED3, checksum_lengt
 # --------------------------------------------------------------------------------------------
 # messages and datagrams
 
+#: ``[default_database()]`` once encode_datagram or decode_datagram has used it: the call is
+#: cached, but costs about 2 % of a datagram, reading this list almost nothing
+_DEFAULT: list[MessageDatabase] = []
+
+
+def _bind_default() -> list[MessageDatabase]:
+    _DEFAULT[:] = [default_database()]
+    return _DEFAULT
+
 
 class Fault(enum.Enum):
     """What can be wrong with a received datagram or wrapped message: (field, rule)."""
@@ -137,7 +146,7 @@ def encode_message(
     msg: DliMessage, *, checksum: int | None = None, db: MessageDatabase | None = None
 ) -> bytes:
     """One wrapped message: 16-byte header, payload, optional checksum."""
-    return _encode_one(msg, checksum, (db or default_database()).codecs)
+    return _encode_one(msg, checksum, (db if db is not None else default_database()).codecs)
 
 
 def _encode_one(msg: DliMessage, checksum: int | None, codecs: Mapping[int, MessageCodec]) -> bytes:
@@ -154,7 +163,7 @@ def _encode_one(msg: DliMessage, checksum: int | None, codecs: Mapping[int, Mess
         raise _wrapper_error(msg, cs) from None
     codec = codecs.get(msg.type)
     try:
-        if codec is not None:
+        if codec is not None:  # wrapper, payload and checksum by the generated encoder
             body = codec.encode_wrapped(msg.fields, msg.sequence, msg.source_id, msg.dest_id, props)
         elif msg.raw and not msg.fields:  # e.g. a private message (50000-65000) passed through
             body = (
@@ -163,6 +172,10 @@ def _encode_one(msg: DliMessage, checksum: int | None, codecs: Mapping[int, Mess
                 )
                 + msg.raw
             )
+            if cs == 2:
+                body += _pack_u16(byte_sum(body) & 0xFFFF)
+            elif cs:
+                body += _pack_u32(byte_sum(body) & 0xFFFFFFFF)
         else:
             raise EncodeError(
                 f"message type {msg.type} is not in the DLI message table",
@@ -171,8 +184,8 @@ def _encode_one(msg: DliMessage, checksum: int | None, codecs: Mapping[int, Mess
             )
     except (struct.error, TypeError, OverflowError):
         raise _wrapper_error(msg, cs) from None
-    n = len(body) - HEADER_SIZE
-    if n > MAX_MESSAGE_LENGTH:
+    if len(body) > _MAX_WRAPPED + cs:
+        n = len(body) - HEADER_SIZE - cs
         raise EncodeError(
             f"message #{msg.type}: payload of {n} bytes",
             set_id=f"#{msg.type}",
@@ -180,13 +193,11 @@ def _encode_one(msg: DliMessage, checksum: int | None, codecs: Mapping[int, Mess
             expected="1..528",
             got=n,
         )
-    if not cs:
-        return body
-    if cs == 2:
-        return body + _pack_u16(byte_sum(body) & 0xFFFF)
-    return body + _pack_u32(byte_sum(body) & 0xFFFFFFFF)
+    return body
 
 
+#: a wrapped message without its checksum: the wrapper and at most 528 payload bytes
+_MAX_WRAPPED = HEADER_SIZE + MAX_MESSAGE_LENGTH
 _pack_header = HEADER.pack
 _unpack_header = HEADER.unpack_from
 _pack_u16 = struct.Struct(">H").pack
@@ -237,7 +248,7 @@ def encode_datagram(
     """
     if isinstance(messages, DliMessage):
         messages = (messages,)
-    codecs = (db or default_database()).codecs
+    codecs = (db if db is not None else (_DEFAULT or _bind_default())[0]).codecs
     if len(messages) == 1:
         out = _encode_one(messages[0], checksum, codecs)
     else:
@@ -260,7 +271,7 @@ def pack_datagrams(
     db: MessageDatabase | None = None,
 ) -> list[bytes]:
     """Encode messages in order, packing as many as fit into each datagram of ``max_size``."""
-    codecs = (db or default_database()).codecs
+    codecs = (db if db is not None else default_database()).codecs
     return pack_encoded([_encode_one(m, checksum, codecs) for m in messages], max_size)
 
 
@@ -297,7 +308,7 @@ def decode_message(
     """
     if type(data) is not bytes:
         data = bytes(data)
-    return _decode_at(data, offset, len(data), strict, db or default_database())
+    return _decode_at(data, offset, len(data), strict, db if db is not None else default_database())
 
 
 def _decode_at(
@@ -416,7 +427,8 @@ def decode_datagram(
         raise Fault.DATAGRAM_SIZE.error(
             f"datagram of {total} bytes", MAX_DATAGRAM, expected=f"<= {MAX_DATAGRAM}", got=total
         )
-    db = db or default_database()
+    if db is None:
+        db = (_DEFAULT or _bind_default())[0]
     msg, off = _decode_at(data, 0, total, strict, db)
     if off == total:
         return [msg]

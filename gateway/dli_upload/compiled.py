@@ -254,6 +254,10 @@ WRAPPER_SIZE = HEADER_SIZE
 #: entries of a dict display built at once (CPython builds a longer one entry by entry)
 _DICT_DISPLAY = 15
 
+#: the received or sent 2- and 4-byte checksum
+_U16 = struct.Struct(">H")
+_U32 = struct.Struct(">I")
+
 #: a compiled decoder: the generated function and its payload size
 Decoder = tuple[Callable[..., Any], int]
 
@@ -356,7 +360,8 @@ class MessageCodec:
     def encode_wrapped(
         self, values: Mapping[str, Any], seq: int, src: int, dst: int, props: int
     ) -> bytes:
-        """Wrapper (Table B1-3) and payload of one message, in one pack."""
+        """Wrapper (Table B1-3) and payload of one message, in one pack, then the optional
+        checksum that ``props`` asks for (bits 7-6, Table B1-5)."""
         try:
             fn = self._by_len.get(len(values)) or self.encoder(values)
         except TypeError:  # not sized: encoder() says what is wrong
@@ -456,7 +461,10 @@ class MessageCodec:
         fmt = ">" + WRAPPER_CODES + _pv_codes(self.pv_bytes) + "".join(p.codes for p in plans)
         name = f"encode_{self.type}_pv{pv:0{2 * self.pv_bytes}X}"
         lines = [
-            f"def {name}(v, seq, src, dst, props, _pack=_pack, _bad=_bad):",
+            f"def {name}(",
+            "    v, seq, src, dst, props,",
+            "    _pack=_pack, _bad=_bad, _sum=_sum, _byte_sum=_byte_sum, _u16=_u16, _u32=_u32,",
+            "):",
             f"    # {self.defn.title}, presence vector 0x{pv:0{2 * self.pv_bytes}X}",
         ]
         regs = [f"f{p.f.number}" for p in plans]
@@ -481,7 +489,25 @@ class MessageCodec:
         args += _pv_args(pv, self.pv_bytes)
         for p, r in zip(plans, regs, strict=True):
             args += p.pack_args(r)
-        lines.append(f"    return _pack({', '.join(args)})")
+        lines.append(f"    out = _pack({', '.join(args)})")
+        # the optional checksum that props asks for (bits 7-6, Table B1-5): the byte sum of
+        # wrapper and payload (seed L4336-4339); zlib.adler32's A register started at 0 is
+        # the exact byte sum of up to 256 bytes, and a sum of at most 544 bytes never needs
+        # the 4-byte truncation
+        total_sum = (
+            "_sum(out, 0) & 0xFFFF" if WRAPPER_SIZE + payload <= ADLER_EXACT else "_byte_sum(out)"
+        )
+        sum16 = total_sum if WRAPPER_SIZE + payload <= ADLER_EXACT else f"{total_sum} & 0xFFFF"
+        lines += [
+            "    cs = props & 0xC0  # checksum length code (Table B1-5)",
+            "    if not cs:",
+            "        return out",
+            "    if cs == 0x40:",
+            f"        return out + _u16({sum16})",
+            "    if cs == 0x80:",
+            f"        return out + _u32({total_sum})",
+            "    raise ValueError('checksum length code 11 is undefined (Table B1-5)')",
+        ]
 
         def bad(values: Mapping[str, Any]) -> None:
             err = self.explain(values, pv)
@@ -495,6 +521,10 @@ class MessageCodec:
             "_get": operator.itemgetter(*(p.f.key for p in plans)) if len(plans) > 1 else None,
             "_datetime": datetime,
             "_dli_seconds": _dli_seconds,
+            "_sum": zlib.adler32,
+            "_byte_sum": byte_sum,
+            "_u16": _U16.pack,
+            "_u32": _U32.pack,
         }
         fn = self._generate(name, "encode", pv, lines, ns)
         self._enc[pv] = fn
