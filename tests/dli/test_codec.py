@@ -21,7 +21,7 @@ from gateway.dli_upload.codec import (
     pack_datagrams,
 )
 from gateway.dli_upload.database import load_database
-from gateway.dli_upload.table import default_table_path
+from gateway.dli_upload.table import MessageDef, default_table_path
 from gateway.errors import DecodeError, EncodeError, ValidationError
 
 DB = load_database()
@@ -438,3 +438,42 @@ def test_fields_the_pack_range_checks_are_still_refused_by_name() -> None:
     assert ins.decode(ins.encode({"longitude": math.pi}))["longitude"] == -math.pi
     last = (1 << 40) - 1
     assert ins.decode(ins.encode({"time_stamp": last / 1000.0}))["time_stamp"] == last / 1000.0
+
+
+def _largest_values(m: MessageDef) -> dict[str, object]:
+    """Every field of a message at the top of its range (the largest byte sums)."""
+    out: dict[str, object] = {}
+    for f in m.fields:
+        if f.kind == "text":
+            out[f.key] = "~" * (f.size - 1)
+        elif f.kind == "float":
+            out[f.key] = -1.5e38
+        elif f.kind in ("scaled", "bam", "time"):
+            out[f.key] = f.min if f.kind == "bam" and f.max_exclusive else f.max
+        elif f.allowed is not None:
+            out[f.key] = f.allowed[-1][1]
+        elif f.bitmask is not None:
+            out[f.key] = f.bitmask
+        else:
+            out[f.key] = f.raw_max
+    return out
+
+
+def test_generated_encoders_append_the_byte_sum_their_props_ask_for() -> None:
+    # the generated encoder of each message appends the checksum of Message Properties bits
+    # 7-6 (Table B1-5): none, the 2-byte or the 4-byte byte sum of wrapper and payload
+    for m in DB:
+        values = _largest_values(m)
+        plain = encode_datagram(DliMessage(m.type, values, sequence=0xFFFF, source_id=1 << 31))
+        for cs, code in ((2, 0x40), (4, 0x80)):
+            data = encode_datagram(
+                DliMessage(m.type, values, sequence=0xFFFF, source_id=1 << 31), checksum=cs
+            )
+            body = data[:-cs]
+            assert body[:14] == plain[:14] and body[16:] == plain[16:], m.type
+            assert body[15] & 0xC0 == code
+            assert int.from_bytes(data[-cs:], "big") == sum(body) & (0xFFFF if cs == 2 else -1)
+            assert decode_datagram(data)[0].checksum == cs
+    # a Message Properties word with the undefined code 11 is not encoded
+    with pytest.raises(ValueError, match="code 11"):
+        DB.codec(16002).encode_wrapped({"time_stamp": 1.5}, 0xFFFF, 0, 0, 0xC0)
