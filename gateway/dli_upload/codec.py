@@ -22,9 +22,9 @@ Several wrapped messages may share one datagram, which must not exceed 548 bytes
 
 Payloads are encoded and decoded by the message's compiled codec
 (:mod:`gateway.dli_upload.compiled`), which the :class:`~gateway.dli_upload.database.MessageDatabase`
-owns; the encoder writes the wrapper and the payload in one pack, and the decoder of a message
-and presence vector reads the wrapper and the payload in one unpack, checks the Message Length,
-the checksum and the room left, and builds the :class:`DliMessage`. The datagram functions here
+owns; the encoder writes the wrapper and the payload in one pack and appends the checksum, and
+the decoder of a message and presence vector reads the wrapper and the payload in one unpack,
+checks the Message Length, the checksum and the room left, and builds the :class:`DliMessage`. The datagram functions here
 choose it by the Message Type and PV bytes as they are on the wire; a message that it does not
 take as it stands (the first of its PV, an unknown type, any fault) goes through the wrapper
 checks below, in the order of the wrapper, which name the faulty field and its offset.

@@ -12,7 +12,8 @@ so a traceback shows the generated line, whose comment names the table row (fiel
 uid and seed line).
 
 Both read and write the whole wrapped message: the encoder packs the 16-byte wrapper (Table
-B1-3) and the payload in one ``pack``; the decoder reads wrapper, PV and fields in one
+B1-3) and the payload in one ``pack`` and appends the optional checksum that the Message
+Properties ask for; the decoder reads wrapper, PV and fields in one
 ``unpack_from``, checks that the wrapper frames exactly its payload (Message Length, the
 optional checksum, the bytes left) and builds the :class:`~gateway.dli_upload.wrapper.DliMessage`,
 or returns None so that :mod:`gateway.dli_upload.codec` says what is wrong. A bare payload

@@ -477,3 +477,19 @@ def test_generated_encoders_append_the_byte_sum_their_props_ask_for() -> None:
     # a Message Properties word with the undefined code 11 is not encoded
     with pytest.raises(ValueError, match="code 11"):
         DB.codec(16002).encode_wrapped({"time_stamp": 1.5}, 0xFFFF, 0, 0, 0xC0)
+
+
+def test_a_database_passed_is_used_even_when_empty() -> None:
+    # an empty MessageDatabase is falsy (len 0); it used to be replaced by the packaged table
+    from gateway.dli_upload.database import MessageDatabase
+
+    empty = MessageDatabase([])
+    msg = DliMessage(16002, {"time_stamp": 1.5})
+    with pytest.raises(EncodeError, match="not in the DLI message table"):
+        encode_datagram(msg, db=empty)
+    data = encode_datagram(msg)
+    with pytest.raises(DecodeError, match="unknown message type 16002"):
+        decode_datagram(data, db=empty)
+    with pytest.raises(DecodeError, match="unknown message type 16002"):
+        decode_message(data, db=empty)
+    assert decode_datagram(data)[0].fields == {"time_stamp": 1.5}
