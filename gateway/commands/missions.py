@@ -86,10 +86,8 @@ def run_show(args: argparse.Namespace) -> int:
     from gateway.store.views import mission_json
 
     engine = open_database(db_url(args))
-    from gateway.store.base import StoreSession
-
-    with StoreSession(engine) as s:
-        rec = get_mission_record(s, args.mission_number, message_id=args.message)
+    with engine.connect() as conn:  # Core: no ORM session (start-up time)
+        rec = get_mission_record(conn, args.mission_number, message_id=args.message)
     engine.dispose()
     if rec is None:
         raise StoreError(
