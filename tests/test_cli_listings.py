@@ -78,6 +78,11 @@ def populated(tmp_path_factory: pytest.TempPathFactory) -> str:
         garbage.write_text("not a message at all\n")
         main([*db, "ingest", str(garbage)])
         assert main([*db, "plan", "import", str(FIX / "arducopter.waypoints")]) == 0
+        # a plan with an approval trail: v1 submitted and approved (sealed), v2 its revision
+        assert main([*db, "plan", "import", str(FIX / "qgc_v1.plan"), "--accept-loss"]) == 0
+        assert main([*db, "plan", "submit", "2", "--user", "alice"]) == 0
+        assert main([*db, "plan", "approve", "2", "--version", "1", "--user", "bob"]) == 0
+        assert main([*db, "plan", "revise", "2", "--user", "carol"]) == 0
         assert main([*db, "users", "add", "alice", "--role", "planner", "--by", "root"]) == 0
         assert main([*db, "users", "add", "bob", "--role", "admin", "--by", "root"]) == 0
         assert main([*db, "users", "token", "alice", "--by", "root"]) == 0
@@ -577,3 +582,132 @@ def test_tasking_listings_text_output_is_the_json_shown(populated: str) -> None:
         for line, item in zip(lines[1:], listed, strict=True):
             assert line.startswith(str(item["message_id"]))
             assert str(item[key]) in line
+
+
+# --------------------------------------------------------------------------- one item shown
+
+
+def _orm_plan_show(s: Any, plan_id: int, version: int | None = None) -> dict[str, Any]:
+    """What ``plan show --json`` printed when it read the ORM classes: the plan, its versions
+    through the relationship, the version loaded (hash checked) and parsed."""
+    from gateway.app.plans import load_version
+    from gateway.store import plans as store
+    from gateway.store.plan_tables import plan_summary
+
+    row = store.require_plan(s, plan_id)
+    vs = list(row.versions)
+    d = plan_summary(row, vs)
+    d["versions"] = [store.version_summary(v) for v in vs]
+    v, plan = load_version(s, plan_id, version)
+    d["shown_version"] = v.version
+    d["plan"] = to_jsonable(plan)
+    return d
+
+
+@pytest.mark.parametrize(("plan_id", "version"), [(1, None), (2, None), (2, 1), (2, 2)])
+def test_plan_show_is_the_orm_show_and_imports_no_orm(
+    populated: str, plan_id: int, version: int | None
+) -> None:
+    argv = ["plan", "show", str(plan_id)] + ([] if version is None else ["--version", str(version)])
+    shown, orm = _cli(populated, *argv)
+    assert shown == _orm(populated, lambda s: _orm_plan_show(s, plan_id, version))
+    assert orm is False
+    assert shown["shown_version"] == (version or len(shown["versions"]))
+    assert shown["plan"]["routes"], "a plan with its waypoints"
+
+
+def test_plan_show_holds_the_approval_trail(populated: str) -> None:
+    shown, _ = _cli(populated, "plan", "show", "2")
+    assert [(v["status"], v["sealed"], v["approved_by"]) for v in shown["versions"]] == [
+        ("approved", True, "bob"),
+        ("draft", False, None),
+    ]
+    assert (
+        shown["versions"][1]["authors"] == ["carol"] or "carol" in shown["versions"][1]["authors"]
+    )
+
+
+def test_plan_show_crd_is_the_stored_text(populated: str) -> None:
+    from gateway.store.plans import PlanVersionRow
+
+    def stored(s: Any) -> str:
+        return s.scalars(
+            select(PlanVersionRow.content).where(
+                PlanVersionRow.plan_id == 2, PlanVersionRow.version == 1
+            )
+        ).one()
+
+    argv = ["--db", populated, "plan", "show", "2", "--crd", "--version", "1"]
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, *argv],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout == _orm(populated, stored)
+    assert json.loads(out.stderr.strip().splitlines()[-1]) == {"rc": 0, "orm": False}
+
+
+@pytest.mark.parametrize(
+    ("argv", "error"),
+    [
+        (["plan", "show", "99"], "no plan 99"),
+        (["plan", "show", "2", "--version", "9"], "plan 2 has no version 9"),
+        (["plan", "show", "99", "--crd"], "no plan 99"),
+    ],
+)
+def test_plan_show_of_what_is_not_there_is_a_clear_error(
+    populated: str, argv: list[str], error: str
+) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "gateway.cli", "--db", populated, *argv],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 1 and out.stdout == ""
+    assert error in out.stderr and "Traceback" not in out.stderr
+
+
+def test_plan_show_refuses_a_changed_submitted_version(populated: str, tmp_path: Path) -> None:
+    """A version that is not a draft has its hash checked before it is shown."""
+    import shutil
+
+    from sqlalchemy import create_engine, text
+
+    db = tmp_path / "changed.db"
+    shutil.copy(populated.removeprefix("sqlite:///"), db)
+    eng = create_engine(f"sqlite:///{db}")
+    with eng.begin() as c:
+        c.execute(text("UPDATE plan_version SET content = content || ' ' WHERE plan_id = 2"))
+    eng.dispose()
+    argv = ["--db", f"sqlite:///{db}", "plan", "show", "2", "--version", "1"]
+    bad = subprocess.run(
+        [sys.executable, "-m", "gateway.cli", *argv],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 1 and "does not match its recorded SHA-256" in bad.stderr
+    draft, _ = _cli(f"sqlite:///{db}", "plan", "show", "2", "--version", "2")  # a draft: shown
+    assert draft["shown_version"] == 2
+
+
+def _orm_mission_show(s: Any, number: str) -> dict[str, Any]:
+    """``missions show --json`` from the ORM rows: the first mission of that number in the
+    newest message in force, with its raw sets."""
+    from gateway.store.views import mission_json
+
+    recs = [
+        r
+        for r in _orm_mission_records(s, raw_sets=True)
+        if r.status in _IN_FORCE and r.mission.mission_number == number
+    ]
+    newest = max(r.message_id for r in recs)
+    return mission_json(next(r for r in recs if r.message_id == newest))
+
+
+@pytest.mark.parametrize("number", ["Mission 01", "Mission 05"])
+def test_missions_show_is_the_orm_show_and_imports_no_orm(populated: str, number: str) -> None:
+    shown, orm = _cli(populated, "missions", "show", number)
+    assert shown == _plain(_orm(populated, lambda s: _orm_mission_show(s, number)))
+    assert shown["raw_sets"], "the mission's raw sets are shown"
+    assert orm is False

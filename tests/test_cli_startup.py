@@ -186,6 +186,57 @@ def test_tasking_listings_read_core_tables(migrated: str, verb: str) -> None:
     assert verbs == {f"gateway.commands.{verb}"}
 
 
+#: The ORM side of the store and the workflows built on it: a command that shows one item
+#: through Core imports none of them.
+ORM_SIDE = {
+    "gateway.store.base",
+    "gateway.store.messages",
+    "gateway.store.tasking",
+    "gateway.store.airspaces",
+    "gateway.store.plans",
+    "gateway.store.service",
+    "gateway.store.outbox",
+    "gateway.store.repository",
+    "gateway.store.lifecycle",
+    "gateway.store.fastpath",
+    "gateway.app.plans",
+    "gateway.app.events",
+}
+
+
+def test_plan_show_reads_core_tables(migrated: str) -> None:
+    """`plan show` reads the plan tables in Core and parses the CRD text: lxml (the CRD
+    reader) is the one heavy import; `--crd` prints the stored text without it."""
+    from gateway.app import plans
+    from gateway.model import GeoPoint, MissionPlan, Route, Waypoint
+
+    wp = Waypoint(number=1, position=GeoPoint(lat=50.0, lon=8.0), altitude_m=300.0)
+    plan = MissionPlan(plan_id="P1", routes=[Route(route_id="R1", waypoints=[wp])])
+    eng = open_database(migrated)
+    plans.store_plan(eng, plan, user="alice")
+    eng.dispose()
+    rc, mods, out = _run(migrated, "plan", "show", "1", "--json")
+    assert rc == 0 and '"plan_key": "P1"' in out
+    assert [m for m in HEAVY if m in mods] == ["lxml"]
+    assert "gateway.crd.reader" in mods
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    assert mods & ORM_SIDE == set()
+    rc, mods, out = _run(migrated, "plan", "show", "1", "--crd")
+    assert rc == 0 and out.startswith("<?xml")
+    assert [m for m in (*HEAVY, "lxml", "gateway.crd", "gateway.model") if m in mods] == []
+    assert mods & ORM_SIDE == set()
+
+
+def test_missions_show_reads_core_tables(migrated: str) -> None:
+    """`missions show` reads on a Core connection, as `missions list` (here: no such mission,
+    a clear error)."""
+    rc, mods, _ = _run(migrated, "missions", "show", "NOSUCH")
+    assert rc == 1
+    assert "gateway.store.queries" in mods
+    assert [m for m in HEAVY if m in mods] == []
+    assert mods & ORM_SIDE == set()
+
+
 def test_open_at_head_does_not_import_alembic(migrated: str) -> None:
     code = (
         "import sys\nfrom gateway.store import open_database\n"

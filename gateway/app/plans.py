@@ -30,6 +30,9 @@ from sqlalchemy.orm import Session
 
 from gateway.app import events
 from gateway.app.plan_list import list_plans as list_plans  # the listing, without the ORM
+from gateway.app.plan_show import parse_content
+from gateway.app.plan_show import show_plan as show_plan  # one plan, without the ORM
+from gateway.app.plan_show import version_content as version_content
 from gateway.errors import StoreError, ValidationError
 from gateway.model import Airspace, Classification, Conflict, MissionPlan
 from gateway.store import plans as store
@@ -397,11 +400,6 @@ def revise(engine: Engine, plan_id: int, *, user: str | None = None) -> VersionR
 # --------------------------------------------------------------------------- reading
 
 
-def parse_content(row: store.PlanVersionRow) -> MissionPlan:
-    """A stored version's content as a MissionPlan (as stored: the hash is not checked)."""
-    return _load(row.content, source=f"plan {row.plan_id} v{row.version}")
-
-
 def load_version(
     session: Session, plan_id: int, version: int | None = None
 ) -> tuple[store.PlanVersionRow, MissionPlan]:
@@ -462,14 +460,6 @@ def approved_release(
     return row, _load(row.content, source=f"plan {plan_id} v{row.version}"), data
 
 
-def plan_json(session: Session, row: store.PlanRow, *, versions: bool = True) -> dict[str, Any]:
-    vs = list(row.versions)
-    d = plan_summary(row, vs)
-    if versions:
-        d["versions"] = [store.version_summary(v) for v in vs]
-    return d
-
-
 def _row_marking(s: Session, row: store.PlanVersionRow) -> Classification:
     """A version's stored marking (computed from its content and its earlier versions when it
     was stored before markings were kept)."""
@@ -515,38 +505,6 @@ def versions_marked(
             marks.append(c)
             items.append(store.version_summary(v) | {"classification": classification_json(c)})
     return items, marks
-
-
-def show_plan(
-    engine: Engine,
-    plan_id: int,
-    *,
-    version: int | None = None,
-    terrain: Any = None,
-    clearance_m: float = 150.0,
-) -> dict[str, Any]:
-    """The plan, its versions, and one version's plan content (newest by default); with a
-    ``terrain`` source, the ground height and clearance per waypoint (``ground``)."""
-    from gateway.values import to_jsonable
-
-    with StoreSession(engine) as s:
-        row = store.require_plan(s, plan_id)
-        d = plan_json(s, row)
-        v, plan = load_version(s, plan_id, version)
-        d["shown_version"] = v.version
-        d["plan"] = to_jsonable(plan)
-        if terrain is not None:
-            from gateway.planning.terrain_check import waypoint_ground
-
-            d["ground"] = waypoint_ground(plan, terrain, clearance_m=clearance_m)
-            d["clearance_m"] = clearance_m
-        return d
-
-
-def version_content(engine: Engine, plan_id: int, version: int | None = None) -> str:
-    with StoreSession(engine) as s:
-        row = store.get_version(s, plan_id, version)
-        return row.content
 
 
 # --------------------------------------------------------------------------- checking

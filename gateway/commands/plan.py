@@ -647,14 +647,14 @@ def run_revise(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
-    from gateway.app import plans
+    from gateway.app import plan_show  # not gateway.app.plans: no ORM (start-up)
 
     engine = _engine(args)
     try:
         if args.crd:
-            sys.stdout.write(plans.version_content(engine, args.plan_id, args.version))
+            sys.stdout.write(plan_show.version_content(engine, args.plan_id, args.version))
             return 0
-        d = plans.show_plan(
+        d = plan_show.show_plan(
             engine,
             args.plan_id,
             version=args.version,

@@ -180,18 +180,13 @@ def show_plan(
     request: Request, plan_id: PlanId, version: int | None = Query(None, ge=1, le=2**31)
 ) -> JSONResponse:
     from gateway.app.dissemination import version_marking
-    from gateway.store import plans as store
-    from gateway.values import to_jsonable
+    from gateway.app.plan_show import plan_view
 
     # what plans.show_plan gives, with the version's plan loaded (hash verified, CRD parsed)
     # once: its classification is taken from the same object, not from a second load
     eng = engine(request)
     with StoreSession(eng) as s:
-        row = store.require_plan(s, plan_id)
-        d = plans.plan_json(s, row)
-        v, plan = plans.load_version(s, plan_id, version)
-        d["shown_version"] = v.version
-        d["plan"] = to_jsonable(plan)
+        d, v, plan = plan_view(s.connection(), plan_id, version)
         c = version_marking(s, v, plan)
     terrain = _terrain(request)
     if terrain is not None:  # ground height and clearance per waypoint, as `plan show`

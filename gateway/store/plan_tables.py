@@ -4,7 +4,10 @@ The ORM classes of :mod:`gateway.store.plans` (``PlanRow``, ``PlanVersionRow``,
 ``PlanCheckRow``) are mapped onto these tables; this module imports no ``sqlalchemy.orm``, so
 ``gateway plan list`` reads the plans without loading the ORM (start-up time, issue 12 §6).
 The listing query is this module's :func:`plan_listing`, whichever side calls it: the command
-line through a plain connection, the HTTP service through its session's connection.
+line through a plain connection, the HTTP service through its session's connection. So are
+the reads of one plan (:func:`read_plan`, :func:`plan_versions`, :func:`version_select`, used
+by ``gateway plan show``) and the row rules that need no session (:func:`verify_content`,
+:func:`version_summary`): they take a Core row or an ORM object alike.
 """
 
 from __future__ import annotations
@@ -28,6 +31,9 @@ from sqlalchemy import (
     select,
 )
 from sqlalchemy.engine import Connection, Row
+from sqlalchemy.sql import Select
+
+from gateway.errors import StoreError
 
 from .schema import METADATA, UtcDateTime
 
@@ -198,13 +204,135 @@ def plan_summary(plan: Any, versions: Sequence[Any]) -> dict[str, Any]:
     }
 
 
+def no_plan(plan_id: int) -> StoreError:
+    """The error for a plan id that is not in the database."""
+    return StoreError(f"no plan {plan_id}", field="plan_id", rule="plan exists", got=plan_id)
+
+
+def read_plan(conn: Connection, plan_id: int) -> Row[Any]:
+    """The ``plan`` columns of plan ``plan_id``; :class:`StoreError` when there is none."""
+    row = conn.execute(select(plan_table).where(plan_table.c.id == plan_id)).first()
+    if row is None:
+        raise no_plan(plan_id)
+    return row
+
+
+def plan_versions(conn: Connection, plan_id: int) -> list[Row[Any]]:
+    """Every version of a plan in order of number, each column but ``content``."""
+    v = plan_version_table
+    cols = [c for c in v.c if c.key != "content"]
+    return list(conn.execute(select(*cols).where(v.c.plan_id == plan_id).order_by(v.c.version)))
+
+
+def version_select(
+    what: Any, plan_id: int, version: int | None = None, *, status: str | None = None
+) -> Select[Any]:
+    """The query of version ``version`` of a plan, or of its newest (with ``status``, when
+    given): a select of ``what``, the table :data:`plan_version_table` (Core rows) or the ORM
+    class mapped onto it (objects)."""
+    v = plan_version_table.c
+    q = select(what).where(v.plan_id == plan_id)
+    if version is not None:
+        q = q.where(v.version == version)
+    if status is not None:
+        q = q.where(v.status == status)
+    return q.order_by(v.version.desc()).limit(1)
+
+
+def no_version(plan_id: int, version: int | None, status: str | None = None) -> StoreError:
+    """The error when :func:`version_select` finds no row."""
+    what = f"version {version}" if version is not None else "version"
+    if status:
+        what = f"{status} {what}"
+    return StoreError(
+        f"plan {plan_id} has no {what}", field="version", rule="version exists", got=version
+    )
+
+
+def read_version(
+    conn: Connection, plan_id: int, version: int | None = None, *, status: str | None = None
+) -> Row[Any]:
+    """Version ``version`` of a plan (every column), or its newest (with ``status``); a
+    :class:`StoreError` names the missing plan, else the missing version."""
+    read_plan(conn, plan_id)
+    row = conn.execute(version_select(plan_version_table, plan_id, version, status=status)).first()
+    if row is None:
+        raise no_version(plan_id, version, status)
+    return row
+
+
+def verify_content(row: Any) -> None:
+    """Refuse a version (a row with ``content``, ``content_sha256``, ``plan_id`` and
+    ``version``) whose content no longer matches its recorded hash."""
+    got = content_hash(row.content)
+    if got != row.content_sha256:
+        raise StoreError(
+            f"plan {row.plan_id} version {row.version}: content does not match its recorded "
+            "SHA-256 (changed outside the gateway?)",
+            field="content_sha256",
+            rule="a submitted version is immutable",
+            expected=row.content_sha256,
+            got=got,
+        )
+
+
+def merged_authors(earlier: Sequence[str] | None, author: str) -> list[str]:
+    """``earlier`` authors (empty names dropped) and ``author``, once."""
+    out = [a for a in (earlier or []) if a]
+    if author not in out:
+        out.append(author)
+    return out
+
+
+def version_authors(row: Any) -> list[str]:
+    """Everyone who created or revised the version's content (at least its author)."""
+    return merged_authors(row.authors, row.author)
+
+
+def version_summary(row: Any) -> dict[str, Any]:
+    """A version as plain JSON-able values (content left out): a row of
+    :func:`plan_versions` or the ORM's ``PlanVersionRow``."""
+    return {
+        "version": row.version,
+        "status": row.status,
+        "content_sha256": row.content_sha256,
+        "source_format": row.source_format,
+        "author": row.author,
+        "authors": version_authors(row),
+        "created_at": row.created_at,
+        "submitted_by": row.submitted_by,
+        "submitted_at": row.submitted_at,
+        "approved_by": row.approved_by,
+        "approved_at": row.approved_at,
+        "rejected_by": row.rejected_by,
+        "rejected_at": row.rejected_at,
+        "reason": row.reason,
+        "notes": row.notes or [],
+        "check": row.check_result,
+        "checked_at": row.checked_at,
+        "sealed": row.approval_seal is not None,
+        "import_losses": row.import_losses or [],
+        "source_sha256": row.source_sha256,
+    }
+
+
 __all__ = [
     "PLAN_STATUSES",
     "PlanStatus",
     "content_hash",
+    "merged_authors",
+    "no_plan",
+    "no_version",
     "plan_check_table",
     "plan_listing",
     "plan_summary",
     "plan_table",
     "plan_version_table",
+    "plan_versions",
+    "read_plan",
+    "read_version",
+    "verify_content",
+    "version_authors",
+    "version_select",
+    "version_summary",
 ]

@@ -27,10 +27,17 @@ from .base import Base
 from .plan_tables import (
     PlanStatus,
     content_hash,
+    merged_authors,
+    no_plan,
+    no_version,
     plan_check_table,
     plan_table,
     plan_version_table,
+    verify_content,
+    version_authors,
+    version_select,
 )
+from .plan_tables import version_summary as version_summary  # the rules on rows live there
 
 
 class PlanRow(Base):
@@ -197,7 +204,7 @@ def add_version(
         source_format=source_format,
         notes=list(notes) if notes else None,
         author=author,
-        authors=_authors(authors, author),
+        authors=merged_authors(authors, author),
         created_at=now or now_utc(),
         classification=classification,
         import_losses=import_losses,
@@ -208,18 +215,6 @@ def add_version(
     return row
 
 
-def _authors(earlier: list[str] | None, author: str) -> list[str]:
-    out = [a for a in (earlier or []) if a]
-    if author not in out:
-        out.append(author)
-    return out
-
-
-def version_authors(row: PlanVersionRow) -> list[str]:
-    """Everyone who created or revised the version's content (at least its author)."""
-    return _authors(row.authors, row.author)
-
-
 def get_plan(session: Session, plan_id: int) -> PlanRow | None:
     return session.get(PlanRow, plan_id)
 
@@ -227,7 +222,7 @@ def get_plan(session: Session, plan_id: int) -> PlanRow | None:
 def require_plan(session: Session, plan_id: int) -> PlanRow:
     row = get_plan(session, plan_id)
     if row is None:
-        raise StoreError(f"no plan {plan_id}", field="plan_id", rule="plan exists", got=plan_id)
+        raise no_plan(plan_id)
     return row
 
 
@@ -246,34 +241,10 @@ def get_version(
 ) -> PlanVersionRow:
     """Version ``version`` of a plan, or its newest (with ``status``, when given)."""
     require_plan(session, plan_id)
-    q = select(PlanVersionRow).where(PlanVersionRow.plan_id == plan_id)
-    if version is not None:
-        q = q.where(PlanVersionRow.version == version)
-    if status is not None:
-        q = q.where(PlanVersionRow.status == status)
-    row = session.scalars(q.order_by(PlanVersionRow.version.desc()).limit(1)).first()
+    row = session.scalars(version_select(PlanVersionRow, plan_id, version, status=status)).first()
     if row is None:
-        what = f"version {version}" if version is not None else "version"
-        if status:
-            what = f"{status} {what}"
-        raise StoreError(
-            f"plan {plan_id} has no {what}", field="version", rule="version exists", got=version
-        )
+        raise no_version(plan_id, version, status)
     return row
-
-
-def verify_content(row: PlanVersionRow) -> None:
-    """Refuse a version whose content no longer matches its recorded hash."""
-    got = content_hash(row.content)
-    if got != row.content_sha256:
-        raise StoreError(
-            f"plan {row.plan_id} version {row.version}: content does not match its recorded "
-            "SHA-256 (changed outside the gateway?)",
-            field="content_sha256",
-            rule="a submitted version is immutable",
-            expected=row.content_sha256,
-            got=got,
-        )
 
 
 def _transition(row: PlanVersionRow, allowed: tuple[str, ...], to: str) -> None:
@@ -361,29 +332,3 @@ def reject_version(
     row.reason = reason
     session.flush()
     return row
-
-
-def version_summary(row: PlanVersionRow) -> dict[str, Any]:
-    """A version as plain JSON-able values (content left out)."""
-    return {
-        "version": row.version,
-        "status": row.status,
-        "content_sha256": row.content_sha256,
-        "source_format": row.source_format,
-        "author": row.author,
-        "authors": version_authors(row),
-        "created_at": row.created_at,
-        "submitted_by": row.submitted_by,
-        "submitted_at": row.submitted_at,
-        "approved_by": row.approved_by,
-        "approved_at": row.approved_at,
-        "rejected_by": row.rejected_by,
-        "rejected_at": row.rejected_at,
-        "reason": row.reason,
-        "notes": row.notes or [],
-        "check": row.check_result,
-        "checked_at": row.checked_at,
-        "sealed": row.approval_seal is not None,
-        "import_losses": row.import_losses or [],
-        "source_sha256": row.source_sha256,
-    }
