@@ -237,6 +237,25 @@ def test_missions_show_reads_core_tables(migrated: str) -> None:
     assert mods & ORM_SIDE == set()
 
 
+def test_db_current_reads_the_revision_without_alembic(migrated: str) -> None:
+    """`db current` selects the alembic_version row and reads the scripts' revision lines:
+    no Alembic, no Mako, no ORM, at head or not."""
+    from gateway.store.database import HEAD_REVISION, create_db_engine, downgrade
+
+    rc, mods, out = _run(migrated, "db", "current", "--json")
+    assert rc == 0
+    got = json.loads(out[: out.rindex("\n{")])
+    assert (got["current"], got["head"], got["up_to_date"]) == (HEAD_REVISION,) * 2 + (True,)
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    eng = create_db_engine(migrated)
+    downgrade(eng, "0008_plan_import")
+    eng.dispose()
+    rc, mods, out = _run(migrated, "db", "current")
+    assert rc == 0 and "revision 0008_plan_import, newest" in out and "gateway db upgrade" in out
+    assert [m for m in HEAVY if m in mods] == []
+
+
 def test_open_at_head_does_not_import_alembic(migrated: str) -> None:
     code = (
         "import sys\nfrom gateway.store import open_database\n"

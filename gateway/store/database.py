@@ -15,13 +15,19 @@ Opening a database that is already at the newest revision reads its ``alembic_ve
 and compares it with :data:`HEAD_REVISION`, without importing Alembic or reading the
 migration scripts (start-up time of every command, issue 12 §6); anything else (no such
 table, another revision, a ``$GATEWAY_MIGRATIONS`` folder) takes the full Alembic path.
+Reading where a database stands needs no Alembic either: :func:`current_revision` selects
+the ``alembic_version`` row, :func:`head_revision` and :func:`known_revisions` read the
+``revision`` / ``down_revision`` lines of the scripts (``gateway db current``, ``doctor``);
+Alembic is imported to migrate.
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import functools
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -73,29 +79,66 @@ def alembic_config(url: str, connection: Connection | None = None):  # type: ign
     return cfg
 
 
-@functools.lru_cache(maxsize=4)
-def _head(path: str) -> str | None:
-    from alembic.script import ScriptDirectory
+#: A script's ``revision = ...`` / ``down_revision = ...`` line (annotated or not).
+_REV_LINE = re.compile(
+    r"^(revision|down_revision)\s*(?::[^=\n]*)?=\s*"
+    r"(None|\"[^\"\n]*\"|'[^'\n]*'|\([^)]*\)|\[[^\]]*\])",
+    re.M,
+)
+#: The files Alembic reads as revision scripts (its own rule: no ``__init__``, no ``.#``).
+_SCRIPT_FILE = re.compile(r"(?!\.\#|__init__)(.*\.py)$")
 
-    return ScriptDirectory.from_config(alembic_config("sqlite://")).get_current_head()
+
+@functools.lru_cache(maxsize=4)
+def _scripts(path: str) -> dict[str, tuple[str, ...]]:
+    """Each revision of the scripts in ``path``/versions and the revisions it follows, read
+    from their ``revision`` and ``down_revision`` lines (as Alembic names them) without
+    importing the scripts or Alembic."""
+    out: dict[str, tuple[str, ...]] = {}
+    folder = Path(path) / "versions"
+    for name in sorted(os.listdir(folder)):
+        if not _SCRIPT_FILE.match(name) or not (folder / name).is_file():
+            continue
+        script = folder / name
+        found: dict[str, object] = {}
+        for key, value in _REV_LINE.findall(script.read_text(encoding="utf-8")):
+            try:
+                found.setdefault(key, ast.literal_eval(value))
+            except (ValueError, SyntaxError):
+                found.setdefault(key, value)  # not a literal: refused below
+        rev, down = found.get("revision"), found.get("down_revision")
+        downs = (down,) if isinstance(down, str) else down or ()
+        if (
+            not isinstance(rev, str)
+            or not isinstance(downs, (tuple, list))
+            or not all(isinstance(d, str) for d in downs)
+        ):
+            raise StoreError(
+                f"migration script {script}: no revision and down_revision read from it",
+                rule='a migration script has the lines revision = "NNNN_name" and '
+                'down_revision = "NNNN_name" (or None, or a tuple of them)',
+            )
+        out[rev] = tuple(downs)
+    return out
 
 
 def head_revision() -> str | None:
-    """The newest revision of the migration scripts (read once per process)."""
-    return _head(str(migrations_dir()))
-
-
-@functools.lru_cache(maxsize=4)
-def _known(path: str) -> frozenset[str]:
-    from alembic.script import ScriptDirectory
-
-    script = ScriptDirectory.from_config(alembic_config("sqlite://"))
-    return frozenset(r.revision for r in script.walk_revisions())
+    """The newest revision of the migration scripts: the one no other script follows (None
+    when there are no scripts; read once per process)."""
+    scripts = _scripts(str(migrations_dir()))
+    followed = {d for downs in scripts.values() for d in downs}
+    heads = [r for r in scripts if r not in followed]
+    if len(heads) > 1:
+        raise StoreError(
+            f"the migration scripts have several heads: {', '.join(sorted(heads))}",
+            rule="one line of migrations (merge the branches)",
+        )
+    return heads[0] if heads else None
 
 
 def known_revisions() -> frozenset[str]:
     """Every revision of the migration scripts this code carries."""
-    return _known(str(migrations_dir()))
+    return frozenset(_scripts(str(migrations_dir())))
 
 
 def check_known_revision(rev: str | None, where: str = "the database") -> None:
@@ -117,11 +160,18 @@ def check_known_revision(rev: str | None, where: str = "the database") -> None:
 
 
 def current_revision(engine: Engine) -> str | None:
-    """The revision the database is at, or None when it has never been migrated."""
-    from alembic.runtime.migration import MigrationContext
-
+    """The revision the database is at (its ``alembic_version`` row), or None when it has
+    never been migrated (no such table, or no row)."""
     with engine.connect() as conn:
-        return MigrationContext.configure(conn).get_current_revision()
+        if not inspect(conn).has_table("alembic_version"):
+            return None
+        revs = conn.execute(text("SELECT version_num FROM alembic_version")).scalars().all()
+    if len(revs) > 1:
+        raise StoreError(
+            f"the database's alembic_version table holds several revisions: {', '.join(revs)}",
+            rule="one revision per database",
+        )
+    return revs[0] if revs else None
 
 
 @contextlib.contextmanager

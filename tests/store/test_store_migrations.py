@@ -156,3 +156,69 @@ def test_head_revision_constant_is_the_scripts_head() -> None:
     from gateway.store.database import HEAD_REVISION
 
     assert head_revision() == HEAD_REVISION, "update HEAD_REVISION in gateway/store/database.py"
+
+
+def test_the_scripts_read_without_alembic_are_alembics() -> None:
+    """head_revision / known_revisions read the scripts' revision lines (no Alembic import):
+    the same head, revisions and predecessors as Alembic's script directory."""
+    from alembic.script import ScriptDirectory
+
+    from gateway.store.database import _scripts, alembic_config, known_revisions
+
+    sd = ScriptDirectory.from_config(alembic_config("sqlite://"))
+    assert head_revision() == sd.get_current_head()
+    assert known_revisions() == {r.revision for r in sd.walk_revisions()}
+    assert _scripts(str(migrations_dir())) == {
+        r.revision: tuple(r._all_down_revisions) for r in sd.walk_revisions()
+    }
+
+
+def _scripts_dir(tmp_path: Path, scripts: dict[str, str]) -> Path:
+    (tmp_path / "versions").mkdir(parents=True)
+    (tmp_path / "env.py").write_text("")
+    for name, body in scripts.items():
+        (tmp_path / "versions" / name).write_text(body)
+    return tmp_path
+
+
+def test_the_head_of_a_branched_or_broken_folder_is_a_clear_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from gateway.store import database
+
+    ok = {
+        "0001_a.py": 'revision: str = "0001_a"\ndown_revision: str | None = None\n',
+        "0002_b.py": "revision = '0002_b'\ndown_revision = '0001_a'\n",
+        "0003_m.py": 'revision = "0003_m"\ndown_revision = ("0002_b",)\n',
+        "__init__.py": "",  # not a script (Alembic's rule)
+    }
+    monkeypatch.setenv("GATEWAY_MIGRATIONS", str(_scripts_dir(tmp_path / "ok", ok)))
+    assert database.head_revision() == "0003_m"
+    assert database.known_revisions() == {"0001_a", "0002_b", "0003_m"}
+    branched = ok | {"0003_c.py": 'revision = "0003_c"\ndown_revision = "0002_b"\n'}
+    monkeypatch.setenv("GATEWAY_MIGRATIONS", str(_scripts_dir(tmp_path / "br", branched)))
+    with pytest.raises(StoreError, match="several heads: 0003_c, 0003_m"):
+        database.head_revision()
+    broken = ok | {"0004_x.py": "revision = make_one()\ndown_revision = '0003_m'\n"}
+    monkeypatch.setenv("GATEWAY_MIGRATIONS", str(_scripts_dir(tmp_path / "bad", broken)))
+    with pytest.raises(StoreError, match=r"0004_x\.py: no revision"):
+        database.head_revision()
+
+
+def test_current_revision_reads_the_version_table(tmp_path: Path) -> None:
+    """No table or no row: None; one row: it; several: a clear error (not Alembic's)."""
+    from sqlalchemy import text
+
+    eng = create_db_engine(f"sqlite:///{tmp_path / 'v.db'}")
+    assert current_revision(eng) is None
+    with eng.begin() as c:
+        c.execute(text("CREATE TABLE alembic_version (version_num VARCHAR(32) NOT NULL)"))
+    assert current_revision(eng) is None
+    with eng.begin() as c:
+        c.execute(text("INSERT INTO alembic_version VALUES ('0002_plans')"))
+    assert current_revision(eng) == "0002_plans"
+    with eng.begin() as c:
+        c.execute(text("INSERT INTO alembic_version VALUES ('0003_service')"))
+    with pytest.raises(StoreError, match="several revisions: 0002_plans, 0003_service"):
+        current_revision(eng)
+    eng.dispose()
