@@ -587,6 +587,18 @@ def test_tasking_listings_text_output_is_the_json_shown(populated: str) -> None:
 # --------------------------------------------------------------------------- one item shown
 
 
+def _copy(url: str, path: Path) -> str:
+    """A copy of the SQLite database at ``url`` (its WAL included), as a URL."""
+    import sqlite3
+
+    src, dst = sqlite3.connect(url.removeprefix("sqlite:///")), sqlite3.connect(path)
+    with dst:
+        src.backup(dst)
+    src.close()
+    dst.close()
+    return f"sqlite:///{path}"
+
+
 def _orm_plan_show(s: Any, plan_id: int, version: int | None = None) -> dict[str, Any]:
     """What ``plan show --json`` printed when it read the ORM classes: the plan, its versions
     through the relationship, the version loaded (hash checked) and parsed."""
@@ -670,13 +682,10 @@ def test_plan_show_of_what_is_not_there_is_a_clear_error(
 
 def test_plan_show_refuses_a_changed_submitted_version(populated: str, tmp_path: Path) -> None:
     """A version that is not a draft has its hash checked before it is shown."""
-    import shutil
-
     from sqlalchemy import create_engine, text
 
     db = tmp_path / "changed.db"
-    shutil.copy(populated.removeprefix("sqlite:///"), db)
-    eng = create_engine(f"sqlite:///{db}")
+    eng = create_engine(_copy(populated, db))
     with eng.begin() as c:
         c.execute(text("UPDATE plan_version SET content = content || ' ' WHERE plan_id = 2"))
     eng.dispose()
@@ -711,3 +720,47 @@ def test_missions_show_is_the_orm_show_and_imports_no_orm(populated: str, number
     assert shown == _plain(_orm(populated, lambda s: _orm_mission_show(s, number)))
     assert shown["raw_sets"], "the mission's raw sets are shown"
     assert orm is False
+
+
+def test_audit_verify_reads_core_tables_and_finds_each_tampering(
+    populated: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`audit verify` walks the chain, the head and the approved versions' seals on Core
+    tables (no ORM): intact on the populated database; on a copy with one record edited, one
+    deleted, the head moved on and an approval seal changed, each shows, in order."""
+
+    from sqlalchemy import create_engine, text
+
+    key = Path(populated.removeprefix("sqlite:///")).parent / "approval.key"
+    monkeypatch.setenv("GATEWAY_APPROVAL_KEY_FILE", str(key))  # the key that sealed plan 2
+    rep, orm = _cli(populated, "audit", "verify")
+    assert rep["ok"] is True and rep["records"] >= 8 and rep["head_seq"] == rep["records"]
+    assert orm is False
+    db = tmp_path / "tampered.db"
+    eng = create_engine(_copy(populated, db))
+    with eng.begin() as c:
+        c.execute(text("UPDATE audit_record SET actor = 'mallory' WHERE seq = 3"))
+        c.execute(text("DELETE FROM audit_record WHERE seq = 5"))
+        c.execute(text("UPDATE audit_head SET seq = seq + 1"))
+        c.execute(
+            text(
+                "UPDATE plan_version SET approval_seal = '00' || substr(approval_seal, 3) "
+                "WHERE status = 'approved'"
+            )
+        )
+    eng.dispose()
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, "--db", f"sqlite:///{db}", "audit", "verify", "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert json.loads(out.stderr.strip().splitlines()[-1]) == {"rc": 1, "orm": False}
+    bad = json.loads(out.stdout)
+    n = rep["records"]
+    assert (bad["ok"], bad["records"], bad["head_seq"]) == (False, n - 1, n + 1)
+    assert [(p["seq"], p["problem"], p.get("plan_id")) for p in bad["problems"]] == [
+        (None, "seal", 2),
+        (3, "edited", None),
+        (6, "gap", None),
+        (n + 1, "tail", None),
+    ]

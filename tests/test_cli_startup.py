@@ -237,6 +237,19 @@ def test_missions_show_reads_core_tables(migrated: str) -> None:
     assert mods & ORM_SIDE == set()
 
 
+@pytest.mark.parametrize("action", ["verify", "anchor"])
+def test_audit_verify_and_anchor_read_core_tables(migrated: str, action: str) -> None:
+    """`audit verify` / `audit anchor` read the chain, the head and the seals in Core
+    (gateway.app.audit_chain), not the appending side with the ORM."""
+    rc, mods, out = _run(migrated, "audit", action, "--json")
+    assert rc == 0
+    assert ('"seq": 0' if action == "anchor" else '"ok": true') in out
+    assert "gateway.app.audit_chain" in mods and "gateway.app.audit" not in mods
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    assert mods & ORM_SIDE == set()
+
+
 def test_db_current_reads_the_revision_without_alembic(migrated: str) -> None:
     """`db current` selects the alembic_version row and reads the scripts' revision lines:
     no Alembic, no Mako, no ORM, at head or not."""

@@ -10,11 +10,8 @@ service instances) get consecutive sequence numbers. :func:`verify` detects an e
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Iterable
 from contextvars import ContextVar
-from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
@@ -23,67 +20,21 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+# the chain and its reads, without the ORM (`gateway audit verify` imports them alone)
+from gateway.app.audit_chain import GENESIS as GENESIS
+from gateway.app.audit_chain import VerifyReport as VerifyReport
+from gateway.app.audit_chain import anchor as anchor
+from gateway.app.audit_chain import canonical, record_hash, row_hash
+from gateway.app.audit_chain import check_anchors as check_anchors
+from gateway.app.audit_chain import check_seals_of as check_seals_of
+from gateway.app.audit_chain import verify as verify
 from gateway.app.service_lists import list_records as list_records  # without the ORM
 from gateway.app.service_lists import record_json as record_json
 from gateway.store.base import StoreSession
-from gateway.store.plans import PlanStatus
 from gateway.store.repository import bulk_insert
 from gateway.store.service import AuditHeadRow, AuditRow
 
-GENESIS = "0" * 64
 OUTCOMES = ("ok", "refused", "failed")
-
-
-_PLAIN = (str, int, float, bool, type(None))
-
-
-def _canonical(d: Any) -> Any:
-    """``d`` as its JSON round trip gives it back (what the database returns): a flat dict of
-    plain values is that already."""
-    if d is None:
-        return None
-    if type(d) is dict and all(type(k) is str and type(v) in _PLAIN for k, v in d.items()):
-        return dict(d)
-    return json.loads(json.dumps(d, sort_keys=True, default=str))
-
-
-def record_hash(
-    *,
-    seq: int,
-    at: datetime,
-    actor: str,
-    action: str,
-    target: str | None,
-    outcome: str,
-    details: dict[str, Any] | None,
-    prev_hash: str,
-) -> str:
-    at_utc = at.replace(tzinfo=UTC) if at.tzinfo is None else at.astimezone(UTC)
-    body = {
-        "seq": seq,
-        "at": at_utc.strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
-        "actor": actor,
-        "action": action,
-        "target": target,
-        "outcome": outcome,
-        "details": _canonical(details),
-        "prev": prev_hash,
-    }
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def _row_hash(r: AuditRow) -> str:
-    return record_hash(
-        seq=r.seq,
-        at=r.at,
-        actor=r.actor,
-        action=r.action,
-        target=r.target,
-        outcome=r.outcome,
-        details=r.details,
-        prev_hash=r.prev_hash,
-    )
 
 
 def append_in(
@@ -116,7 +67,7 @@ def append_in(
     seq = head.seq
     prev = s.scalar(select(AuditRow.hash).where(AuditRow.seq == seq - 1)) if seq > 1 else GENESIS
     now = datetime.now(UTC)
-    details = _canonical(details)
+    details = canonical(details)
     row = AuditRow(
         seq=seq,
         at=now,
@@ -127,7 +78,7 @@ def append_in(
         details=details,
         prev_hash=prev or GENESIS,
     )
-    row.hash = _row_hash(row)
+    row.hash = row_hash(row)
     s.add(row)
     head.hash = row.hash
     s.flush()
@@ -186,7 +137,7 @@ def append_many_in(s: Session, records: Iterable[dict[str, Any]]) -> list[int]:
     now = datetime.now(UTC)
     rows: list[dict[str, Any]] = []
     for k, r in enumerate(recs):
-        details = _canonical(r.get("details"))
+        details = canonical(r.get("details"))
         body = {
             "seq": seq0 + k,
             "at": now,
@@ -234,175 +185,3 @@ def append_many(engine: Engine, records: Iterable[dict[str, Any]]) -> int:
     """Append several records (dicts of :func:`append`'s arguments) in one transaction."""
     with StoreSession(engine) as s, s.begin():
         return len(append_many_in(s, records))
-
-
-@dataclass(slots=True)
-class VerifyReport:
-    records: int = 0
-    head_seq: int | None = None
-    problems: list[dict[str, Any]] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return not self.problems
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "ok": self.ok,
-            "records": self.records,
-            "head_seq": self.head_seq,
-            "problems": self.problems,
-        }
-
-
-def verify(
-    engine: Engine,
-    anchors: Iterable[dict[str, Any]] = (),
-    *,
-    key: bytes | None = None,
-    check_seals: bool = True,
-) -> VerifyReport:
-    """Walk the chain; every edited, deleted, inserted or re-ordered record is a problem, and
-    so is every anchor (see :func:`anchor`) the trail no longer holds. With ``check_seals``
-    every plan version marked approved must also carry a valid approval seal under ``key``
-    (:mod:`gateway.app.seal`; None: the default key file, and when there is none every
-    approved version is a problem): a problem ``seal`` names the plan and the version."""
-    rep = VerifyReport()
-    rep.problems.extend(check_anchors(engine, anchors))
-    if check_seals:
-        if key is None:
-            from gateway.app.seal import key_path, load_key
-
-            if key_path().is_file():
-                key = load_key(create=False)
-        rep.problems.extend(check_seals_of(engine, key))
-    with StoreSession(engine) as s:
-        head = s.get(AuditHeadRow, 1)
-        prev_hash = GENESIS
-        expect = 1
-        for r in s.scalars(select(AuditRow).order_by(AuditRow.seq)).yield_per(2000):
-            rep.records += 1
-            if r.seq != expect:
-                rep.problems.append(
-                    {
-                        "seq": r.seq,
-                        "problem": "gap",
-                        "message": f"records {expect}..{r.seq - 1} are missing (deleted?)",
-                    }
-                )
-            elif r.prev_hash != prev_hash:
-                rep.problems.append(
-                    {
-                        "seq": r.seq,
-                        "problem": "link",
-                        "message": "does not hold the hash of the record before it",
-                    }
-                )
-            if _row_hash(r) != r.hash:
-                rep.problems.append(
-                    {
-                        "seq": r.seq,
-                        "problem": "edited",
-                        "message": "its fields do not match its hash (edited?)",
-                    }
-                )
-            prev_hash = r.hash
-            expect = r.seq + 1
-        rep.head_seq = head.seq if head is not None else None
-        if head is None:
-            if rep.records:
-                rep.problems.append({"seq": None, "problem": "head", "message": "head missing"})
-        elif head.seq != expect - 1 or head.hash != prev_hash:
-            rep.problems.append(
-                {
-                    "seq": head.seq,
-                    "problem": "tail",
-                    "message": f"the head names record {head.seq} but the chain ends at "
-                    f"{expect - 1} (records deleted from the end, or the head edited)",
-                }
-            )
-    return rep
-
-
-def check_seals_of(engine: Engine, key: bytes | None) -> list[dict[str, Any]]:
-    """A ``seal`` problem for each plan version marked approved whose content, hash or seal
-    does not hold (see :func:`gateway.app.seal.seal_problem`)."""
-    from gateway.app.seal import seal_problem
-    from gateway.store.plans import PlanVersionRow
-
-    out: list[dict[str, Any]] = []
-    with StoreSession(engine) as s:
-        q = select(PlanVersionRow).where(PlanVersionRow.status == PlanStatus.APPROVED)
-        for row in s.scalars(q.order_by(PlanVersionRow.plan_id, PlanVersionRow.version)):
-            why = (
-                seal_problem(key, row)
-                if key is not None
-                else "cannot be checked: no approval key (setting approval_key_file)"
-            )
-            if why is not None:
-                out.append(
-                    {
-                        "seq": None,
-                        "problem": "seal",
-                        "plan_id": row.plan_id,
-                        "version": row.version,
-                        "message": f"plan {row.plan_id} version {row.version} {why}",
-                    }
-                )
-    return out
-
-
-# --------------------------------------------------------------------------- anchors
-#
-# The chain alone shows an edit, a deletion or a cut tail, but someone with write access to
-# the database could rewrite every record from the edit on and the head with them. An anchor
-# is the head (sequence number and hash) copied out of the database, to a place the database's
-# writers cannot change (a file on another machine, a ticket, a signed e-mail). Verifying
-# against the anchors then also shows a rewritten chain: record ``seq`` must still hold the
-# anchored hash.
-
-
-def anchor(engine: Engine) -> dict[str, Any]:
-    """The current head as an anchor: ``{"seq", "hash", "at", "anchored_at"}`` (seq 0 and the
-    genesis hash for an empty trail)."""
-    with StoreSession(engine) as s:
-        head = s.get(AuditHeadRow, 1)
-        at = None
-        if head is not None:
-            at = s.scalar(select(AuditRow.at).where(AuditRow.seq == head.seq))
-    return {
-        "seq": head.seq if head is not None else 0,
-        "hash": head.hash if head is not None else GENESIS,
-        "at": at,
-        "anchored_at": datetime.now(UTC),
-    }
-
-
-def check_anchors(engine: Engine, anchors: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Problems (as :func:`verify` reports them) for each anchor the trail no longer holds:
-    record ``seq`` missing, or holding another hash (the chain was rewritten since)."""
-    problems: list[dict[str, Any]] = []
-    with StoreSession(engine) as s:
-        for a in anchors:
-            seq, want = int(a["seq"]), str(a["hash"])
-            if seq == 0:
-                continue
-            got = s.scalar(select(AuditRow.hash).where(AuditRow.seq == seq))
-            if got is None:
-                problems.append(
-                    {
-                        "seq": seq,
-                        "problem": "anchor",
-                        "message": f"anchored record {seq} is gone (the trail was cut or rebuilt)",
-                    }
-                )
-            elif got != want:
-                problems.append(
-                    {
-                        "seq": seq,
-                        "problem": "anchor",
-                        "message": f"record {seq} no longer holds the anchored hash {want[:12]}... "
-                        "(the chain was rewritten)",
-                    }
-                )
-    return problems

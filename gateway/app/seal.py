@@ -42,7 +42,7 @@ def key_path(explicit: str | os.PathLike[str] | None = None, *, home: Path | Non
     if env:
         return Path(env)
     if home is None:
-        from gateway.store.base import gateway_home
+        from gateway.store.schema import gateway_home
 
         home = gateway_home()
     return Path(home) / "approval.key"
@@ -123,8 +123,8 @@ def seal(
 
 
 def row_seal(key: bytes, row) -> str:  # type: ignore[no-untyped-def]
-    """The seal a :class:`~gateway.store.plans.PlanVersionRow` should carry."""
-    from gateway.store.plans import version_authors
+    """The seal a plan version (a Core row or the ORM's ``PlanVersionRow``) should carry."""
+    from gateway.store.plan_tables import version_authors
 
     return seal(
         key,
@@ -140,7 +140,7 @@ def row_seal(key: bytes, row) -> str:  # type: ignore[no-untyped-def]
 def seal_problem(key: bytes, row) -> str | None:  # type: ignore[no-untyped-def]
     """Why the approved version ``row`` may not leave, or None: its content must match its
     hash and its seal the approval."""
-    from gateway.store.plans import content_hash
+    from gateway.store.plan_tables import content_hash
 
     if row.status != "approved":
         return f"is {row.status}, not approved"

@@ -80,7 +80,7 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_verify(args: argparse.Namespace) -> int:
-    from gateway.app.audit import verify
+    from gateway.app.audit_chain import verify  # not gateway.app.audit: no ORM (start-up)
     from gateway.store import open_database
 
     anchors = []
@@ -144,7 +144,7 @@ def _read_anchors(path: str) -> list[dict[str, object]]:
 def run_anchor(args: argparse.Namespace) -> int:
     import json
 
-    from gateway.app.audit import anchor
+    from gateway.app.audit_chain import anchor  # no ORM
     from gateway.store import open_database
     from gateway.values import to_jsonable
 

@@ -52,7 +52,7 @@ def test_rehashed_edit_breaks_the_next_link(eng) -> None:
     with StoreSession(eng) as s, s.begin():
         r = s.scalar(select(AuditRow).where(AuditRow.seq == 2))
         r.actor = "mallory"
-        r.hash = audit._row_hash(r)
+        r.hash = audit.row_hash(r)
     rep = audit.verify(eng)
     assert any(p["seq"] == 3 and p["problem"] == "link" for p in rep.problems)
 
@@ -164,7 +164,7 @@ def test_batch_append_on_empty_trail_and_bad_outcome(db_url) -> None:
 )
 def test_canonical_flat_dict_equals_its_json_round_trip(d: dict) -> None:  # type: ignore[type-arg]
     """The short cut for flat dicts of plain values gives what the JSON round trip gives."""
-    assert audit._canonical(d) == json.loads(json.dumps(d, sort_keys=True, default=str))
+    assert audit.canonical(d) == json.loads(json.dumps(d, sort_keys=True, default=str))
 
 
 def _rewrite_chain_from(eng, seq: int, **changes: object) -> None:  # type: ignore[no-untyped-def]
@@ -178,7 +178,7 @@ def _rewrite_chain_from(eng, seq: int, **changes: object) -> None:  # type: igno
                 for key, v in changes.items():
                     setattr(r, key, v)
             r.prev_hash = prev
-            r.hash = audit._row_hash(r)
+            r.hash = audit.row_hash(r)
             prev = r.hash
         head = s.get(AuditHeadRow, 1)
         head.hash = prev
