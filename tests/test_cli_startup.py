@@ -250,6 +250,17 @@ def test_audit_verify_and_anchor_read_core_tables(migrated: str, action: str) ->
     assert mods & ORM_SIDE == set()
 
 
+def test_doctor_reads_the_database_without_the_orm(migrated: str) -> None:
+    """`doctor` checks the schema revision and the audit chain in Core: no ORM, no Alembic;
+    the optional drivers it reports on (psycopg, nats-py) it imports on purpose."""
+    _rc, mods, out = _run(migrated, "doctor", "--json")  # rc: the warnings of a test home
+    checks = {c["name"]: c["status"] for c in json.loads(out[: out.rindex("\n{")])["checks"]}
+    assert (checks["schema"], checks["audit"]) == ("ok", "ok")
+    assert [m for m in HEAVY if m in mods and m != "nats"] == []
+    assert mods & ORM_SIDE == set()
+    assert "gateway.app.audit_chain" in mods
+
+
 def test_db_current_reads_the_revision_without_alembic(migrated: str) -> None:
     """`db current` selects the alembic_version row and reads the scripts' revision lines:
     no Alembic, no Mako, no ORM, at head or not."""

@@ -308,7 +308,7 @@ def _check_database(
 
 
 def _check_audit(rep: Report, eng: Any, anchors: Iterable[dict[str, Any]]) -> None:
-    from gateway.app.audit import verify
+    from gateway.app.audit_chain import verify  # no ORM (start-up)
 
     anchors = list(anchors)
     v = verify(eng, anchors)
@@ -359,7 +359,7 @@ def _check_files(rep: Report, settings: Any, url: str) -> None:
 
 
 def _check_approval_key(rep: Report, settings: Any) -> None:
-    from gateway.store.base import gateway_home
+    from gateway.store.schema import gateway_home
 
     configured = _setting(settings, "approval_key_file")
     key = Path(configured) if configured else gateway_home() / "approval.key"

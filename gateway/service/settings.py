@@ -71,7 +71,7 @@ class Settings:
 
     @property
     def data_dir(self) -> Path:
-        from gateway.store.base import gateway_home
+        from gateway.store.schema import gateway_home
 
         return Path(self.home) if self.home else gateway_home() / "service"
 
