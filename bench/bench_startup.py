@@ -5,7 +5,10 @@
     .venv/bin/python -m bench.bench_startup "plan list" "missions list"
 
 Each command runs as ``python -m gateway.cli --db sqlite:///... CMD`` in a subprocess on an
-empty, migrated SQLite file, with the bytecode cache written by a first run (as an installed
+empty, migrated SQLite file (the listings) or on a small populated one (the commands that
+show or check one thing: ``examples/demo_ato.txt`` and ``demo_aco.txt`` ingested, plan 1
+drafted from mission UA102, submitted and approved, as ``make demo`` does), with the
+bytecode cache written by a first run (as an installed
 gateway has it), from the tree whose ``gateway`` package this bench imports (so a checkout of
 an older commit is measured with its own code). Per command: wall and CPU seconds (the
 child's user + system time), best and median, and whether it imported ``sqlalchemy.orm``;
@@ -46,6 +49,24 @@ COMMANDS = (
     "vehicles list",
 )
 
+#: The commands that show or check one thing, timed on the populated database.
+POPULATED = (
+    "plan show 1",
+    "missions show UA102",
+    "db current",
+    "audit verify",
+    "plan check 1",
+    "doctor",
+)
+
+#: How the populated database is filled: ``gateway`` command lines, run in order.
+_FILL = (
+    "ingest examples/demo_ato.txt examples/demo_aco.txt",
+    "plan from-mission UA102 --place KINS=36.5872,-115.6733 --user planner",
+    "plan submit 1 --user planner",
+    "plan approve 1 --version 1 --user approver",
+)
+
 _ORM_PROBE = (
     "import runpy, sys\n"
     "sys.argv = ['gateway', *sys.argv[1:]]\n"
@@ -55,10 +76,18 @@ _ORM_PROBE = (
 )
 
 
+def _run(argv: list[str], env: dict[str, str], cwd: Path) -> None:
+    """Run a command; exit status 1 is an answer (``plan check``: blocking conflicts), more
+    is a failure."""
+    out = subprocess.run(argv, env=env, cwd=cwd, capture_output=True, text=True)
+    if out.returncode > 1:
+        raise SystemExit(f"{' '.join(argv)}: exit {out.returncode}: {out.stderr.strip()}")
+
+
 def _child_run(argv: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float]:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run(argv, env=env, cwd=cwd, check=True, capture_output=True)
+    _run(argv, env, cwd)
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
@@ -78,24 +107,34 @@ def _measure(argv: list[str], env: dict[str, str], cwd: Path, n: int) -> dict[st
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("commands", nargs="*", help=f"commands to time (default: {len(COMMANDS)})")
+    ap.add_argument(
+        "commands",
+        nargs="*",
+        help=f"commands to time (default: the {len(COMMANDS) + len(POPULATED)} known ones)",
+    )
     ap.add_argument("--repeat", type=int, default=10, help="runs per command (10)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
-    commands = args.commands or list(COMMANDS)
+    commands = args.commands or [*COMMANDS, *POPULATED]
 
     root = Path(gateway.__file__).resolve().parents[1]
     figs: dict[str, dict[str, object]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         env = os.environ | {"GATEWAY_HOME": tmp}
         env.pop("PYTHONDONTWRITEBYTECODE", None)
-        db = ["--db", f"sqlite:///{tmp}/b.db"]
+        empty = ["--db", f"sqlite:///{tmp}/b.db"]
+        full = ["--db", f"sqlite:///{tmp}/populated.db"]
+        if set(commands) & set(POPULATED):
+            for line in _FILL:
+                fill = [sys.executable, "-m", "gateway.cli", *full, *line.split()]
+                subprocess.run(fill, env=env, cwd=root, check=True, capture_output=True)
         for floor in ("sqlalchemy", "sqlalchemy.orm"):
             cmd = [sys.executable, "-c", f"import {floor}"]
             figs[f"import {floor}"] = _measure(cmd, env, root, args.repeat)
         for c in commands:
+            db = full if c in POPULATED else empty
             cmd = [sys.executable, "-m", "gateway.cli", *db, *c.split()]
-            subprocess.run(cmd, env=env, cwd=root, check=True, capture_output=True)  # warm
+            _run(cmd, env, root)  # warm
             row: dict[str, object] = dict(_measure(cmd, env, root, args.repeat))
             probe = [sys.executable, "-c", _ORM_PROBE, *db, *c.split()]
             out = subprocess.run(probe, env=env, cwd=root, capture_output=True, text=True)
