@@ -186,6 +186,100 @@ def test_tasking_listings_read_core_tables(migrated: str, verb: str) -> None:
     assert verbs == {f"gateway.commands.{verb}"}
 
 
+#: The ORM side of the store and the workflows built on it: a command that shows one item
+#: through Core imports none of them.
+ORM_SIDE = {
+    "gateway.store.base",
+    "gateway.store.messages",
+    "gateway.store.tasking",
+    "gateway.store.airspaces",
+    "gateway.store.plans",
+    "gateway.store.service",
+    "gateway.store.outbox",
+    "gateway.store.repository",
+    "gateway.store.lifecycle",
+    "gateway.store.fastpath",
+    "gateway.app.plans",
+    "gateway.app.events",
+}
+
+
+def test_plan_show_reads_core_tables(migrated: str) -> None:
+    """`plan show` reads the plan tables in Core and parses the CRD text: lxml (the CRD
+    reader) is the one heavy import; `--crd` prints the stored text without it."""
+    from gateway.app import plans
+    from gateway.model import GeoPoint, MissionPlan, Route, Waypoint
+
+    wp = Waypoint(number=1, position=GeoPoint(lat=50.0, lon=8.0), altitude_m=300.0)
+    plan = MissionPlan(plan_id="P1", routes=[Route(route_id="R1", waypoints=[wp])])
+    eng = open_database(migrated)
+    plans.store_plan(eng, plan, user="alice")
+    eng.dispose()
+    rc, mods, out = _run(migrated, "plan", "show", "1", "--json")
+    assert rc == 0 and '"plan_key": "P1"' in out
+    assert [m for m in HEAVY if m in mods] == ["lxml"]
+    assert "gateway.crd.reader" in mods
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    assert mods & ORM_SIDE == set()
+    rc, mods, out = _run(migrated, "plan", "show", "1", "--crd")
+    assert rc == 0 and out.startswith("<?xml")
+    assert [m for m in (*HEAVY, "lxml", "gateway.crd", "gateway.model") if m in mods] == []
+    assert mods & ORM_SIDE == set()
+
+
+def test_missions_show_reads_core_tables(migrated: str) -> None:
+    """`missions show` reads on a Core connection, as `missions list` (here: no such mission,
+    a clear error)."""
+    rc, mods, _ = _run(migrated, "missions", "show", "NOSUCH")
+    assert rc == 1
+    assert "gateway.store.queries" in mods
+    assert [m for m in HEAVY if m in mods] == []
+    assert mods & ORM_SIDE == set()
+
+
+@pytest.mark.parametrize("action", ["verify", "anchor"])
+def test_audit_verify_and_anchor_read_core_tables(migrated: str, action: str) -> None:
+    """`audit verify` / `audit anchor` read the chain, the head and the seals in Core
+    (gateway.app.audit_chain), not the appending side with the ORM."""
+    rc, mods, out = _run(migrated, "audit", action, "--json")
+    assert rc == 0
+    assert ('"seq": 0' if action == "anchor" else '"ok": true') in out
+    assert "gateway.app.audit_chain" in mods and "gateway.app.audit" not in mods
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    assert mods & ORM_SIDE == set()
+
+
+def test_doctor_reads_the_database_without_the_orm(migrated: str) -> None:
+    """`doctor` checks the schema revision and the audit chain in Core: no ORM, no Alembic;
+    the optional drivers it reports on (psycopg, nats-py) it imports on purpose."""
+    _rc, mods, out = _run(migrated, "doctor", "--json")  # rc: the warnings of a test home
+    checks = {c["name"]: c["status"] for c in json.loads(out[: out.rindex("\n{")])["checks"]}
+    assert (checks["schema"], checks["audit"]) == ("ok", "ok")
+    assert [m for m in HEAVY if m in mods and m != "nats"] == []
+    assert mods & ORM_SIDE == set()
+    assert "gateway.app.audit_chain" in mods
+
+
+def test_db_current_reads_the_revision_without_alembic(migrated: str) -> None:
+    """`db current` selects the alembic_version row and reads the scripts' revision lines:
+    no Alembic, no Mako, no ORM, at head or not."""
+    from gateway.store.database import HEAD_REVISION, create_db_engine, downgrade
+
+    rc, mods, out = _run(migrated, "db", "current", "--json")
+    assert rc == 0
+    got = json.loads(out[: out.rindex("\n{")])
+    assert (got["current"], got["head"], got["up_to_date"]) == (HEAD_REVISION,) * 2 + (True,)
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    eng = create_db_engine(migrated)
+    downgrade(eng, "0008_plan_import")
+    eng.dispose()
+    rc, mods, out = _run(migrated, "db", "current")
+    assert rc == 0 and "revision 0008_plan_import, newest" in out and "gateway db upgrade" in out
+    assert [m for m in HEAVY if m in mods] == []
+
+
 def test_open_at_head_does_not_import_alembic(migrated: str) -> None:
     code = (
         "import sys\nfrom gateway.store import open_database\n"
