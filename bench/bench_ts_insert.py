@@ -1,8 +1,10 @@
 """MPEG-TS KLV insertion throughput, side by side in one run with tstrans, a PyAV (libavformat)
 remux and a raw copy (issue 11 §5).
 
-Makes a synthetic 1080p H.264 stream (OpenCV frames + noise, libx264 through PyAV), then times,
-on the same file, best of ``--repeat`` runs:
+Makes a synthetic 1080p H.264 stream (OpenCV frames + noise, libx264 through PyAV), then times
+these paths on the same file, in ``--rounds`` rounds; in each round the paths take turns
+(``--repeat`` turns, the order rotated from round to round) and each path's best CPU time of
+the round is kept:
 
 * raw copy: read the file, write it (the I/O floor);
 * PyAV remux: ``av.open`` in, ``av.open`` out as mpegts, every packet muxed (no KLV added);
@@ -11,10 +13,13 @@ on the same file, best of ``--repeat`` runs:
 * gateway ``insert_klv`` sync (one prepared ST 0601 packet per frame) and async, and the same
   with the telemetry CSV source (an ST 0601 encode per frame).
 
-Targets (issue 11): insertion with prepared packets >= 1.5x the faster of tstrans and the PyAV
-remux, >= 1x with the CSV-to-ST 0601 path; the fraction of the raw copy is printed.
+Targets (issue 11): insertion with prepared packets (sync and async) >= 1.5x the faster of
+tstrans and the PyAV remux, >= 1x with the CSV-to-ST 0601 path; the fraction of the raw copy is
+printed. A path takes 13-40 ms of CPU here, so one ratio is mostly noise: each ratio is taken
+per round (against the faster rival of the same round) and given as the median and range over
+the rounds; a target is met when its median is.
 
-Run: ``.venv/bin/python -m bench.bench_ts_insert [--seconds 10] [--repeat 3]``
+Run: ``.venv/bin/python -m bench.bench_ts_insert [--seconds 10] [--rounds 7] [--repeat 5]``
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -47,15 +53,33 @@ def make_input(path: Path, seconds: int, width: int, height: int, bitrate: int) 
     return info.duration_s
 
 
-def best(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
-    """Best wall time and best CPU time (process) of ``repeat`` runs."""
-    walls, cpus = [], []
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-    return min(walls), min(cpus)
+def interleaved(
+    paths: dict[str, Callable[[], object]], rounds: int, repeat: int
+) -> dict[str, list[tuple[float, float]]]:
+    """Per path, per round: (best wall time, best CPU time) of the round. In a round the paths
+    run in turn ``repeat`` times, starting one path further on each round, so that a slow
+    stretch of the machine falls on every path alike."""
+    names = list(paths)
+    res: dict[str, list[tuple[float, float]]] = {n: [] for n in names}
+    for r in range(rounds):
+        order = names[r % len(names) :] + names[: r % len(names)]
+        walls: dict[str, list[float]] = {n: [] for n in names}
+        cpus: dict[str, list[float]] = {n: [] for n in names}
+        for _ in range(repeat):
+            for n in order:
+                t0, c0 = time.perf_counter(), time.process_time()
+                paths[n]()
+                walls[n].append(time.perf_counter() - t0)
+                cpus[n].append(time.process_time() - c0)
+        for n in names:
+            res[n].append((min(walls[n]), min(cpus[n])))
+    return res
+
+
+def spread(xs: list[float], *, pct: bool = False) -> str:
+    """Median (min-max) of ``xs``, as ratios or (``pct``) as percentages."""
+    f = ".1%" if pct else ".2f"
+    return f"{statistics.median(xs):{f}} ({min(xs):{f}}-{max(xs):{f}})"
 
 
 def raw_copy(src: Path, dst: Path) -> None:
@@ -142,7 +166,12 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--bitrate", type=int, default=8_000_000)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--rounds", type=int, default=7, help="rounds; the ratios are per round (default 7)"
+    )
+    ap.add_argument(
+        "--repeat", type=int, default=5, help="turns of each path per round, best kept (default 5)"
+    )
     ap.add_argument(
         "--input", type=Path, default=None, help="use this TS instead of a synthetic one"
     )
@@ -197,62 +226,55 @@ def main(argv: list[str]) -> int:
         write_telemetry_csv(csv, synth_flight(len(dem.frames) + 30))
         table = read_telemetry_csv(csv)
         out = tmp / "out.ts"
-        rows: list[tuple[str, float]] = []
-        rows.append(("raw copy (read + write)", best(lambda: raw_copy(src, out), args.repeat)))
-        rows.append(("PyAV remux (libavformat)", best(lambda: pyav_remux(src, out), args.repeat)))
+        copy_n, pyav_n, ts_n = "raw copy (read + write)", "PyAV remux (libavformat)", "tstrans"
+        sync_n, async_n = "insert_klv sync, 1 pkt/frame", "insert_klv async, 1 pkt/frame"
+        csv_n = "insert_klv sync, CSV -> ST 0601"
+        paths: dict[str, Callable[[], object]] = {
+            copy_n: lambda: raw_copy(src, out),
+            pyav_n: lambda: pyav_remux(src, out),
+        }
         try:
             import tstrans  # noqa: F401
 
-            rows.append(
-                (
-                    "tstrans Demuxer->Muxer, 1 KLV/frame",
-                    best(lambda: tstrans_insert(src, out, pkt), args.repeat),
-                )
-            )
+            ts_n = "tstrans Demuxer->Muxer, 1 KLV/frame"
+            paths[ts_n] = lambda: tstrans_insert(src, out, pkt)
         except ImportError:
             print("tstrans not installed: its row is left out")
-        rows.append(
-            (
-                "insert_klv sync, 1 pkt/frame",
-                best(lambda: insert_klv(src, out, cycle_packets([pkt]), mode="sync"), args.repeat),
-            )
-        )
-        rows.append(
-            (
-                "insert_klv async, 1 pkt/frame",
-                best(lambda: insert_klv(src, out, cycle_packets([pkt]), mode="async"), args.repeat),
-            )
-        )
-        rows.append(
-            (
-                "insert_klv sync, CSV -> ST 0601",
-                best(
-                    lambda: insert_klv(src, out, csv_packet_source(table), mode="sync"), args.repeat
-                ),
-            )
-        )
+        paths[sync_n] = lambda: insert_klv(src, out, cycle_packets([pkt]), mode="sync")
+        paths[async_n] = lambda: insert_klv(src, out, cycle_packets([pkt]), mode="async")
+        paths[csv_n] = lambda: insert_klv(src, out, csv_packet_source(table), mode="sync")
+        res = interleaved(paths, args.rounds, args.repeat)
         # ratios on CPU time: every path is one thread, and on a shared machine wall time
-        # mostly measures the neighbours (both are printed)
-        t = {k: v[1] for k, v in rows}
-        copy = t["raw copy (read + write)"]
-        rivals = [v for k, v in t.items() if k.startswith(("PyAV", "tstrans"))]
-        fastest = min(rivals)
+        # mostly measures the neighbours (both are printed); each round's ratio is against
+        # the faster rival of that round
+        cpu = {n: [c for _w, c in v] for n, v in res.items()}
+        rivals = [n for n in paths if n in (pyav_n, ts_n)]
+        fastest = [min(cpu[n][r] for n in rivals) for r in range(args.rounds)]
+        x_rival = {n: [f / c for f, c in zip(fastest, cpu[n], strict=True)] for n in paths}
+        of_copy = {n: [a / c for a, c in zip(cpu[copy_n], cpu[n], strict=True)] for n in paths}
         print(
-            f"\n{'path':36s} {'wall s':>8s} {'CPU s':>8s} {'MB/s CPU':>9s} {'x real time':>12s} "
-            f"{'x faster rival':>15s} {'of raw copy':>12s}"
+            f"\n{args.rounds} rounds x best of {args.repeat}; CPU and wall: best / median of the "
+            "rounds' bests; ratios (CPU, per round): median (range)"
         )
-        for name, (w, c) in rows:
-            print(
-                f"{name:36s} {w:8.3f} {c:8.3f} {size / 1e6 / c:9.1f} {duration / c:12.0f} "
-                f"{fastest / c:15.2f} {copy / c:12.2%}"
-            )
-        ins = t["insert_klv sync, 1 pkt/frame"]
-        csv_t = t["insert_klv sync, CSV -> ST 0601"]
-        ok = fastest / ins >= 1.5 and fastest / csv_t >= 1.0
         print(
-            f"\ntargets (CPU): prepared packets >= 1.5x the faster of PyAV/tstrans "
-            f"({fastest / ins:.2f}x), CSV path >= 1x ({fastest / csv_t:.2f}x); insertion at "
-            f"{copy / ins:.1%} of a raw copy: {'MET' if ok else 'NOT MET'}"
+            f"{'path':36s} {'CPU ms':>11s} {'wall ms':>11s} {'MB/s CPU':>9s} "
+            f"{'x faster rival':>18s} {'of raw copy':>18s}"
+        )
+        for n in paths:
+            c, w = cpu[n], [w for w, _c in res[n]]
+            print(
+                f"{n:36s} {min(c) * 1e3:5.1f}/{statistics.median(c) * 1e3:5.1f} "
+                f"{min(w) * 1e3:5.1f}/{statistics.median(w) * 1e3:5.1f} "
+                f"{size / 1e6 / statistics.median(c):9.1f} {spread(x_rival[n]):>18s} "
+                f"{spread(of_copy[n], pct=True):>18s}"
+            )
+        med = {n: statistics.median(x_rival[n]) for n in (sync_n, async_n, csv_n)}
+        ok = med[sync_n] >= 1.5 and med[async_n] >= 1.5 and med[csv_n] >= 1.0
+        print(
+            f"\ntargets (CPU, medians of the rounds): prepared packets >= 1.5x the faster of "
+            f"PyAV/tstrans (sync {spread(x_rival[sync_n])}x, async {spread(x_rival[async_n])}x), "
+            f"CSV path >= 1x ({spread(x_rival[csv_n])}x); sync insertion at "
+            f"{statistics.median(of_copy[sync_n]):.1%} of a raw copy: {'MET' if ok else 'NOT MET'}"
         )
         return 0 if ok else 1
     finally:
