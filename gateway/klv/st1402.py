@@ -65,6 +65,7 @@ from .ts import (
     VideoFrame,
     check_section,
     count_transport_errors,
+    encode_timestamp,
     iter_blocks,
     pack_fields,
     packet_fields,
@@ -702,6 +703,10 @@ class KlvInserter:
         self._cc: dict[int, int] = {}
         self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
+        # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets,
+        # their header sizes, offset of the PTS, of the AU cell's sequence number)
+        self._klv_last: tuple[bytes, int, bytes, list[int], int, int] | None = None
+        self._klv_last_heads: list[int] = []  # header sizes of the packets just built
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
         self._last_raw: int | None = None  # its raw 33-bit DTS/PTS
@@ -916,35 +921,72 @@ class KlvInserter:
     def _klv_packets(self, klv: bytes, pts: int | None) -> bytes:
         """The TS packets of one KLV packet: sync, one PES (PTS, one AU cell) per cell of at
         most MAX_CELL_DATA bytes (fragmented when longer); async, PES of at most
-        MAX_ASYNC_PES_DATA bytes."""
+        MAX_ASYNC_PES_DATA bytes. Their header sizes go to ``_klv_last_heads``.
+
+        A KLV packet that goes out in one PES, the same as the last one (a prepared packet
+        sent every frame), takes the last one's TS packets with its PTS, AU sequence number
+        and continuity counters written in: everything else in them depends only on the KLV
+        bytes and the PID."""
         pid = self.klv_pid
         assert pid is not None
         n = len(klv)
-        if self.mode == "sync":
-            assert pts is not None
-            last = max(n - 1, 0) // MAX_CELL_DATA  # index of the last cell
-            parts = []
-            for k in range(last + 1):
-                if not last:
-                    frag = FRAG_COMPLETE
-                elif k == 0:
-                    frag = FRAG_FIRST
-                else:
-                    frag = FRAG_LAST if k == last else FRAG_MIDDLE
-                chunk = klv[k * MAX_CELL_DATA : (k + 1) * MAX_CELL_DATA] if last else klv
-                cell = au_cell(chunk, self._seq, service_id=self.service_id, fragment=frag)
+        sync = self.mode == "sync"
+        prev = self._klv_last
+        if prev is not None and prev[1] == pid and (prev[0] is klv or prev[0] == klv):
+            _k, _p, tpl, heads, at_pts, at_seq = prev
+            cc = self._cc.get(pid, 0)
+            b = bytearray(tpl)
+            for i, k in enumerate(range(3, len(tpl), TS_PACKET_SIZE)):
+                b[k] = (b[k] & 0xF0) | ((cc + i) & 15)
+            self._cc[pid] = (cc + len(heads)) & 15
+            if sync:
+                assert pts is not None
+                b[at_pts : at_pts + 5] = encode_timestamp(pts)
+                b[at_seq] = self._seq
                 self._seq = (self._seq + 1) & 0xFF
-                parts.append(self._emit(pid, pes_packet(STREAM_ID_METADATA, cell, pts=pts)))
+            out = bytes(b)
         else:
-            parts = [
-                self._emit(pid, pes_packet(STREAM_ID_PRIVATE_1, klv[i : i + MAX_ASYNC_PES_DATA]))
-                for i in range(0, max(n, 1), MAX_ASYNC_PES_DATA)
+            if sync:
+                assert pts is not None
+                last = max(n - 1, 0) // MAX_CELL_DATA  # index of the last cell
+                parts = []
+                for k in range(last + 1):
+                    if not last:
+                        frag = FRAG_COMPLETE
+                    elif k == 0:
+                        frag = FRAG_FIRST
+                    else:
+                        frag = FRAG_LAST if k == last else FRAG_MIDDLE
+                    chunk = klv[k * MAX_CELL_DATA : (k + 1) * MAX_CELL_DATA] if last else klv
+                    cell = au_cell(chunk, self._seq, service_id=self.service_id, fragment=frag)
+                    self._seq = (self._seq + 1) & 0xFF
+                    parts.append(self._emit(pid, pes_packet(STREAM_ID_METADATA, cell, pts=pts)))
+            else:
+                parts = [
+                    self._emit(
+                        pid, pes_packet(STREAM_ID_PRIVATE_1, klv[i : i + MAX_ASYNC_PES_DATA])
+                    )
+                    for i in range(0, max(n, 1), MAX_ASYNC_PES_DATA)
+                ]
+            out = parts[0] if len(parts) == 1 else b"".join(parts)
+            # each packet's header size (4, + its adaptation field): from its bytes 3 and 4,
+            # taken a packet apart by slicing
+            heads = [
+                5 + a if b & 0x20 else 4
+                for b, a in zip(out[3::TS_PACKET_SIZE], out[4::TS_PACKET_SIZE], strict=True)
             ]
-        out = parts[0] if len(parts) == 1 else b"".join(parts)
+            if len(parts) == 1:
+                # the PES starts the first packet: the PTS at its byte 9, the AU cell's
+                # sequence number at byte 15 (its header: 9 + 5 bytes of PTS)
+                po = heads[0]
+                self._klv_last = (klv, pid, out, heads, po + 9, po + 15)
+            else:
+                self._klv_last = None
+        self._klv_last_heads = heads
         r = self.report
         r.klv_packets += 1
         r.klv_bytes += n
-        r.klv_ts_packets += len(out) // TS_PACKET_SIZE
+        r.klv_ts_packets += len(heads)
         return out
 
     # ---------------------------------------------------------------- frames
@@ -1096,12 +1138,7 @@ class KlvInserter:
                     # report (decoder delay, buffers) is run at the end
                     place = self._pos + lead + len(out) // TS_PACKET_SIZE
                     self._klv_places.append((place, pts))
-                    # each packet's header size (4, + its adaptation field): from its bytes
-                    # 3 and 4, taken a packet apart by slicing
-                    heads = [
-                        5 + a if b & 0x20 else 4
-                        for b, a in zip(pk[3::TS_PACKET_SIZE], pk[4::TS_PACKET_SIZE], strict=True)
-                    ]
+                    heads = self._klv_last_heads
                     self._klv_heads += heads
                     self._klv_npk.append(len(heads))
                 out = out + pk if out else pk

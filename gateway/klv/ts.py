@@ -399,9 +399,17 @@ def pid_in(pid: np.ndarray, values: Iterable[int]) -> np.ndarray:
 
 
 def present_pids(pids: np.ndarray) -> np.ndarray:
-    """The distinct values of an array of PIDs, ascending (a count per PID value: linear, where
-    ``np.unique`` sorts)."""
-    return np.flatnonzero(np.bincount(pids))
+    """The distinct values of an array of PIDs, ascending. A stream has long runs of one PID:
+    the values are those where the PID changes (one comparison pass); with many changes, a
+    count per PID value (linear, where ``np.unique`` sorts)."""
+    if not pids.size:
+        return np.zeros(0, dtype=np.intp)
+    at = np.flatnonzero(pids[1:] != pids[:-1])
+    if at.size > 256:
+        return np.flatnonzero(np.bincount(pids))
+    vals = set(pids[at + 1].tolist())
+    vals.add(int(pids[0]))
+    return np.array(sorted(vals), dtype=np.intp)
 
 
 class _Resync:

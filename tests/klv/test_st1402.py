@@ -165,6 +165,28 @@ def test_large_klv_spans_packets_and_reads_back(tmp_path: Path) -> None:
         assert len(units) == 45 and all(u.data == big for u in units)
 
 
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_a_repeated_klv_packet_gets_its_own_pts_sequence_and_counters(
+    tmp_path: Path, mode: str
+) -> None:
+    # a packet sent again (the same object, an equal copy) reuses the TS packets built for it
+    # the last time with the PTS, AU sequence number and continuity counters written in; a
+    # different one between them (small, or spanning TS packets) is built anew
+    small = encode_packet({3: "S", 15: 1000.0}, timestamp=TS0)
+    big = encode_packet({3: "M", 59: "C" * 100, 4: "T" * 100, 10: "P" * 100}, timestamp=TS0)
+    plan = [small, small, bytes(bytearray(small)), big, big, small, big, bytes(bytearray(big))]
+    out = tmp_path / "o.ts"
+    rep = insert_klv(synth("h264"), out, lambda i, pts: plan[i % len(plan)], mode=mode)
+    r = read_klv(out)
+    assert r.errors.total == 0  # continuity counters valid on every PID
+    units = r.by_pid()[rep.klv_pid]
+    assert [u.data for u in units] == [plan[i % len(plan)] for i in range(45)]
+    assert rep.klv_ts_packets == len(pid_packets(out.read_bytes(), rep.klv_pid)) > 45
+    if mode == "sync":
+        assert [u.pts for u in units] == [f.pts for f in r.frames]
+        assert [u.sequence_number for u in units] == [i & 0xFF for i in range(45)]
+
+
 def test_bad_arguments() -> None:
     with pytest.raises(ValidationError):
         insert_klv(synth("h264"), io.BytesIO(), frame_packet, mode="both")  # type: ignore[arg-type]

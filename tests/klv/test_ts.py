@@ -40,6 +40,7 @@ from gateway.klv.ts import (
     parse_pmt,
     pat_section,
     pes_packet,
+    present_pids,
     pts_diff,
     read_pcr,
     sniff_video_codec,
@@ -323,3 +324,15 @@ def test_streamed_splitting_equals_whole_buffer_splitting() -> None:
         assert errs.counts["skipped_bytes"] + errs.counts.get("truncated_bytes", 0) == len(
             mangled
         ) - len(got)
+
+
+def test_present_pids_are_the_distinct_values_in_order() -> None:
+    # runs of one PID (a stream), few or many changes (the count per value past 256 changes)
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 300, 5000):
+        for kinds in (1, 2, 5, 8192):
+            pids = rng.integers(0, kinds, n).astype(np.uint16)
+            for a in (pids, np.sort(pids), np.repeat(pids[: n // 50], 50)):
+                got = present_pids(a)
+                assert got.tolist() == sorted(set(a.tolist()))
+                assert got.dtype == np.intp
