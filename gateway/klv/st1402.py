@@ -642,6 +642,7 @@ class KlvInserter:
         self._pat_passed = False
         self._psi_at_slot = False
         self.mode: Mode = mode
+        self._sync = mode == "sync"
         self.rate = rate
         self.requested_klv_pid = klv_pid
         self.replace_existing = replace_existing
@@ -704,8 +705,9 @@ class KlvInserter:
         self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
         # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets,
-        # their header sizes, offset of the PTS, of the AU cell's sequence number)
-        self._klv_last: tuple[bytes, int, bytes, list[int], int, int] | None = None
+        # their header sizes, the offsets of their counters, of the PTS, of the AU cell's
+        # sequence number)
+        self._klv_last: tuple[bytes, int, bytes, list[int], range, int, int] | None = None
         self._klv_last_heads: list[int] = []  # header sizes of the packets just built
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
@@ -722,7 +724,7 @@ class KlvInserter:
         self._klv_heads: list[int] = []  # the header size of each packet of those AUs
         self._klv_npk: list[int] = []  # the number of packets of each AU
         self._frame_places: list[tuple[int, int]] = []
-        self._frame_place_open = False
+        self._frame_place_pts: int | None = None  # the PTS of the frame starting, when placed
         self._now90: int | None = None  # sync: the program clock (90 kHz) at a frame start
         self._pcr_track: list[tuple[int, int]] = []
         self._split: Any = None
@@ -930,15 +932,16 @@ class KlvInserter:
         pid = self.klv_pid
         assert pid is not None
         n = len(klv)
-        sync = self.mode == "sync"
+        sync = self._sync
         prev = self._klv_last
         if prev is not None and prev[1] == pid and (prev[0] is klv or prev[0] == klv):
-            _k, _p, tpl, heads, at_pts, at_seq = prev
+            _k, _p, tpl, heads, at_cc, at_pts, at_seq = prev
             cc = self._cc.get(pid, 0)
             b = bytearray(tpl)
-            for i, k in enumerate(range(3, len(tpl), TS_PACKET_SIZE)):
-                b[k] = (b[k] & 0xF0) | ((cc + i) & 15)
-            self._cc[pid] = (cc + len(heads)) & 15
+            for k in at_cc:
+                b[k] = (b[k] & 0xF0) | (cc & 15)
+                cc += 1
+            self._cc[pid] = cc & 15
             if sync:
                 assert pts is not None
                 b[at_pts : at_pts + 5] = encode_timestamp(pts)
@@ -979,7 +982,8 @@ class KlvInserter:
                 # the PES starts the first packet: the PTS at its byte 9, the AU cell's
                 # sequence number at byte 15 (its header: 9 + 5 bytes of PTS)
                 po = heads[0]
-                self._klv_last = (klv, pid, out, heads, po + 9, po + 15)
+                at_cc = range(3, len(out), TS_PACKET_SIZE)
+                self._klv_last = (klv, pid, out, heads, at_cc, po + 9, po + 15)
             else:
                 self._klv_last = None
         self._klv_last_heads = heads
@@ -1004,7 +1008,7 @@ class KlvInserter:
         self._frame += 1
         r.frames += 1
         jumped = False
-        if self.mode == "sync":
+        if self._sync:
             # the program clock at this packet: its own PCR, else the last one extrapolated
             pcr = (
                 read_pcr(pkt)
@@ -1083,7 +1087,7 @@ class KlvInserter:
             self._next_klv_t = (self._next_klv_t if self._next_klv_t is not None else t) + period
             while self._next_klv_t <= t - tol:
                 self._next_klv_t += period
-        if self.mode == "sync":
+        if self._sync:
             if pts is None:
                 self.errors.add(
                     "timestamp",
@@ -1097,8 +1101,7 @@ class KlvInserter:
             # decode order can present before it, i.e. until a frame whose decode time is at
             # or past its PTS; every later frame has PTS >= its DTS >= that decode time
             assert t is not None and raw is not None
-            self._frame_places.append((self._pos, pts))
-            self._frame_place_open = True
+            self._frame_place_pts = pts  # (its place: see _video_start)
             if jumped:
                 out += self._release_sync(None)  # the old time line ends here
             heapq.heappush(self._sync_pending, (t + pts_diff(pts, raw), index, pts))
@@ -1379,8 +1382,9 @@ class KlvInserter:
                 if kidx is not None:
                     if gaps and gaps[0][0] < j:  # a PCR before this packet: a new rate
                         self._apply_gaps(j)
-                    self._pos = kbase + kept + self._added
-                    if self._psi_overdue(self._pos):
+                    pos = self._pos = kbase + kept + self._added
+                    gap, lp = self._psi_gap, self._last_psi_pkt
+                    if gap is not None and lp is not None and pos - lp > gap:  # _psi_overdue
                         last = self._pace(pieces, mv, last, j)
                 pkt = bytes(data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE])
                 if j > last:
@@ -1453,6 +1457,7 @@ class KlvInserter:
         if tei:
             pieces.append(pkt)
             return
+        place = self._pos
         ins = self._frame_start(pkt, offset)
         if self.cbr:
             self._cbr.frame_start(self._frame, ins, pieces)
@@ -1460,11 +1465,12 @@ class KlvInserter:
             if self._psi_gap is not None and len(ins) > self._psi_gap * TS_PACKET_SIZE:
                 ins = self._interleave(ins)
             pieces.append(ins)
-            self._added += len(ins) // TS_PACKET_SIZE
-            if self._frame_place_open:  # the video packet comes after them
-                k, fpts = self._frame_places[-1]
-                self._frame_places[-1] = (k + len(ins) // TS_PACKET_SIZE, fpts)
-        self._frame_place_open = False
+            n = len(ins) // TS_PACKET_SIZE
+            self._added += n
+            place += n  # the video packet comes after them
+        if self._frame_place_pts is not None:
+            self._frame_places.append((place, self._frame_place_pts))
+            self._frame_place_pts = None
         pieces.append(pkt)
 
     def _psi_packet(
@@ -1545,7 +1551,7 @@ class KlvInserter:
         while q and q[0][0] < upto:
             _j, k0, pcr = q.popleft()
             k = k0 + self._added
-            if self.mode == "sync":
+            if self._sync:
                 self._pcr_track.append((k, pcr))
             gap = None
             if prev is not None and k > prev[0]:
@@ -1864,7 +1870,7 @@ def insert_klv(
     replace_existing: bool = True,
     psi_interval: float = 0.1,
     program_number: int | None = None,
-    chunk_packets: int = 8192,
+    chunk_packets: int = 22_000,
     probe_bytes: int = 22_000 * TS_PACKET_SIZE,
     progress: Callable[[int], None] | None = None,
     cbr: bool = False,
@@ -1875,6 +1881,9 @@ def insert_klv(
     none). ``progress`` is called with the number of input bytes read since the last call.
     ``cbr``: put KLV and PSI into the input's null packets instead of adding packets, so that
     a constant-bit-rate stream keeps its rate and every video packet its position.
+    ``chunk_packets``: packets read at a time after the probed head (the default, the head's
+    size: each block costs some fixed work, so fewer blocks cost less; the output does not
+    depend on it).
     """
     t0 = time.perf_counter()
     own_in = not hasattr(src, "read")
