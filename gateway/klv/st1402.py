@@ -704,10 +704,12 @@ class KlvInserter:
         self._cc: dict[int, int] = {}
         self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
-        # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets,
-        # their header sizes, the offsets of their counters, of the PTS, of the AU cell's
-        # sequence number)
-        self._klv_last: tuple[bytes, int, bytes, list[int], range, int, int] | None = None
+        # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets as
+        # built, and by first continuity counter, their header sizes, the offsets of the PTS
+        # and of the AU cell's sequence number)
+        self._klv_last: tuple[bytes, int, bytes, list[bytes | None], list[int], int, int] | None = (
+            None
+        )
         self._klv_last_heads: list[int] = []  # header sizes of the packets just built
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
@@ -926,28 +928,33 @@ class KlvInserter:
         MAX_ASYNC_PES_DATA bytes. Their header sizes go to ``_klv_last_heads``.
 
         A KLV packet that goes out in one PES, the same as the last one (a prepared packet
-        sent every frame), takes the last one's TS packets with its PTS, AU sequence number
-        and continuity counters written in: everything else in them depends only on the KLV
-        bytes and the PID."""
+        sent every frame), takes the last one's TS packets with its continuity counters (kept
+        per first counter, 16 at most), PTS and AU sequence number written in: everything else
+        in them depends only on the KLV bytes and the PID."""
         pid = self.klv_pid
         assert pid is not None
         n = len(klv)
         sync = self._sync
         prev = self._klv_last
         if prev is not None and prev[1] == pid and (prev[0] is klv or prev[0] == klv):
-            _k, _p, tpl, heads, at_cc, at_pts, at_seq = prev
+            _k, _p, built, by_cc, heads, at_pts, at_seq = prev
             cc = self._cc.get(pid, 0)
-            b = bytearray(tpl)
-            for k in at_cc:
-                b[k] = (b[k] & 0xF0) | (cc & 15)
-                cc += 1
-            self._cc[pid] = cc & 15
-            if sync:
+            tpl = by_cc[cc]
+            if tpl is None:  # the packets with their counters from cc on
+                b = bytearray(built)
+                for i, k in enumerate(range(3, len(b), TS_PACKET_SIZE)):
+                    b[k] = (b[k] & 0xF0) | ((cc + i) & 15)
+                tpl = by_cc[cc] = bytes(b)
+            self._cc[pid] = (cc + len(heads)) & 15
+            if not sync:
+                out = tpl
+            else:
+                b = bytearray(tpl)
                 assert pts is not None
                 b[at_pts : at_pts + 5] = encode_timestamp(pts)
                 b[at_seq] = self._seq
                 self._seq = (self._seq + 1) & 0xFF
-            out = bytes(b)
+                out = bytes(b)
         else:
             if sync:
                 assert pts is not None
@@ -982,8 +989,8 @@ class KlvInserter:
                 # the PES starts the first packet: the PTS at its byte 9, the AU cell's
                 # sequence number at byte 15 (its header: 9 + 5 bytes of PTS)
                 po = heads[0]
-                at_cc = range(3, len(out), TS_PACKET_SIZE)
-                self._klv_last = (klv, pid, out, heads, at_cc, po + 9, po + 15)
+                fresh: list[bytes | None] = [None] * 16  # (filled in when needed)
+                self._klv_last = (klv, pid, out, fresh, heads, po + 9, po + 15)
             else:
                 self._klv_last = None
         self._klv_last_heads = heads
@@ -1709,7 +1716,8 @@ def probe_layout(
     (None when the PSI is usable) and every PID seen."""
     from .ts import split_packets
 
-    dem = TsDemuxer(payload_pids=set(), frames=False)
+    # (the continuity counters are the inserter's to check: it reads the head again)
+    dem = TsDemuxer(payload_pids=set(), frames=False, continuity=False)
     errs = errors if errors is not None else ErrorLog()
     block, _ = split_packets(data, errors=errs, final=False, view=True)
     if block.count:

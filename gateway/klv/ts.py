@@ -1319,7 +1319,9 @@ class TsDemuxer:
     ``payload_pids`` are reassembled as PES (by default every non-video elementary stream);
     video PIDs only have their PES headers read (``VideoFrame``) unless ``video_payload``;
     ``frames=False``: not even those (no ``frames``: the PSI, PCRs and PID counts only).
-    Faults are counted in ``errors``; nothing short of a programming error raises.
+    Faults are counted in ``errors`` (``continuity=False``: not the continuity counters',
+    for a look whose faults are counted elsewhere); nothing short of a programming error
+    raises.
     """
 
     def __init__(
@@ -1329,8 +1331,10 @@ class TsDemuxer:
         video_payload: bool = False,
         payload_pids: set[int] | None = None,
         frames: bool = True,
+        continuity: bool = True,
     ) -> None:
         self.errors = ErrorLog(source)
+        self.check_continuity = continuity
         self.video_payload = video_payload
         self.read_frames = frames
         self.payload_pids_override = payload_pids
@@ -1399,7 +1403,8 @@ class TsDemuxer:
         for p, c in zip(upid.tolist(), counts[upid].tolist(), strict=True):
             self.pid_counts[p] = self.pid_counts.get(p, 0) + c
         count_transport_errors(f, offsets, self.errors)
-        self._cc.check(f, offsets, self.errors)
+        if self.check_continuity:
+            self._cc.check(f, offsets, self.errors)
         for j in np.flatnonzero(f.has_pcr).tolist():
             pcr = read_pcr(block.data[j * TS_PACKET_SIZE : j * TS_PACKET_SIZE + 12])
             if pcr is not None:

@@ -243,6 +243,10 @@ def test_continuity_checker_counts_lost_packets() -> None:
     errs = ErrorLog()
     ContinuityChecker().check(packet_fields(block.array()), block.offsets, errs)
     assert errs.counts == {}
+    # the demuxer counts them, unless told the counters are checked elsewhere
+    assert TsDemuxer().feed_bytes(lost).errors.counts.get("continuity", 0) >= 2
+    quiet = TsDemuxer(continuity=False).feed_bytes(lost)
+    assert "continuity" not in quiet.errors.counts and quiet.frames
 
 
 @pytest.mark.parametrize(
