@@ -692,22 +692,24 @@ class ContinuityChecker:
         for p in present_pids(pid).tolist():
             if p == NULL_PID:
                 continue
-            m = (pid == p) & payload
-            cc = cc_all[m].astype(np.int16)  # (boolean selections: no index arrays)
-            if not cc.size:
+            # the PID's packets with payload, by index: one pass over the block, then the
+            # counters and flags of just those (most PIDs have a few packets per block)
+            at = np.flatnonzero((pid == p) & payload)
+            if not at.size:
                 continue
+            cc = cc_all[at].astype(np.int16)
             prev = last.get(p)
             if prev is not None:
                 d = (cc - np.concatenate(((prev,), cc[:-1]))) & 15
-                disc = discontinuity[m]
+                disc = discontinuity[at]
             else:
                 d = (cc[1:] - cc[:-1]) & 15
-                disc = discontinuity[m][1:]
+                disc = discontinuity[at[1:]]
             bad = (d != 1) & (d != 0) & ~disc
             nbad = int(np.count_nonzero(bad))
             if nbad:
                 first = int(np.flatnonzero(bad)[0])
-                j = np.flatnonzero(m)[first if prev is not None else first + 1]
+                j = at[first if prev is not None else first + 1]
                 errors.add(
                     "continuity",
                     f"continuity counter jump on PID 0x{p:04X} ({nbad} in this block)",
