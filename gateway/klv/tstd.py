@@ -162,14 +162,19 @@ def simulate(
         dur = rx * (t1 - start_a)
         during = dur.tolist()
         inflow = np.minimum(dur, 188.0).tolist()
-        fills = [0.0] * n
-        peaks = [0.0] * n
+        fills: list[float] = []
+        peaks: list[float] = []
         fill = 0.0
-        for i in range(n):
-            fill = max(fill - drain[i], 0.0)
-            peaks[i] = fill + 188.0 - inflow[i]
-            fill = max(fill + 188.0 - during[i], 0.0)
-            fills[i] = fill
+        for dr, inf, du in zip(drain, inflow, during, strict=True):
+            # (x if not x < 0 else 0.0: what max(x, 0.0) gives, -0.0 and NaN alike)
+            fill -= dr
+            if fill < 0.0:
+                fill = 0.0
+            peaks.append(fill + 188.0 - inf)
+            fill = fill + 188.0 - du
+            if fill < 0.0:
+                fill = 0.0
+            fills.append(fill)
         leave = t1 + np.array(fills) / rx
         peak = np.array(peaks)
     else:
