@@ -221,15 +221,14 @@ def decode_timestamp(b: bytes | memoryview, offset: int = 0) -> int:
 def encode_timestamp(ts: int, prefix: int = 0b0010) -> bytes:
     """Five bytes of a PTS (prefix 0010, or 0011 when a DTS follows) or DTS (0001)."""
     ts %= PTS_MODULO
-    return bytes(
-        (
-            (prefix << 4) | ((ts >> 29) & 0x0E) | 1,
-            (ts >> 22) & 0xFF,
-            ((ts >> 14) & 0xFE) | 1,
-            (ts >> 7) & 0xFF,
-            ((ts << 1) & 0xFE) | 1,
-        )
-    )
+    # 4 bits prefix, bits 32-30, marker, bits 29-15, marker, bits 14-0, marker: 40 bits
+    return (
+        (prefix << 36)
+        | ((ts >> 30) << 33)
+        | ((ts >> 15) & 0x7FFF) << 17
+        | (ts & 0x7FFF) << 1
+        | 0x100010001
+    ).to_bytes(5, "big")
 
 
 def pts_diff(a: int, b: int) -> int:
@@ -723,13 +722,11 @@ class ContinuityChecker:
 
 
 def read_pcr(packet: bytes | memoryview) -> int | None:
-    """The PCR (27 MHz units) of one packet, or None."""
+    """The PCR (27 MHz units) of one packet (at least its first 12 bytes), or None."""
     if not (packet[3] & 0x20) or packet[4] < 7 or not (packet[5] & 0x10):
         return None
-    b = packet[6:12]
-    base = (b[0] << 25) | (b[1] << 17) | (b[2] << 9) | (b[3] << 1) | (b[4] >> 7)
-    ext = ((b[4] & 1) << 8) | b[5]
-    return base * 300 + ext
+    v = int.from_bytes(packet[6:12], "big")  # 33 bits base, 6 reserved, 9 bits extension
+    return (v >> 15) * 300 + (v & 0x1FF)
 
 
 def payload_offset(packet: bytes | memoryview) -> int:
