@@ -720,12 +720,14 @@ class KlvInserter:
         self._pts_delay: int | None = None
         #: sync: (unwrapped PTS, frame index, PTS) of frames whose metadata waits for its turn
         self._sync_pending: list[tuple[int, int, int]] = []
-        # sync: (output place, PTS) of each metadata AU and video frame, (output place, PCR) of
-        # each PCR: the decoder delays of the report
-        self._klv_places: list[tuple[int, int]] = []
+        # sync: output place and PTS of each metadata AU and video frame (two lists each),
+        # (output place, PCR) of each PCR: the decoder delays of the report
+        self._klv_at: list[int] = []
+        self._klv_pts: list[int] = []
         self._klv_heads: list[int] = []  # the header size of each packet of those AUs
         self._klv_npk: list[int] = []  # the number of packets of each AU
-        self._frame_places: list[tuple[int, int]] = []
+        self._frame_at: list[int] = []
+        self._frame_pts: list[int] = []
         self._frame_place_pts: int | None = None  # the PTS of the frame starting, when placed
         self._now90: int | None = None  # sync: the program clock (90 kHz) at a frame start
         self._pcr_track: list[tuple[int, int]] = []
@@ -1136,8 +1138,9 @@ class KlvInserter:
         packets that go out ahead of them at the current place (the PSI)."""
         q = self._sync_pending
         out = b""
+        held = upto is not None and self._now90 is not None  # (the clock is known here)
         while q and (upto is None or q[0][0] <= upto):
-            if upto is not None and self._now90 is not None and not self._due(q[0][2]):
+            if held and not self._due(q[0][2]):
                 break  # the input's video is far ahead of its PTS: keep it nearer (<= 1 s)
             _pts_u, index, pts = heapq.heappop(q)
             klv = self.packet_for_frame(index, pts)
@@ -1147,7 +1150,8 @@ class KlvInserter:
                     # where the AU goes (output place, packets, PTS): the T-STD model of the
                     # report (decoder delay, buffers) is run at the end
                     place = self._pos + lead + len(out) // TS_PACKET_SIZE
-                    self._klv_places.append((place, pts))
+                    self._klv_at.append(place)
+                    self._klv_pts.append(pts)
                     heads = self._klv_last_heads
                     self._klv_heads += heads
                     self._klv_npk.append(len(heads))
@@ -1178,34 +1182,34 @@ class KlvInserter:
         arrival of the first byte, PCR-interpolated by output place), into the report."""
         r = self.report
         track = self._pcr_track
-        if len(track) < 2 or not self._klv_places:
+        if len(track) < 2 or not self._klv_at:
             return
         pos = np.array([k for k, _ in track], dtype=np.float64)
         pcr = np.array([v for _, v in track], dtype=np.float64) / 300.0
         pcr[1:] += np.cumsum(np.where(np.diff(pcr) < -PTS_MODULO / 2, float(PTS_MODULO), 0.0))
 
-        def delays(places: list[tuple[int, int]]) -> np.ndarray:
-            at = np.array([k for k, _ in places], dtype=np.float64)
+        def delays(places: list[int], pts_of: list[int]) -> np.ndarray:
+            at = np.array(places, dtype=np.float64)
             arrival = np.interp(at, pos, pcr)
             if pos[-1] > pos[0]:  # extrapolate past the ends at the mean rate
                 slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0])
                 arrival = np.where(at > pos[-1], pcr[-1] + (at - pos[-1]) * slope, arrival)
                 arrival = np.where(at < pos[0], pcr[0] - (pos[0] - at) * slope, arrival)
-            pts = np.array([v for _, v in places], dtype=np.int64)
+            pts = np.array(pts_of, dtype=np.int64)
             d = (pts - np.round(arrival).astype(np.int64)) % PTS_MODULO
             return np.where(d >= PTS_MODULO // 2, d - PTS_MODULO, d) / PTS_CLOCK
 
-        k = delays(self._klv_places)
+        k = delays(self._klv_at, self._klv_pts)
         r.klv_delay_min_s = round(float(k.min()), 4)
         r.klv_delay_max_s = round(float(k.max()), 4)
-        if self._frame_places:
-            v = delays(self._frame_places)
+        if self._frame_at:
+            v = delays(self._frame_at, self._frame_pts)
             r.video_delay_max_s = round(float(v.max()), 4)
         # the metadata T-STD over our own packets (the same model as `klv check`)
         npk = np.array(self._klv_npk, dtype=np.int64)
         first = np.zeros(npk.size, dtype=np.int64)
         np.cumsum(npk[:-1], out=first[1:])
-        au_places = np.array([k for k, _ in self._klv_places], dtype=np.int64)
+        au_places = np.array(self._klv_at, dtype=np.int64)
         # each packet's place: its AU's first place + its index in the AU
         offs = (
             np.repeat(au_places - first, npk) + np.arange(int(npk.sum()), dtype=np.int64)
@@ -1476,7 +1480,8 @@ class KlvInserter:
             self._added += n
             place += n  # the video packet comes after them
         if self._frame_place_pts is not None:
-            self._frame_places.append((place, self._frame_place_pts))
+            self._frame_at.append(place)
+            self._frame_pts.append(self._frame_place_pts)
             self._frame_place_pts = None
         pieces.append(pkt)
 
