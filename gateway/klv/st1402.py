@@ -65,6 +65,7 @@ from .ts import (
     VideoFrame,
     check_section,
     count_transport_errors,
+    encode_timestamp,
     iter_blocks,
     pack_fields,
     packet_fields,
@@ -641,6 +642,7 @@ class KlvInserter:
         self._pat_passed = False
         self._psi_at_slot = False
         self.mode: Mode = mode
+        self._sync = mode == "sync"
         self.rate = rate
         self.requested_klv_pid = klv_pid
         self.replace_existing = replace_existing
@@ -702,6 +704,13 @@ class KlvInserter:
         self._cc: dict[int, int] = {}
         self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
+        # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets as
+        # built, and by first continuity counter, their header sizes, the offsets of the PTS
+        # and of the AU cell's sequence number)
+        self._klv_last: tuple[bytes, int, bytes, list[bytes | None], list[int], int, int] | None = (
+            None
+        )
+        self._klv_last_heads: list[int] = []  # header sizes of the packets just built
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
         self._last_raw: int | None = None  # its raw 33-bit DTS/PTS
@@ -711,13 +720,15 @@ class KlvInserter:
         self._pts_delay: int | None = None
         #: sync: (unwrapped PTS, frame index, PTS) of frames whose metadata waits for its turn
         self._sync_pending: list[tuple[int, int, int]] = []
-        # sync: (output place, PTS) of each metadata AU and video frame, (output place, PCR) of
-        # each PCR: the decoder delays of the report
-        self._klv_places: list[tuple[int, int]] = []
+        # sync: output place and PTS of each metadata AU and video frame (two lists each),
+        # (output place, PCR) of each PCR: the decoder delays of the report
+        self._klv_at: list[int] = []
+        self._klv_pts: list[int] = []
         self._klv_heads: list[int] = []  # the header size of each packet of those AUs
         self._klv_npk: list[int] = []  # the number of packets of each AU
-        self._frame_places: list[tuple[int, int]] = []
-        self._frame_place_open = False
+        self._frame_at: list[int] = []
+        self._frame_pts: list[int] = []
+        self._frame_place_pts: int | None = None  # the PTS of the frame starting, when placed
         self._now90: int | None = None  # sync: the program clock (90 kHz) at a frame start
         self._pcr_track: list[tuple[int, int]] = []
         self._split: Any = None
@@ -916,35 +927,79 @@ class KlvInserter:
     def _klv_packets(self, klv: bytes, pts: int | None) -> bytes:
         """The TS packets of one KLV packet: sync, one PES (PTS, one AU cell) per cell of at
         most MAX_CELL_DATA bytes (fragmented when longer); async, PES of at most
-        MAX_ASYNC_PES_DATA bytes."""
+        MAX_ASYNC_PES_DATA bytes. Their header sizes go to ``_klv_last_heads``.
+
+        A KLV packet that goes out in one PES, the same as the last one (a prepared packet
+        sent every frame), takes the last one's TS packets with its continuity counters (kept
+        per first counter, 16 at most), PTS and AU sequence number written in: everything else
+        in them depends only on the KLV bytes and the PID."""
         pid = self.klv_pid
         assert pid is not None
         n = len(klv)
-        if self.mode == "sync":
-            assert pts is not None
-            last = max(n - 1, 0) // MAX_CELL_DATA  # index of the last cell
-            parts = []
-            for k in range(last + 1):
-                if not last:
-                    frag = FRAG_COMPLETE
-                elif k == 0:
-                    frag = FRAG_FIRST
-                else:
-                    frag = FRAG_LAST if k == last else FRAG_MIDDLE
-                chunk = klv[k * MAX_CELL_DATA : (k + 1) * MAX_CELL_DATA] if last else klv
-                cell = au_cell(chunk, self._seq, service_id=self.service_id, fragment=frag)
+        sync = self._sync
+        prev = self._klv_last
+        if prev is not None and prev[1] == pid and (prev[0] is klv or prev[0] == klv):
+            _k, _p, built, by_cc, heads, at_pts, at_seq = prev
+            cc = self._cc.get(pid, 0)
+            tpl = by_cc[cc]
+            if tpl is None:  # the packets with their counters from cc on
+                b = bytearray(built)
+                for i, k in enumerate(range(3, len(b), TS_PACKET_SIZE)):
+                    b[k] = (b[k] & 0xF0) | ((cc + i) & 15)
+                tpl = by_cc[cc] = bytes(b)
+            self._cc[pid] = (cc + len(heads)) & 15
+            if not sync:
+                out = tpl
+            else:
+                b = bytearray(tpl)
+                assert pts is not None
+                b[at_pts : at_pts + 5] = encode_timestamp(pts)
+                b[at_seq] = self._seq
                 self._seq = (self._seq + 1) & 0xFF
-                parts.append(self._emit(pid, pes_packet(STREAM_ID_METADATA, cell, pts=pts)))
+                out = bytes(b)
         else:
-            parts = [
-                self._emit(pid, pes_packet(STREAM_ID_PRIVATE_1, klv[i : i + MAX_ASYNC_PES_DATA]))
-                for i in range(0, max(n, 1), MAX_ASYNC_PES_DATA)
+            if sync:
+                assert pts is not None
+                last = max(n - 1, 0) // MAX_CELL_DATA  # index of the last cell
+                parts = []
+                for k in range(last + 1):
+                    if not last:
+                        frag = FRAG_COMPLETE
+                    elif k == 0:
+                        frag = FRAG_FIRST
+                    else:
+                        frag = FRAG_LAST if k == last else FRAG_MIDDLE
+                    chunk = klv[k * MAX_CELL_DATA : (k + 1) * MAX_CELL_DATA] if last else klv
+                    cell = au_cell(chunk, self._seq, service_id=self.service_id, fragment=frag)
+                    self._seq = (self._seq + 1) & 0xFF
+                    parts.append(self._emit(pid, pes_packet(STREAM_ID_METADATA, cell, pts=pts)))
+            else:
+                parts = [
+                    self._emit(
+                        pid, pes_packet(STREAM_ID_PRIVATE_1, klv[i : i + MAX_ASYNC_PES_DATA])
+                    )
+                    for i in range(0, max(n, 1), MAX_ASYNC_PES_DATA)
+                ]
+            out = parts[0] if len(parts) == 1 else b"".join(parts)
+            # each packet's header size (4, + its adaptation field): from its bytes 3 and 4,
+            # taken a packet apart by slicing
+            heads = [
+                5 + a if b & 0x20 else 4
+                for b, a in zip(out[3::TS_PACKET_SIZE], out[4::TS_PACKET_SIZE], strict=True)
             ]
-        out = parts[0] if len(parts) == 1 else b"".join(parts)
+            if len(parts) == 1:
+                # the PES starts the first packet: the PTS at its byte 9, the AU cell's
+                # sequence number at byte 15 (its header: 9 + 5 bytes of PTS)
+                po = heads[0]
+                fresh: list[bytes | None] = [None] * 16  # (filled in when needed)
+                self._klv_last = (klv, pid, out, fresh, heads, po + 9, po + 15)
+            else:
+                self._klv_last = None
+        self._klv_last_heads = heads
         r = self.report
         r.klv_packets += 1
         r.klv_bytes += n
-        r.klv_ts_packets += len(out) // TS_PACKET_SIZE
+        r.klv_ts_packets += len(heads)
         return out
 
     # ---------------------------------------------------------------- frames
@@ -962,7 +1017,7 @@ class KlvInserter:
         self._frame += 1
         r.frames += 1
         jumped = False
-        if self.mode == "sync":
+        if self._sync:
             # the program clock at this packet: its own PCR, else the last one extrapolated
             pcr = (
                 read_pcr(pkt)
@@ -1041,7 +1096,7 @@ class KlvInserter:
             self._next_klv_t = (self._next_klv_t if self._next_klv_t is not None else t) + period
             while self._next_klv_t <= t - tol:
                 self._next_klv_t += period
-        if self.mode == "sync":
+        if self._sync:
             if pts is None:
                 self.errors.add(
                     "timestamp",
@@ -1055,8 +1110,7 @@ class KlvInserter:
             # decode order can present before it, i.e. until a frame whose decode time is at
             # or past its PTS; every later frame has PTS >= its DTS >= that decode time
             assert t is not None and raw is not None
-            self._frame_places.append((self._pos, pts))
-            self._frame_place_open = True
+            self._frame_place_pts = pts  # (its place: see _video_start)
             if jumped:
                 out += self._release_sync(None)  # the old time line ends here
             heapq.heappush(self._sync_pending, (t + pts_diff(pts, raw), index, pts))
@@ -1084,8 +1138,9 @@ class KlvInserter:
         packets that go out ahead of them at the current place (the PSI)."""
         q = self._sync_pending
         out = b""
+        held = upto is not None and self._now90 is not None  # (the clock is known here)
         while q and (upto is None or q[0][0] <= upto):
-            if upto is not None and self._now90 is not None and not self._due(q[0][2]):
+            if held and not self._due(q[0][2]):
                 break  # the input's video is far ahead of its PTS: keep it nearer (<= 1 s)
             _pts_u, index, pts = heapq.heappop(q)
             klv = self.packet_for_frame(index, pts)
@@ -1095,13 +1150,9 @@ class KlvInserter:
                     # where the AU goes (output place, packets, PTS): the T-STD model of the
                     # report (decoder delay, buffers) is run at the end
                     place = self._pos + lead + len(out) // TS_PACKET_SIZE
-                    self._klv_places.append((place, pts))
-                    # each packet's header size (4, + its adaptation field): from its bytes
-                    # 3 and 4, taken a packet apart by slicing
-                    heads = [
-                        5 + a if b & 0x20 else 4
-                        for b, a in zip(pk[3::TS_PACKET_SIZE], pk[4::TS_PACKET_SIZE], strict=True)
-                    ]
+                    self._klv_at.append(place)
+                    self._klv_pts.append(pts)
+                    heads = self._klv_last_heads
                     self._klv_heads += heads
                     self._klv_npk.append(len(heads))
                 out = out + pk if out else pk
@@ -1131,34 +1182,34 @@ class KlvInserter:
         arrival of the first byte, PCR-interpolated by output place), into the report."""
         r = self.report
         track = self._pcr_track
-        if len(track) < 2 or not self._klv_places:
+        if len(track) < 2 or not self._klv_at:
             return
         pos = np.array([k for k, _ in track], dtype=np.float64)
         pcr = np.array([v for _, v in track], dtype=np.float64) / 300.0
         pcr[1:] += np.cumsum(np.where(np.diff(pcr) < -PTS_MODULO / 2, float(PTS_MODULO), 0.0))
 
-        def delays(places: list[tuple[int, int]]) -> np.ndarray:
-            at = np.array([k for k, _ in places], dtype=np.float64)
+        def delays(places: list[int], pts_of: list[int]) -> np.ndarray:
+            at = np.array(places, dtype=np.float64)
             arrival = np.interp(at, pos, pcr)
             if pos[-1] > pos[0]:  # extrapolate past the ends at the mean rate
                 slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0])
                 arrival = np.where(at > pos[-1], pcr[-1] + (at - pos[-1]) * slope, arrival)
                 arrival = np.where(at < pos[0], pcr[0] - (pos[0] - at) * slope, arrival)
-            pts = np.array([v for _, v in places], dtype=np.int64)
+            pts = np.array(pts_of, dtype=np.int64)
             d = (pts - np.round(arrival).astype(np.int64)) % PTS_MODULO
             return np.where(d >= PTS_MODULO // 2, d - PTS_MODULO, d) / PTS_CLOCK
 
-        k = delays(self._klv_places)
+        k = delays(self._klv_at, self._klv_pts)
         r.klv_delay_min_s = round(float(k.min()), 4)
         r.klv_delay_max_s = round(float(k.max()), 4)
-        if self._frame_places:
-            v = delays(self._frame_places)
+        if self._frame_at:
+            v = delays(self._frame_at, self._frame_pts)
             r.video_delay_max_s = round(float(v.max()), 4)
         # the metadata T-STD over our own packets (the same model as `klv check`)
         npk = np.array(self._klv_npk, dtype=np.int64)
         first = np.zeros(npk.size, dtype=np.int64)
         np.cumsum(npk[:-1], out=first[1:])
-        au_places = np.array([k for k, _ in self._klv_places], dtype=np.int64)
+        au_places = np.array(self._klv_at, dtype=np.int64)
         # each packet's place: its AU's first place + its index in the AU
         offs = (
             np.repeat(au_places - first, npk) + np.arange(int(npk.sum()), dtype=np.int64)
@@ -1342,8 +1393,9 @@ class KlvInserter:
                 if kidx is not None:
                     if gaps and gaps[0][0] < j:  # a PCR before this packet: a new rate
                         self._apply_gaps(j)
-                    self._pos = kbase + kept + self._added
-                    if self._psi_overdue(self._pos):
+                    pos = self._pos = kbase + kept + self._added
+                    gap, lp = self._psi_gap, self._last_psi_pkt
+                    if gap is not None and lp is not None and pos - lp > gap:  # _psi_overdue
                         last = self._pace(pieces, mv, last, j)
                 pkt = bytes(data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE])
                 if j > last:
@@ -1416,6 +1468,7 @@ class KlvInserter:
         if tei:
             pieces.append(pkt)
             return
+        place = self._pos
         ins = self._frame_start(pkt, offset)
         if self.cbr:
             self._cbr.frame_start(self._frame, ins, pieces)
@@ -1423,11 +1476,13 @@ class KlvInserter:
             if self._psi_gap is not None and len(ins) > self._psi_gap * TS_PACKET_SIZE:
                 ins = self._interleave(ins)
             pieces.append(ins)
-            self._added += len(ins) // TS_PACKET_SIZE
-            if self._frame_place_open:  # the video packet comes after them
-                k, fpts = self._frame_places[-1]
-                self._frame_places[-1] = (k + len(ins) // TS_PACKET_SIZE, fpts)
-        self._frame_place_open = False
+            n = len(ins) // TS_PACKET_SIZE
+            self._added += n
+            place += n  # the video packet comes after them
+        if self._frame_place_pts is not None:
+            self._frame_at.append(place)
+            self._frame_pts.append(self._frame_place_pts)
+            self._frame_place_pts = None
         pieces.append(pkt)
 
     def _psi_packet(
@@ -1508,7 +1563,7 @@ class KlvInserter:
         while q and q[0][0] < upto:
             _j, k0, pcr = q.popleft()
             k = k0 + self._added
-            if self.mode == "sync":
+            if self._sync:
                 self._pcr_track.append((k, pcr))
             gap = None
             if prev is not None and k > prev[0]:
@@ -1666,7 +1721,8 @@ def probe_layout(
     (None when the PSI is usable) and every PID seen."""
     from .ts import split_packets
 
-    dem = TsDemuxer(payload_pids=set(), frames=False)
+    # (the continuity counters are the inserter's to check: it reads the head again)
+    dem = TsDemuxer(payload_pids=set(), frames=False, continuity=False)
     errs = errors if errors is not None else ErrorLog()
     block, _ = split_packets(data, errors=errs, final=False, view=True)
     if block.count:
@@ -1827,7 +1883,7 @@ def insert_klv(
     replace_existing: bool = True,
     psi_interval: float = 0.1,
     program_number: int | None = None,
-    chunk_packets: int = 8192,
+    chunk_packets: int = 22_000,
     probe_bytes: int = 22_000 * TS_PACKET_SIZE,
     progress: Callable[[int], None] | None = None,
     cbr: bool = False,
@@ -1838,6 +1894,9 @@ def insert_klv(
     none). ``progress`` is called with the number of input bytes read since the last call.
     ``cbr``: put KLV and PSI into the input's null packets instead of adding packets, so that
     a constant-bit-rate stream keeps its rate and every video packet its position.
+    ``chunk_packets``: packets read at a time after the probed head (the default, the head's
+    size: each block costs some fixed work, so fewer blocks cost less; the output does not
+    depend on it).
     """
     t0 = time.perf_counter()
     own_in = not hasattr(src, "read")

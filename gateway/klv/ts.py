@@ -221,15 +221,14 @@ def decode_timestamp(b: bytes | memoryview, offset: int = 0) -> int:
 def encode_timestamp(ts: int, prefix: int = 0b0010) -> bytes:
     """Five bytes of a PTS (prefix 0010, or 0011 when a DTS follows) or DTS (0001)."""
     ts %= PTS_MODULO
-    return bytes(
-        (
-            (prefix << 4) | ((ts >> 29) & 0x0E) | 1,
-            (ts >> 22) & 0xFF,
-            ((ts >> 14) & 0xFE) | 1,
-            (ts >> 7) & 0xFF,
-            ((ts << 1) & 0xFE) | 1,
-        )
-    )
+    # 4 bits prefix, bits 32-30, marker, bits 29-15, marker, bits 14-0, marker: 40 bits
+    return (
+        (prefix << 36)
+        | ((ts >> 30) << 33)
+        | ((ts >> 15) & 0x7FFF) << 17
+        | (ts & 0x7FFF) << 1
+        | 0x100010001
+    ).to_bytes(5, "big")
 
 
 def pts_diff(a: int, b: int) -> int:
@@ -399,9 +398,17 @@ def pid_in(pid: np.ndarray, values: Iterable[int]) -> np.ndarray:
 
 
 def present_pids(pids: np.ndarray) -> np.ndarray:
-    """The distinct values of an array of PIDs, ascending (a count per PID value: linear, where
-    ``np.unique`` sorts)."""
-    return np.flatnonzero(np.bincount(pids))
+    """The distinct values of an array of PIDs, ascending. A stream has long runs of one PID:
+    the values are those where the PID changes (one comparison pass); with many changes, a
+    count per PID value (linear, where ``np.unique`` sorts)."""
+    if not pids.size:
+        return np.zeros(0, dtype=np.intp)
+    at = np.flatnonzero(pids[1:] != pids[:-1])
+    if at.size > 256:
+        return np.flatnonzero(np.bincount(pids))
+    vals = set(pids[at + 1].tolist())
+    vals.add(int(pids[0]))
+    return np.array(sorted(vals), dtype=np.intp)
 
 
 class _Resync:
@@ -684,22 +691,24 @@ class ContinuityChecker:
         for p in present_pids(pid).tolist():
             if p == NULL_PID:
                 continue
-            m = (pid == p) & payload
-            cc = cc_all[m].astype(np.int16)  # (boolean selections: no index arrays)
-            if not cc.size:
+            # the PID's packets with payload, by index: one pass over the block, then the
+            # counters and flags of just those (most PIDs have a few packets per block)
+            at = np.flatnonzero((pid == p) & payload)
+            if not at.size:
                 continue
+            cc = cc_all[at].astype(np.int16)
             prev = last.get(p)
             if prev is not None:
                 d = (cc - np.concatenate(((prev,), cc[:-1]))) & 15
-                disc = discontinuity[m]
+                disc = discontinuity[at]
             else:
                 d = (cc[1:] - cc[:-1]) & 15
-                disc = discontinuity[m][1:]
+                disc = discontinuity[at[1:]]
             bad = (d != 1) & (d != 0) & ~disc
             nbad = int(np.count_nonzero(bad))
             if nbad:
                 first = int(np.flatnonzero(bad)[0])
-                j = np.flatnonzero(m)[first if prev is not None else first + 1]
+                j = at[first if prev is not None else first + 1]
                 errors.add(
                     "continuity",
                     f"continuity counter jump on PID 0x{p:04X} ({nbad} in this block)",
@@ -713,13 +722,11 @@ class ContinuityChecker:
 
 
 def read_pcr(packet: bytes | memoryview) -> int | None:
-    """The PCR (27 MHz units) of one packet, or None."""
+    """The PCR (27 MHz units) of one packet (at least its first 12 bytes), or None."""
     if not (packet[3] & 0x20) or packet[4] < 7 or not (packet[5] & 0x10):
         return None
-    b = packet[6:12]
-    base = (b[0] << 25) | (b[1] << 17) | (b[2] << 9) | (b[3] << 1) | (b[4] >> 7)
-    ext = ((b[4] & 1) << 8) | b[5]
-    return base * 300 + ext
+    v = int.from_bytes(packet[6:12], "big")  # 33 bits base, 6 reserved, 9 bits extension
+    return (v >> 15) * 300 + (v & 0x1FF)
 
 
 def payload_offset(packet: bytes | memoryview) -> int:
@@ -1311,7 +1318,9 @@ class TsDemuxer:
     ``payload_pids`` are reassembled as PES (by default every non-video elementary stream);
     video PIDs only have their PES headers read (``VideoFrame``) unless ``video_payload``;
     ``frames=False``: not even those (no ``frames``: the PSI, PCRs and PID counts only).
-    Faults are counted in ``errors``; nothing short of a programming error raises.
+    Faults are counted in ``errors`` (``continuity=False``: not the continuity counters',
+    for a look whose faults are counted elsewhere); nothing short of a programming error
+    raises.
     """
 
     def __init__(
@@ -1321,8 +1330,10 @@ class TsDemuxer:
         video_payload: bool = False,
         payload_pids: set[int] | None = None,
         frames: bool = True,
+        continuity: bool = True,
     ) -> None:
         self.errors = ErrorLog(source)
+        self.check_continuity = continuity
         self.video_payload = video_payload
         self.read_frames = frames
         self.payload_pids_override = payload_pids
@@ -1391,7 +1402,8 @@ class TsDemuxer:
         for p, c in zip(upid.tolist(), counts[upid].tolist(), strict=True):
             self.pid_counts[p] = self.pid_counts.get(p, 0) + c
         count_transport_errors(f, offsets, self.errors)
-        self._cc.check(f, offsets, self.errors)
+        if self.check_continuity:
+            self._cc.check(f, offsets, self.errors)
         for j in np.flatnonzero(f.has_pcr).tolist():
             pcr = read_pcr(block.data[j * TS_PACKET_SIZE : j * TS_PACKET_SIZE + 12])
             if pcr is not None:
