@@ -354,17 +354,22 @@ def still(request: Request, body: StillBody) -> dict[str, Any]:
     return jobs.get_job(engine(request), job_id)
 
 
-class PublishBody(BaseModel):
-    video: str = Field(
-        min_length=1, max_length=200, description="a file name, or job:ID/NAME (a job output)"
-    )
-    to: str | None = Field(
+def _consumer_to() -> Any:
+    """The ``to`` of a product sent to a consumer (checked by :func:`_consumer_endpoint`)."""
+    return Field(
         None,
         min_length=8,
         max_length=200,
         description="udp://HOST:PORT: one of the consumer's registered endpoints (default: its "
         "only one)",
     )
+
+
+class PublishBody(BaseModel):
+    video: str = Field(
+        min_length=1, max_length=200, description="a file name, or job:ID/NAME (a job output)"
+    )
+    to: str | None = _consumer_to()
     consumer: str = Field(min_length=1, max_length=128, description="registered consumer")
     pace: bool = True
     speed: float = Field(1.0, gt=0, le=100)
@@ -682,13 +687,7 @@ def recordings(request: Request) -> JSONResponse:
 
 class TakBody(BaseModel):
     consumer: str = Field(min_length=1, max_length=128, description="registered consumer (TAK)")
-    to: str | None = Field(
-        None,
-        min_length=8,
-        max_length=200,
-        description="udp://HOST:PORT: one of the consumer's registered endpoints (default: its "
-        "only one)",
-    )
+    to: str | None = _consumer_to()
     telemetry: str = Field(
         min_length=8,
         max_length=200,

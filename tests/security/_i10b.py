@@ -94,6 +94,15 @@ def receiver() -> tuple[socket.socket, str]:
     return rx, f"udp://127.0.0.1:{rx.getsockname()[1]}"
 
 
+def free_udp_port() -> int:
+    """A UDP port of loopback that was free a moment ago (for a listener the code binds)."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = int(s.getsockname()[1])
+    s.close()
+    return port
+
+
 def drain(rx: socket.socket, wait_s: float = 1.0) -> int:
     """How many datagrams arrive within ``wait_s`` of the last one."""
     n = 0

@@ -21,6 +21,7 @@ from tests.security._i10b import (
     ato_marked,
     audit,
     drain,
+    free_udp_port,
     receiver,
     wait_job,
 )
@@ -30,14 +31,6 @@ takproto = pytest.importorskip("takproto")
 pytestmark = pytest.mark.network
 
 LAT, LON, ALT = 50.8125, 4.3875, 1234.5
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = int(s.getsockname()[1])
-    s.close()
-    return port
 
 
 def _tak(live: Any, role: str = "operator", **body: Any):  # type: ignore[no-untyped-def]
@@ -82,7 +75,7 @@ def _vehicle_events(rx: socket.socket, want: int, timeout: float = 15.0) -> list
 
 def test_tak_job_sends_cot_to_the_consumers_endpoint_until_cancelled(live) -> None:  # type: ignore[no-untyped-def]
     rx, url = receiver()
-    port = _free_port()
+    port = free_udp_port()
     stop = threading.Event()
     vsm = threading.Thread(target=_vsm, args=(port, stop), daemon=True)
     try:
@@ -124,7 +117,7 @@ def test_tak_job_sends_cot_to_the_consumers_endpoint_until_cancelled(live) -> No
 
 def test_tak_job_with_a_duration_ends_by_itself(live) -> None:  # type: ignore[no-untyped-def]
     rx, url = receiver()
-    port = _free_port()
+    port = free_udp_port()
     stop = threading.Event()
     vsm = threading.Thread(target=_vsm, args=(port, stop), daemon=True)
     try:

@@ -18,18 +18,11 @@ import pytest
 from gateway.dli_upload.codec import decode_datagram
 from gateway.dli_upload.recorder import read_recording
 from tests.dli._proc import ROOT, env, gateway_cmd, vsm_process
+from tests.security._i10b import free_udp_port
 
 takproto = pytest.importorskip("takproto")
 
 pytestmark = pytest.mark.network
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = int(s.getsockname()[1])
-    s.close()
-    return port
 
 
 def test_cot_track_of_the_demo_mission_flown_by_the_simulator_process(
@@ -38,7 +31,7 @@ def test_cot_track_of_the_demo_mission_flown_by_the_simulator_process(
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.settimeout(0.5)
-    tak_port = _free_port()
+    tak_port = free_udp_port()
     simrec = tmp_path / "sim.mcap"
     tak = subprocess.Popen(
         gateway_cmd(
