@@ -724,8 +724,9 @@ class KlvInserter:
         # (output place, PCR) of each PCR: the decoder delays of the report
         self._klv_at: list[int] = []
         self._klv_pts: list[int] = []
-        self._klv_heads: list[int] = []  # the header size of each packet of those AUs
-        self._klv_npk: list[int] = []  # the number of packets of each AU
+        #: the header size of each packet of those AUs, a list per AU (the same list for
+        #: repeated packets)
+        self._klv_heads: list[list[int]] = []
         self._frame_at: list[int] = []
         self._frame_pts: list[int] = []
         self._frame_place_pts: int | None = None  # the PTS of the frame starting, when placed
@@ -1137,8 +1138,14 @@ class KlvInserter:
         or before the decode time ``upto`` (all of them when None), in PTS order. ``lead``:
         packets that go out ahead of them at the current place (the PSI)."""
         q = self._sync_pending
+        if not q or (upto is not None and q[0][0] > upto):
+            return b""
         out = b""
         held = upto is not None and self._now90 is not None  # (the clock is known here)
+        # where the AUs go (output place, PTS, their packets' header sizes): the T-STD model
+        # of the report (decoder delay, buffers) is run at the end
+        record = not self.cbr
+        place = self._pos + lead
         while q and (upto is None or q[0][0] <= upto):
             if held and not self._due(q[0][2]):
                 break  # the input's video is far ahead of its PTS: keep it nearer (<= 1 s)
@@ -1146,15 +1153,11 @@ class KlvInserter:
             klv = self.packet_for_frame(index, pts)
             if klv:
                 pk = self._klv_packets(klv if type(klv) is bytes else bytes(klv), pts)
-                if not self.cbr:
-                    # where the AU goes (output place, packets, PTS): the T-STD model of the
-                    # report (decoder delay, buffers) is run at the end
-                    place = self._pos + lead + len(out) // TS_PACKET_SIZE
+                if record:
                     self._klv_at.append(place)
                     self._klv_pts.append(pts)
-                    heads = self._klv_last_heads
-                    self._klv_heads += heads
-                    self._klv_npk.append(len(heads))
+                    self._klv_heads.append(self._klv_last_heads)
+                    place += len(pk) // TS_PACKET_SIZE
                 out = out + pk if out else pk
         return out
 
@@ -1184,8 +1187,9 @@ class KlvInserter:
         track = self._pcr_track
         if len(track) < 2 or not self._klv_at:
             return
-        pos = np.array([k for k, _ in track], dtype=np.float64)
-        pcr = np.array([v for _, v in track], dtype=np.float64) / 300.0
+        pos_pcr = np.array(track, dtype=np.float64)  # (n, 2): output place, PCR
+        pos = pos_pcr[:, 0]
+        pcr = pos_pcr[:, 1] / 300.0
         pcr[1:] += np.cumsum(np.where(np.diff(pcr) < -PTS_MODULO / 2, float(PTS_MODULO), 0.0))
 
         def delays(places: list[int], pts_of: list[int]) -> np.ndarray:
@@ -1199,14 +1203,16 @@ class KlvInserter:
             d = (pts - np.round(arrival).astype(np.int64)) % PTS_MODULO
             return np.where(d >= PTS_MODULO // 2, d - PTS_MODULO, d) / PTS_CLOCK
 
-        k = delays(self._klv_at, self._klv_pts)
+        # the AUs' and the frames' in one pass (elementwise: the same values as apart)
+        nk = len(self._klv_at)
+        kv = delays(self._klv_at + self._frame_at, self._klv_pts + self._frame_pts)
+        k = kv[:nk]
         r.klv_delay_min_s = round(float(k.min()), 4)
         r.klv_delay_max_s = round(float(k.max()), 4)
         if self._frame_at:
-            v = delays(self._frame_at, self._frame_pts)
-            r.video_delay_max_s = round(float(v.max()), 4)
+            r.video_delay_max_s = round(float(kv[nk:].max()), 4)
         # the metadata T-STD over our own packets (the same model as `klv check`)
-        npk = np.array(self._klv_npk, dtype=np.int64)
+        npk = np.fromiter(map(len, self._klv_heads), dtype=np.int64, count=len(self._klv_heads))
         first = np.zeros(npk.size, dtype=np.int64)
         np.cumsum(npk[:-1], out=first[1:])
         au_places = np.array(self._klv_at, dtype=np.int64)
@@ -1214,7 +1220,9 @@ class KlvInserter:
         offs = (
             np.repeat(au_places - first, npk) + np.arange(int(npk.sum()), dtype=np.int64)
         ) * TS_PACKET_SIZE
-        hdr = np.array(self._klv_heads, dtype=np.int64)
+        hdr = np.fromiter(
+            itertools.chain.from_iterable(self._klv_heads), dtype=np.int64, count=int(npk.sum())
+        )
         t0 = pcr[0] / PTS_CLOCK
         slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0]) / PTS_CLOCK if pos[-1] > pos[0] else 0.0
 

@@ -149,8 +149,11 @@ def simulate(
     if n == 0:
         return res
     rx = desc.input_leak_rate / 8.0  # bytes/s
-    start_a = time_at(packet_offsets.astype(np.float64))
-    t1 = np.maximum(time_at(packet_offsets.astype(np.float64) + 188.0), start_a)
+    # each packet's first and last byte's arrival, in one call (time_at is elementwise)
+    at = packet_offsets.astype(np.float64)
+    both = time_at(np.concatenate((at, at + 188.0)))
+    start_a = both[:n]
+    t1 = np.maximum(both[n:], start_a)
     if rx > 0:
         # TBn: drained at rx in the gap before each packet, filled by its 188 bytes while
         # it arrives (drained meanwhile); the recursion runs on Python floats, every other
