@@ -1114,7 +1114,10 @@ class KlvInserter:
             self._frame_place_pts = pts  # (its place: see _video_start)
             if jumped:
                 out += self._release_sync(None)  # the old time line ends here
-            heapq.heappush(self._sync_pending, (t + pts_diff(pts, raw), index, pts))
+            # (unwrapped PTS: the decode time when the frame has no DTS, raw is its PTS)
+            heapq.heappush(
+                self._sync_pending, (t if raw is pts else t + pts_diff(pts, raw), index, pts)
+            )
             return out + self._release_sync(t, lead=len(out) // TS_PACKET_SIZE)
         # asynchronous metadata goes out in decode order and is "current" on arrival: hand the
         # source a monotonic time, the decode time shifted by the stream's initial PTS-DTS
