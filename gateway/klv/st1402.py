@@ -65,7 +65,6 @@ from .ts import (
     VideoFrame,
     check_section,
     count_transport_errors,
-    encode_timestamp,
     iter_blocks,
     pack_fields,
     packet_fields,
@@ -80,6 +79,7 @@ from .ts import (
     pts_diff,
     read_pcr,
     sniff_video_codec,
+    timestamp_bits,
 )
 from .tstd import MAX_METADATA_DELAY_S, MetadataStd, TstdResult, descriptor_for, simulate
 
@@ -705,11 +705,9 @@ class KlvInserter:
         self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
         # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets as
-        # built, and by first continuity counter, their header sizes, the offsets of the PTS
-        # and of the AU cell's sequence number)
-        self._klv_last: tuple[bytes, int, bytes, list[bytes | None], list[int], int, int] | None = (
-            None
-        )
+        # built, and by first continuity counter (sync: cut around the PTS and the AU cell's
+        # first two bytes), their header sizes, the offset of the PTS)
+        self._klv_last: tuple[bytes, int, bytes, list[Any], list[int], int] | None = None
         self._klv_last_heads: list[int] = []  # header sizes of the packets just built
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
@@ -940,24 +938,31 @@ class KlvInserter:
         sync = self._sync
         prev = self._klv_last
         if prev is not None and prev[1] == pid and (prev[0] is klv or prev[0] == klv):
-            _k, _p, built, by_cc, heads, at_pts, at_seq = prev
+            _k, _p, built, by_cc, heads, at_pts = prev
             cc = self._cc.get(pid, 0)
             tpl = by_cc[cc]
             if tpl is None:  # the packets with their counters from cc on
                 b = bytearray(built)
                 for i, k in enumerate(range(3, len(b), TS_PACKET_SIZE)):
                     b[k] = (b[k] & 0xF0) | ((cc + i) & 15)
-                tpl = by_cc[cc] = bytes(b)
+                tpl = bytes(b)
+                if sync:  # the bytes before the PTS, the cell's byte after it, the rest
+                    tpl = (tpl[:at_pts], tpl[at_pts + 5], tpl[at_pts + 7 :])
+                by_cc[cc] = tpl
             self._cc[pid] = (cc + len(heads)) & 15
             if not sync:
                 out = tpl
             else:
-                b = bytearray(tpl)
+                # the PTS, the cell's first byte and its sequence number: 7 bytes in a row
                 assert pts is not None
-                b[at_pts : at_pts + 5] = encode_timestamp(pts)
-                b[at_seq] = self._seq
-                self._seq = (self._seq + 1) & 0xFF
-                out = bytes(b)
+                pre, cell0, rest = tpl
+                seq = self._seq
+                out = (
+                    pre
+                    + ((timestamp_bits(pts) << 16) | (cell0 << 8) | seq).to_bytes(7, "big")
+                    + rest
+                )
+                self._seq = (seq + 1) & 0xFF
         else:
             if sync:
                 assert pts is not None
@@ -989,11 +994,11 @@ class KlvInserter:
                 for b, a in zip(out[3::TS_PACKET_SIZE], out[4::TS_PACKET_SIZE], strict=True)
             ]
             if len(parts) == 1:
-                # the PES starts the first packet: the PTS at its byte 9, the AU cell's
-                # sequence number at byte 15 (its header: 9 + 5 bytes of PTS)
+                # the PES starts the first packet: the PTS at its byte 9, the AU cell at
+                # byte 14 (its header: 9 + 5 bytes of PTS), its sequence number at byte 15
                 po = heads[0]
-                fresh: list[bytes | None] = [None] * 16  # (filled in when needed)
-                self._klv_last = (klv, pid, out, fresh, heads, po + 9, po + 15)
+                fresh: list[Any] = [None] * 16  # (filled in when needed)
+                self._klv_last = (klv, pid, out, fresh, heads, po + 9)
             else:
                 self._klv_last = None
         self._klv_last_heads = heads

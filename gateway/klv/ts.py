@@ -220,6 +220,11 @@ def decode_timestamp(b: bytes | memoryview, offset: int = 0) -> int:
 
 def encode_timestamp(ts: int, prefix: int = 0b0010) -> bytes:
     """Five bytes of a PTS (prefix 0010, or 0011 when a DTS follows) or DTS (0001)."""
+    return timestamp_bits(ts, prefix).to_bytes(5, "big")
+
+
+def timestamp_bits(ts: int, prefix: int = 0b0010) -> int:
+    """The 40 bits of :func:`encode_timestamp`'s five bytes, as one integer."""
     ts %= PTS_MODULO
     # 4 bits prefix, bits 32-30, marker, bits 29-15, marker, bits 14-0, marker: 40 bits
     return (
@@ -228,7 +233,7 @@ def encode_timestamp(ts: int, prefix: int = 0b0010) -> bytes:
         | ((ts >> 15) & 0x7FFF) << 17
         | (ts & 0x7FFF) << 1
         | 0x100010001
-    ).to_bytes(5, "big")
+    )
 
 
 def pts_diff(a: int, b: int) -> int:
@@ -1632,5 +1637,6 @@ __all__ = [
     "read_pcr",
     "sniff_video_codec",
     "split_packets",
+    "timestamp_bits",
     "unpack_fields",
 ]
