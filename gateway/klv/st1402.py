@@ -65,7 +65,6 @@ from .ts import (
     VideoFrame,
     check_section,
     count_transport_errors,
-    encode_timestamp,
     iter_blocks,
     pack_fields,
     packet_fields,
@@ -80,6 +79,7 @@ from .ts import (
     pts_diff,
     read_pcr,
     sniff_video_codec,
+    timestamp_bits,
 )
 from .tstd import MAX_METADATA_DELAY_S, MetadataStd, TstdResult, descriptor_for, simulate
 
@@ -705,11 +705,9 @@ class KlvInserter:
         self._psi_cache: dict[tuple[int, int, bytes], tuple[bytes, int]] = {}
         self._seq = 0
         # the last KLV packet sent in one PES (see _klv_packets): (klv, PID, its TS packets as
-        # built, and by first continuity counter, their header sizes, the offsets of the PTS
-        # and of the AU cell's sequence number)
-        self._klv_last: tuple[bytes, int, bytes, list[bytes | None], list[int], int, int] | None = (
-            None
-        )
+        # built, and by first continuity counter (sync: cut around the PTS and the AU cell's
+        # first two bytes), their header sizes, the offset of the PTS)
+        self._klv_last: tuple[bytes, int, bytes, list[Any], list[int], int] | None = None
         self._klv_last_heads: list[int] = []  # header sizes of the packets just built
         self._frame = 0
         self._last_t: int | None = None  # unwrapped 90 kHz time of the last frame
@@ -724,8 +722,9 @@ class KlvInserter:
         # (output place, PCR) of each PCR: the decoder delays of the report
         self._klv_at: list[int] = []
         self._klv_pts: list[int] = []
-        self._klv_heads: list[int] = []  # the header size of each packet of those AUs
-        self._klv_npk: list[int] = []  # the number of packets of each AU
+        #: the header size of each packet of those AUs, a list per AU (the same list for
+        #: repeated packets)
+        self._klv_heads: list[list[int]] = []
         self._frame_at: list[int] = []
         self._frame_pts: list[int] = []
         self._frame_place_pts: int | None = None  # the PTS of the frame starting, when placed
@@ -939,24 +938,31 @@ class KlvInserter:
         sync = self._sync
         prev = self._klv_last
         if prev is not None and prev[1] == pid and (prev[0] is klv or prev[0] == klv):
-            _k, _p, built, by_cc, heads, at_pts, at_seq = prev
+            _k, _p, built, by_cc, heads, at_pts = prev
             cc = self._cc.get(pid, 0)
             tpl = by_cc[cc]
             if tpl is None:  # the packets with their counters from cc on
                 b = bytearray(built)
                 for i, k in enumerate(range(3, len(b), TS_PACKET_SIZE)):
                     b[k] = (b[k] & 0xF0) | ((cc + i) & 15)
-                tpl = by_cc[cc] = bytes(b)
+                tpl = bytes(b)
+                if sync:  # the bytes before the PTS, the cell's byte after it, the rest
+                    tpl = (tpl[:at_pts], tpl[at_pts + 5], tpl[at_pts + 7 :])
+                by_cc[cc] = tpl
             self._cc[pid] = (cc + len(heads)) & 15
             if not sync:
                 out = tpl
             else:
-                b = bytearray(tpl)
+                # the PTS, the cell's first byte and its sequence number: 7 bytes in a row
                 assert pts is not None
-                b[at_pts : at_pts + 5] = encode_timestamp(pts)
-                b[at_seq] = self._seq
-                self._seq = (self._seq + 1) & 0xFF
-                out = bytes(b)
+                pre, cell0, rest = tpl
+                seq = self._seq
+                out = (
+                    pre
+                    + ((timestamp_bits(pts) << 16) | (cell0 << 8) | seq).to_bytes(7, "big")
+                    + rest
+                )
+                self._seq = (seq + 1) & 0xFF
         else:
             if sync:
                 assert pts is not None
@@ -988,11 +994,11 @@ class KlvInserter:
                 for b, a in zip(out[3::TS_PACKET_SIZE], out[4::TS_PACKET_SIZE], strict=True)
             ]
             if len(parts) == 1:
-                # the PES starts the first packet: the PTS at its byte 9, the AU cell's
-                # sequence number at byte 15 (its header: 9 + 5 bytes of PTS)
+                # the PES starts the first packet: the PTS at its byte 9, the AU cell at
+                # byte 14 (its header: 9 + 5 bytes of PTS), its sequence number at byte 15
                 po = heads[0]
-                fresh: list[bytes | None] = [None] * 16  # (filled in when needed)
-                self._klv_last = (klv, pid, out, fresh, heads, po + 9, po + 15)
+                fresh: list[Any] = [None] * 16  # (filled in when needed)
+                self._klv_last = (klv, pid, out, fresh, heads, po + 9)
             else:
                 self._klv_last = None
         self._klv_last_heads = heads
@@ -1113,7 +1119,10 @@ class KlvInserter:
             self._frame_place_pts = pts  # (its place: see _video_start)
             if jumped:
                 out += self._release_sync(None)  # the old time line ends here
-            heapq.heappush(self._sync_pending, (t + pts_diff(pts, raw), index, pts))
+            # (unwrapped PTS: the decode time when the frame has no DTS, raw is its PTS)
+            heapq.heappush(
+                self._sync_pending, (t if raw is pts else t + pts_diff(pts, raw), index, pts)
+            )
             return out + self._release_sync(t, lead=len(out) // TS_PACKET_SIZE)
         # asynchronous metadata goes out in decode order and is "current" on arrival: hand the
         # source a monotonic time, the decode time shifted by the stream's initial PTS-DTS
@@ -1137,8 +1146,14 @@ class KlvInserter:
         or before the decode time ``upto`` (all of them when None), in PTS order. ``lead``:
         packets that go out ahead of them at the current place (the PSI)."""
         q = self._sync_pending
+        if not q or (upto is not None and q[0][0] > upto):
+            return b""
         out = b""
         held = upto is not None and self._now90 is not None  # (the clock is known here)
+        # where the AUs go (output place, PTS, their packets' header sizes): the T-STD model
+        # of the report (decoder delay, buffers) is run at the end
+        record = not self.cbr
+        place = self._pos + lead
         while q and (upto is None or q[0][0] <= upto):
             if held and not self._due(q[0][2]):
                 break  # the input's video is far ahead of its PTS: keep it nearer (<= 1 s)
@@ -1146,15 +1161,11 @@ class KlvInserter:
             klv = self.packet_for_frame(index, pts)
             if klv:
                 pk = self._klv_packets(klv if type(klv) is bytes else bytes(klv), pts)
-                if not self.cbr:
-                    # where the AU goes (output place, packets, PTS): the T-STD model of the
-                    # report (decoder delay, buffers) is run at the end
-                    place = self._pos + lead + len(out) // TS_PACKET_SIZE
+                if record:
                     self._klv_at.append(place)
                     self._klv_pts.append(pts)
-                    heads = self._klv_last_heads
-                    self._klv_heads += heads
-                    self._klv_npk.append(len(heads))
+                    self._klv_heads.append(self._klv_last_heads)
+                    place += len(pk) // TS_PACKET_SIZE
                 out = out + pk if out else pk
         return out
 
@@ -1184,8 +1195,9 @@ class KlvInserter:
         track = self._pcr_track
         if len(track) < 2 or not self._klv_at:
             return
-        pos = np.array([k for k, _ in track], dtype=np.float64)
-        pcr = np.array([v for _, v in track], dtype=np.float64) / 300.0
+        pos_pcr = np.array(track, dtype=np.float64)  # (n, 2): output place, PCR
+        pos = pos_pcr[:, 0]
+        pcr = pos_pcr[:, 1] / 300.0
         pcr[1:] += np.cumsum(np.where(np.diff(pcr) < -PTS_MODULO / 2, float(PTS_MODULO), 0.0))
 
         def delays(places: list[int], pts_of: list[int]) -> np.ndarray:
@@ -1199,14 +1211,16 @@ class KlvInserter:
             d = (pts - np.round(arrival).astype(np.int64)) % PTS_MODULO
             return np.where(d >= PTS_MODULO // 2, d - PTS_MODULO, d) / PTS_CLOCK
 
-        k = delays(self._klv_at, self._klv_pts)
+        # the AUs' and the frames' in one pass (elementwise: the same values as apart)
+        nk = len(self._klv_at)
+        kv = delays(self._klv_at + self._frame_at, self._klv_pts + self._frame_pts)
+        k = kv[:nk]
         r.klv_delay_min_s = round(float(k.min()), 4)
         r.klv_delay_max_s = round(float(k.max()), 4)
         if self._frame_at:
-            v = delays(self._frame_at, self._frame_pts)
-            r.video_delay_max_s = round(float(v.max()), 4)
+            r.video_delay_max_s = round(float(kv[nk:].max()), 4)
         # the metadata T-STD over our own packets (the same model as `klv check`)
-        npk = np.array(self._klv_npk, dtype=np.int64)
+        npk = np.fromiter(map(len, self._klv_heads), dtype=np.int64, count=len(self._klv_heads))
         first = np.zeros(npk.size, dtype=np.int64)
         np.cumsum(npk[:-1], out=first[1:])
         au_places = np.array(self._klv_at, dtype=np.int64)
@@ -1214,7 +1228,9 @@ class KlvInserter:
         offs = (
             np.repeat(au_places - first, npk) + np.arange(int(npk.sum()), dtype=np.int64)
         ) * TS_PACKET_SIZE
-        hdr = np.array(self._klv_heads, dtype=np.int64)
+        hdr = np.fromiter(
+            itertools.chain.from_iterable(self._klv_heads), dtype=np.int64, count=int(npk.sum())
+        )
         t0 = pcr[0] / PTS_CLOCK
         slope = (pcr[-1] - pcr[0]) / (pos[-1] - pos[0]) / PTS_CLOCK if pos[-1] > pos[0] else 0.0
 
