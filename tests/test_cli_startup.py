@@ -132,60 +132,6 @@ CORE_LISTINGS = (
 )
 
 
-@pytest.mark.parametrize("command", CORE_LISTINGS)
-def test_core_listings_import_neither_the_orm_nor_the_model(migrated: str, command: str) -> None:
-    """Each reads Core tables: no ``sqlalchemy.orm``, no model package, no ORM table module,
-    no PostgreSQL dialect on SQLite, only its own verb module."""
-    rc, mods, out = _run(migrated, *command.split(), "--json")
-    assert rc == 0 and "[]" in out
-    assert [m for m in HEAVY if m in mods] == []
-    assert "sqlalchemy.dialects.postgresql" not in mods
-    gateway = {m for m in mods if m.split(".")[0] == "gateway"}
-    orm_side = {
-        "gateway.model",
-        "gateway.store.base",
-        "gateway.store.messages",
-        "gateway.store.tasking",
-        "gateway.store.airspaces",
-        "gateway.store.plans",
-        "gateway.store.service",
-        "gateway.store.outbox",
-        "gateway.store.queries",
-        "gateway.app.events",
-    }
-    assert gateway & orm_side == set()
-    verbs = {m for m in gateway if m.startswith("gateway.commands.") and m[17] != "_"}
-    assert verbs == {f"gateway.commands.{command.split()[0]}"}
-
-
-@pytest.mark.parametrize("verb", ["missions", "airspaces"])
-def test_tasking_listings_read_core_tables(migrated: str, verb: str) -> None:
-    """`missions list` and `airspaces list` read the Core tables through
-    gateway.store.queries (rows converted to the model, then to JSON): no ``sqlalchemy.orm``,
-    no ORM table module, no PostgreSQL dialect on SQLite, not the repository facade with the
-    message lifecycle and the fast write path, only their own verb module."""
-    rc, mods, out = _run(migrated, verb, "list", "--json")
-    assert rc == 0 and "[]" in out
-    assert "gateway.store.queries" in mods
-    assert [m for m in HEAVY if m in mods] == []
-    assert "sqlalchemy.dialects.postgresql" not in mods
-    orm_side = {
-        "gateway.store.base",
-        "gateway.store.messages",
-        "gateway.store.tasking",
-        "gateway.store.airspaces",
-        "gateway.store.plans",
-        "gateway.store.service",
-        "gateway.store.outbox",
-        "gateway.store.repository",
-        "gateway.store.lifecycle",
-        "gateway.store.fastpath",
-    }
-    assert mods & orm_side == set()
-    verbs = {m for m in mods if m.startswith("gateway.commands.") and m[17] != "_"}
-    assert verbs == {f"gateway.commands.{verb}"}
-
-
 #: The ORM side of the store and the workflows built on it: a command that shows one item
 #: through Core imports none of them.
 ORM_SIDE = {
@@ -202,6 +148,37 @@ ORM_SIDE = {
     "gateway.app.plans",
     "gateway.app.events",
 }
+
+
+@pytest.mark.parametrize("command", CORE_LISTINGS)
+def test_core_listings_import_neither_the_orm_nor_the_model(migrated: str, command: str) -> None:
+    """Each reads Core tables: no ``sqlalchemy.orm``, no model package, no ORM table module,
+    no PostgreSQL dialect on SQLite, only its own verb module."""
+    rc, mods, out = _run(migrated, *command.split(), "--json")
+    assert rc == 0 and "[]" in out
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    gateway = {m for m in mods if m.split(".")[0] == "gateway"}
+    # nor the model package or the tasking queries: a listing is rows to JSON
+    assert gateway & (ORM_SIDE | {"gateway.model", "gateway.store.queries"}) == set()
+    verbs = {m for m in gateway if m.startswith("gateway.commands.") and m[17] != "_"}
+    assert verbs == {f"gateway.commands.{command.split()[0]}"}
+
+
+@pytest.mark.parametrize("verb", ["missions", "airspaces"])
+def test_tasking_listings_read_core_tables(migrated: str, verb: str) -> None:
+    """`missions list` and `airspaces list` read the Core tables through
+    gateway.store.queries (rows converted to the model, then to JSON): no ``sqlalchemy.orm``,
+    no ORM table module, no PostgreSQL dialect on SQLite, not the repository facade with the
+    message lifecycle and the fast write path, only their own verb module."""
+    rc, mods, out = _run(migrated, verb, "list", "--json")
+    assert rc == 0 and "[]" in out
+    assert "gateway.store.queries" in mods
+    assert [m for m in HEAVY if m in mods] == []
+    assert "sqlalchemy.dialects.postgresql" not in mods
+    assert mods & ORM_SIDE == set()
+    verbs = {m for m in mods if m.startswith("gateway.commands.") and m[17] != "_"}
+    assert verbs == {f"gateway.commands.{verb}"}
 
 
 def test_plan_show_reads_core_tables(migrated: str) -> None:
@@ -264,12 +241,12 @@ def test_doctor_reads_the_database_without_the_orm(migrated: str) -> None:
 def test_db_current_reads_the_revision_without_alembic(migrated: str) -> None:
     """`db current` selects the alembic_version row and reads the scripts' revision lines:
     no Alembic, no Mako, no ORM, at head or not."""
-    from gateway.store.database import HEAD_REVISION, create_db_engine, downgrade
+    from gateway.store.database import create_db_engine, downgrade, head_revision
 
     rc, mods, out = _run(migrated, "db", "current", "--json")
     assert rc == 0
     got = json.loads(out[: out.rindex("\n{")])
-    assert (got["current"], got["head"], got["up_to_date"]) == (HEAD_REVISION,) * 2 + (True,)
+    assert (got["current"], got["head"], got["up_to_date"]) == (head_revision(),) * 2 + (True,)
     assert [m for m in HEAVY if m in mods] == []
     assert "sqlalchemy.dialects.postgresql" not in mods
     eng = create_db_engine(migrated)
@@ -291,40 +268,22 @@ def test_open_at_head_does_not_import_alembic(migrated: str) -> None:
 
 
 def test_a_database_not_at_head_still_takes_the_alembic_path(tmp_path: Path) -> None:
-    """The quick check says "at head" only for the head: an older database is still migrated
-    (SQLite) and a newer one still refused."""
+    """Read without Alembic, "at head" is said only for the head: an older database is still
+    migrated (SQLite) and a newer one still refused."""
     from gateway.errors import StoreError
-    from gateway.store.database import HEAD_REVISION, current_revision, downgrade
+    from gateway.store.database import current_revision, downgrade, head_revision
 
     url = f"sqlite:///{tmp_path / 'old.db'}"
     eng = open_database(url)
     downgrade(eng, "0008_plan_import")
     eng.dispose()
     eng = open_database(url)  # migrated back up on open
-    assert current_revision(eng) == HEAD_REVISION
+    assert current_revision(eng) == head_revision()
     with eng.begin() as c:
         c.execute(text("UPDATE alembic_version SET version_num = '9999_future'"))
     eng.dispose()
     with pytest.raises(StoreError, match="does not know"):
         open_database(url)
-
-
-def test_a_stale_head_constant_never_skips_a_migration(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Were HEAD_REVISION left behind a new migration, a database at that older revision is
-    still migrated: the quick check also wants the newest script to be the constant's."""
-    from gateway.store import database
-    from gateway.store.database import HEAD_REVISION, current_revision, downgrade
-
-    url = f"sqlite:///{tmp_path / 'stale.db'}"
-    eng = open_database(url)
-    downgrade(eng, "0008_plan_import")
-    eng.dispose()
-    monkeypatch.setattr(database, "HEAD_REVISION", "0008_plan_import")
-    eng = open_database(url)
-    assert current_revision(eng) == HEAD_REVISION  # migrated to the scripts' head
-    eng.dispose()
 
 
 def test_requested_verb_reads_only_a_plain_line() -> None:

@@ -34,6 +34,14 @@ def parse_content(row: Any) -> MissionPlan:
     return load_string(row.content, source=f"plan {row.plan_id} v{row.version}")
 
 
+def checked_content(row: Any) -> MissionPlan:
+    """:func:`parse_content`, with the hash of a version that is not a draft checked first
+    (a submitted version is immutable)."""
+    if row.status != PlanStatus.DRAFT:
+        verify_content(row)
+    return parse_content(row)
+
+
 def plan_view(
     conn: Connection, plan_id: int, version: int | None = None
 ) -> tuple[dict[str, Any], Any, MissionPlan]:
@@ -47,9 +55,7 @@ def plan_view(
     d = plan_summary(p, vs)
     d["versions"] = [version_summary(v) for v in vs]
     row = read_version(conn, plan_id, version)
-    if row.status != PlanStatus.DRAFT:
-        verify_content(row)
-    plan = parse_content(row)
+    plan = checked_content(row)
     d["shown_version"] = row.version
     d["plan"] = to_jsonable(plan)
     return d, row, plan

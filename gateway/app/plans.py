@@ -30,7 +30,7 @@ from sqlalchemy.orm import Session
 
 from gateway.app import events
 from gateway.app.plan_list import list_plans as list_plans  # the listing, without the ORM
-from gateway.app.plan_show import parse_content
+from gateway.app.plan_show import checked_content, parse_content
 from gateway.app.plan_show import show_plan as show_plan  # one plan, without the ORM
 from gateway.app.plan_show import version_content as version_content
 from gateway.errors import StoreError, ValidationError
@@ -94,12 +94,6 @@ def _dump(plan: MissionPlan) -> str:
     from gateway.crd import dump_string
 
     return dump_string(plan)
-
-
-def _load(content: str, *, source: str) -> MissionPlan:
-    from gateway.crd import load_string
-
-    return load_string(content, source=source)
 
 
 # --------------------------------------------------------------------------- creating versions
@@ -404,16 +398,14 @@ def load_version(
     session: Session, plan_id: int, version: int | None = None
 ) -> tuple[store.PlanVersionRow, MissionPlan]:
     row = store.get_version(session, plan_id, version)
-    if row.status != PlanStatus.DRAFT:
-        store.verify_content(row)
-    return row, parse_content(row)
+    return row, checked_content(row)
 
 
 def get_approved_plan(session: Session, plan_id: int, *, key: bytes | None = None) -> MissionPlan:
     """The newest approved version of a plan as a MissionPlan (hash and seal verified): what
     may be exported as the official CRD or uploaded. :class:`StoreError` when there is none."""
     row = get_approved_version(session, plan_id, key=key)
-    return _load(row.content, source=f"plan {plan_id} v{row.version}")
+    return parse_content(row)
 
 
 def get_approved_version(
@@ -457,7 +449,7 @@ def approved_release(
     bytes returned, and those bytes (the stored CRD text)."""
     row = get_approved_version(session, plan_id, version, key=key)
     data = row.content.encode("utf-8")
-    return row, _load(row.content, source=f"plan {plan_id} v{row.version}"), data
+    return row, parse_content(row), data
 
 
 def _row_marking(s: Session, row: store.PlanVersionRow) -> Classification:

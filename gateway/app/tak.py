@@ -139,17 +139,17 @@ def cot_items(state: Any, options: Any) -> dict[int, Any]:
             else:
                 out[tag] = ERROR
                 out[full] = v
-    ug, vg = air.get("u_ground"), air.get("v_ground")
+    # the ground velocity: #3009 U/V_Ground (seed L7687-7706), else #4000's inertial U/V_Speed
+    # (seed L7759-7763), both along true north / east; its speed is tag 56 (from #3009, as the
+    # KLV mapping has it) or SOG, its direction the course over ground (not the heading: they
+    # differ by the drift in a cross wind)
+    speed_key, ug, vg = 56, air.get("u_ground"), air.get("v_ground")
+    if ug is None or vg is None:
+        speed_key, ug, vg = SOG, ins.get("u_speed"), ins.get("v_speed")
     if ug is not None and vg is not None:
-        out[56] = math.hypot(ug, vg)
-    else:  # the inertial velocity (#4000 U/V_Speed: along true north / east, seed L7759-7763)
-        ug, vg = ins.get("u_speed"), ins.get("v_speed")
-        if ug is not None and vg is not None:
-            out[SOG] = math.hypot(ug, vg)
-    if ug is not None and vg is not None and math.hypot(ug, vg) >= MIN_COURSE_SPEED:
-        # the course over ground: the direction of the ground velocity (#3009 U/V_Ground,
-        # seed L7687-7706), not the heading (they differ by the drift in a cross wind)
-        out[COG] = deg(math.atan2(vg, ug)) % 360.0
+        out[speed_key] = speed = math.hypot(ug, vg)
+        if speed >= MIN_COURSE_SPEED:
+            out[COG] = deg(math.atan2(vg, ug)) % 360.0
     for tag, key, wrap in (
         (16, "actual_horizontal_field_of_view", False),
         (17, "actual_vertical_field_of_view", False),
@@ -366,9 +366,17 @@ def _outline(gj: dict[str, Any] | None) -> list[tuple[float, float]] | None:
     return None
 
 
+def tak_items(state: Any, options: Any) -> dict[int, Any]:
+    """:func:`cot_items` completed with the KLV path's frame geometry (without the ground
+    range, tag 57, which CoT does not draw)."""
+    from gateway.klv.dli_mapping import complete_geometry
+
+    return complete_geometry(cot_items(state, options), options, ground_range=False)
+
+
 def observe_items(tevents: Any, items: dict[int, Any], when: datetime) -> int:
-    """Hand the vehicle's position (ST 0601 items 13-15, course 5, speed 56) and the SPI
-    (23-25) to a :class:`gateway.app.events.TelemetryEvents`, which writes what is due."""
+    """Hand the vehicle's position (ST 0601 items 13-15), course (COG, else the heading 5),
+    speed (56, else SOG) and the SPI (23-25) to a :class:`gateway.app.events.TelemetryEvents`, which writes what is due."""
     if items.get(13) is None or items.get(14) is None:
         return 0
     spi = None
@@ -412,8 +420,6 @@ class TelemetryEventPump:
 
     def poll(self) -> int:
         """Map and hand over the newest state if it is new; the number of events written."""
-        from gateway.klv.dli_mapping import complete_geometry
-
         if not len(self.series):
             return 0
         version = self.series.version
@@ -421,7 +427,7 @@ class TelemetryEventPump:
             return 0
         self._version = version
         state = self.series.latest()
-        items = complete_geometry(cot_items(state, self.options), self.options, ground_range=False)
+        items = tak_items(state, self.options)
         return observe_items(self.tevents, items, datetime.fromtimestamp(state.time, UTC))
 
     def _poll_kept(self) -> None:
@@ -528,7 +534,9 @@ def build_output(settings: TakSettings, engine: Any = None) -> TakOutput:
     from gateway.tak.transport import parse_target
 
     if not settings.rate_hz > 0:
-        raise ValidationError("the rate must be positive", field="rate", got=settings.rate_hz)
+        raise ValidationError(
+            "the rate must be positive", field="rate (--rate)", got=settings.rate_hz
+        )
     shapes: list[cot.CotEvent] = []
     if settings.plan_id is not None or settings.airspaces:
         shapes = shape_events(engine, settings.plan_id, settings.airspaces, datetime.now(UTC))
@@ -677,10 +685,7 @@ class TakOutput:
 
     def _build(self, state: Any) -> tuple[datetime, dict[int, Any], list[cot.CotEvent]]:
         """The time, the ST 0601 items (with the frame geometry) and the events of ``state``."""
-        from gateway.klv.dli_mapping import complete_geometry
-
-        # CoT draws no ground range (tag 57): its geodesic is left out
-        items = complete_geometry(cot_items(state, self.options), self.options, ground_range=False)
+        items = tak_items(state, self.options)
         lat, lon = items.get(13), items.get(14)
         # N (geoid undulation) at the vehicle: the mapping's constant or its geoid model
         n = (

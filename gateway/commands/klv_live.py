@@ -109,7 +109,7 @@ def run_live_command(args: argparse.Namespace) -> int:
         cucs_id=args.cucs_id,
     )
     pump = None
-    if args.events_every and args.events_every > 0:
+    if args.events_every > 0:
         from gateway.app.events import TelemetryEvents
         from gateway.app.tak import TelemetryEventPump
         from gateway.store import open_database
@@ -133,11 +133,9 @@ def run_live_command(args: argparse.Namespace) -> int:
     finally:
         if pump is not None:
             pump.stop()
-    events_out = {}
-    if pump is not None:
-        events_out = {"written": pump.tevents.sent, "errors": pump.errors}
     if args.json:
-        print_json(rep.to_dict() | ({"feed_events": events_out} if pump is not None else {}))
+        feed = {} if pump is None else {"written": pump.tevents.sent, "errors": pump.errors}
+        print_json(rep.to_dict() | ({"feed_events": feed} if feed else {}))
     else:
         lat = rep.latency_ms
         age = rep.telemetry_age_ms

@@ -93,8 +93,6 @@ def run(args: argparse.Namespace) -> int:
     from gateway.klv.dli_mapping import parse_classification
     from gateway.model.classification import Level
 
-    if not args.rate > 0:
-        raise ValidationError("--rate must be positive", field="--rate", got=args.rate)
     telemetry_c = parse_classification(args.classification)
     max_level = Level.UNCLASSIFIED
     engine = None
@@ -115,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
                 expected="UNCLASSIFIED .. TOP SECRET",
                 got=args.max_marking,
             ) from None
-    if engine is None and (args.plan is not None or args.airspaces or (args.events_every or 0) > 0):
+    if engine is None and (args.plan is not None or args.airspaces or args.events_every > 0):
         from gateway.store import open_database
 
         engine = open_database(db_url(args))
@@ -131,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         max_level=max_level,
         rate_hz=args.rate,
         shapes_every_s=args.shapes_every,
-        events_every_s=args.events_every or 0.0,
+        events_every_s=args.events_every,
         geoid_offset_m=args.geoid_offset,
         terrain_m=args.terrain,
         certfile=args.cert,

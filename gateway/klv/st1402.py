@@ -1409,9 +1409,8 @@ class KlvInserter:
                 if kidx is not None:
                     if gaps and gaps[0][0] < j:  # a PCR before this packet: a new rate
                         self._apply_gaps(j)
-                    pos = self._pos = kbase + kept + self._added
-                    gap, lp = self._psi_gap, self._last_psi_pkt
-                    if gap is not None and lp is not None and pos - lp > gap:  # _psi_overdue
+                    self._pos = kbase + kept + self._added
+                    if self._psi_overdue(self._pos):
                         last = self._pace(pieces, mv, last, j)
                 pkt = bytes(data[j * TS_PACKET_SIZE : (j + 1) * TS_PACKET_SIZE])
                 if j > last:

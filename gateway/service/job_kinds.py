@@ -278,24 +278,25 @@ def tak_job(ctx: JobContext, params: dict[str, Any]) -> dict[str, Any]:
     from gateway.model.classification import Level
     from gateway.store.convert import classification_from_json
 
+    # params: the request as validated by POST /tak (every field present) and what it added
     settings = tak.TakSettings(
-        telemetry=str(params["telemetry"]),
-        to=[str(params["to"])],
-        uid=str(params.get("uid") or "gateway.uav.1"),
-        callsign=params.get("callsign"),
-        video_url=params.get("video"),
-        plan_id=int(params["plan"]) if params.get("plan") is not None else None,
-        airspaces=bool(params.get("airspaces")),
-        classification=classification_from_json(params.get("_classification")),
-        max_level=Level[str(params["_max_level"])],
-        rate_hz=float(params.get("rate") or 1.0),
-        shapes_every_s=float(params.get("shapes_every") or 30.0),
-        events_every_s=float(params.get("events_every") or 0.0),
-        geoid_offset_m=float(params.get("geoid_offset") or 0.0),
-        terrain_m=float(params.get("terrain") or 0.0),
+        telemetry=params["telemetry"],
+        to=[params["to"]],
+        uid=params["uid"],
+        callsign=params["callsign"],
+        video_url=params["video"],
+        plan_id=params["plan"],
+        airspaces=params["airspaces"],
+        classification=classification_from_json(params["_classification"]),
+        max_level=Level[params["_max_level"]],
+        rate_hz=params["rate"],
+        shapes_every_s=params["shapes_every"],
+        events_every_s=params["events_every"],
+        geoid_offset_m=params["geoid_offset"],
+        terrain_m=params["terrain"],
     )
     out = tak.build_output(settings, ctx.engine)
-    duration = float(params["duration"]) if params.get("duration") else None
+    duration = params["duration"]
     stop = threading.Event()
     t0 = time.monotonic()
 

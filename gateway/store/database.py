@@ -11,14 +11,11 @@ pointing at a config whose ``script_location`` is that folder.
 A database at a revision this code does not know (written by a newer release) is refused:
 never migrated down, never used (:func:`check_known_revision`).
 
-Opening a database that is already at the newest revision reads its ``alembic_version`` row
-and compares it with :data:`HEAD_REVISION`, without importing Alembic or reading the
-migration scripts (start-up time of every command, issue 12 §6); anything else (no such
-table, another revision, a ``$GATEWAY_MIGRATIONS`` folder) takes the full Alembic path.
-Reading where a database stands needs no Alembic either: :func:`current_revision` selects
-the ``alembic_version`` row, :func:`head_revision` and :func:`known_revisions` read the
-``revision`` / ``down_revision`` lines of the scripts (``gateway db current``, ``doctor``);
-Alembic is imported to migrate.
+Where a database stands is read without Alembic (start-up time of every command, issue 12
+§6): :func:`current_revision` selects the ``alembic_version`` row, :func:`head_revision` and
+:func:`known_revisions` read the ``revision`` / ``down_revision`` lines of the scripts. Opening
+a database at the head (:func:`open_database`), ``gateway db current`` and ``doctor`` use
+them; Alembic is imported to migrate.
 """
 
 from __future__ import annotations
@@ -33,16 +30,10 @@ from pathlib import Path
 
 from sqlalchemy import create_engine, inspect, text
 from sqlalchemy.engine import Connection, Engine, make_url
-from sqlalchemy.exc import SQLAlchemyError
 
 from gateway.errors import StoreError
 
 from .schema import default_db_url, with_connection_settings
-
-#: The newest revision of the migration scripts (``db/versions``), known without Alembic.
-#: A new migration changes it; tests/store/test_store_migrations.py checks it against
-#: Alembic's script directory (:func:`head_revision`).
-HEAD_REVISION = "0011_vehicle_links"
 
 #: Key for a PostgreSQL advisory lock held while migrating (serialises concurrent upgrades).
 _PG_MIGRATION_LOCK = 4586_0002
@@ -237,29 +228,6 @@ def create_db_engine(url: str | None = None) -> Engine:
     return with_connection_settings(engine)
 
 
-def _at_known_head(engine: Engine) -> bool:
-    """Whether the database's one ``alembic_version`` row is :data:`HEAD_REVISION` (read with
-    plain SQL: no Alembic import) and the newest migration script is that revision's file
-    (``NNNN_name.py``, named after its revision). False on any doubt, including a database
-    that cannot be read (the full path then reports it) and a ``$GATEWAY_MIGRATIONS``
-    override (whose head may be another)."""
-    if os.environ.get("GATEWAY_MIGRATIONS"):
-        return False
-    try:  # the newest script must be HEAD_REVISION's (a stale constant never skips a migration)
-        names = os.listdir(migrations_dir() / "versions")
-    except (StoreError, OSError):
-        return False
-    scripts = sorted(n for n in names if n.endswith(".py") and n[:4].isdigit())
-    if not scripts or scripts[-1] != f"{HEAD_REVISION}.py":
-        return False
-    try:
-        with engine.connect() as conn:
-            rows = conn.execute(text("SELECT version_num FROM alembic_version")).all()
-    except SQLAlchemyError:  # no such table, not reachable: the Alembic path says what is wrong
-        return False
-    return [r[0] for r in rows] == [HEAD_REVISION]
-
-
 def open_database(url: str | None = None, *, migrate: bool | None = None) -> Engine:
     """Open the mission database at ``url`` (default: ``$GATEWAY_DB_URL`` or the SQLite file
     under ``$GATEWAY_HOME``).
@@ -270,8 +238,6 @@ def open_database(url: str | None = None, *, migrate: bool | None = None) -> Eng
     ``gateway db upgrade`` (``migrate=False`` never migrates).
     """
     engine = create_db_engine(url)
-    if _at_known_head(engine):
-        return engine
     try:
         rev = current_revision(engine)
         head = head_revision()

@@ -150,14 +150,6 @@ def test_concurrent_first_open_migrates_once(db_url: str) -> None:
     assert got == [head_revision()] * 3
 
 
-def test_head_revision_constant_is_the_scripts_head() -> None:
-    """open_database compares a database's revision with HEAD_REVISION without Alembic: it
-    must be the head of the migration scripts (a new migration updates it)."""
-    from gateway.store.database import HEAD_REVISION
-
-    assert head_revision() == HEAD_REVISION, "update HEAD_REVISION in gateway/store/database.py"
-
-
 def test_the_scripts_read_without_alembic_are_alembics() -> None:
     """head_revision / known_revisions read the scripts' revision lines (no Alembic import):
     the same head, revisions and predecessors as Alembic's script directory."""

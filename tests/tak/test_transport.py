@@ -56,13 +56,12 @@ def _listen() -> socket.socket:
     return srv
 
 
-def test_tcp_stream_carries_the_events_in_order() -> None:
-    srv = _listen()
+def _stream(srv: socket.socket, ctx: ssl.SSLContext | None, sender: CotSender) -> dict:
+    """Send EVENTS with ``sender`` to a server on ``srv`` (TLS with ``ctx``) that reads them
+    once; what the server saw."""
     out: dict[str, object] = {}
-    n = sum(map(len, EVENTS))
-    t = threading.Thread(target=_serve_once, args=(srv, n, None, out))
+    t = threading.Thread(target=_serve_once, args=(srv, sum(map(len, EVENTS)), ctx, out))
     t.start()
-    sender = CotSender(parse_target(f"tcp://127.0.0.1:{srv.getsockname()[1]}"))
     try:
         for ev in EVENTS:
             sender.send(ev)
@@ -70,8 +69,15 @@ def test_tcp_stream_carries_the_events_in_order() -> None:
         sender.close()
         t.join(10)
         srv.close()
+    return out
+
+
+def test_tcp_stream_carries_the_events_in_order() -> None:
+    srv = _listen()
+    sender = CotSender(parse_target(f"tcp://127.0.0.1:{srv.getsockname()[1]}"))
+    out = _stream(srv, None, sender)
     assert out.get("data") == b"".join(EVENTS)
-    assert (sender.sent, sender.bytes) == (2, n)
+    assert (sender.sent, sender.bytes) == (2, sum(map(len, EVENTS)))
 
 
 def _openssl(*args: str, cwd: Path) -> None:
@@ -126,18 +132,7 @@ def _ssl_sender(d: Path, port: int) -> CotSender:
 
 def test_ssl_stream_presents_the_client_certificate(pki: Path) -> None:
     srv = _listen()
-    out: dict[str, object] = {}
-    n = sum(map(len, EVENTS))
-    t = threading.Thread(target=_serve_once, args=(srv, n, _server_ctx(pki, "server"), out))
-    t.start()
-    sender = _ssl_sender(pki, srv.getsockname()[1])
-    try:
-        for ev in EVENTS:
-            sender.send(ev)
-    finally:
-        sender.close()
-        t.join(10)
-        srv.close()
+    out = _stream(srv, _server_ctx(pki, "server"), _ssl_sender(pki, srv.getsockname()[1]))
     assert "error" not in out, out.get("error")
     assert out.get("data") == b"".join(EVENTS)
     peer = out["peer"]
