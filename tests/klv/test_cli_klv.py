@@ -193,15 +193,19 @@ def test_receive_cli_decodes_what_publish_sends(
     def send_when_bound() -> None:
         # publish only once the receiver holds the port (a fixed head start loses the first
         # datagrams when the receiver's start-up takes longer on a loaded machine)
+        # (read from the kernel's socket table: a probe socket bound to the port to test it
+        # could hold it just when the receiver binds, which then fails: seen in CI)
         deadline = time.monotonic() + 10
+        suffix = f":{port:04X}"
         while time.monotonic() < deadline:
-            probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             try:
-                probe.bind(("127.0.0.1", port))
-            except OSError:
+                with open("/proc/net/udp") as f:
+                    rows = [r.split() for r in f.read().splitlines()[1:]]
+            except OSError:  # no such table here: a head start instead
+                time.sleep(1.0)
                 break
-            finally:
-                probe.close()
+            if any(len(r) > 1 and r[1].endswith(suffix) for r in rows):
+                break
             time.sleep(0.02)
         publish(ts, f"udp://127.0.0.1:{port}", speed=4)
 
